@@ -1,0 +1,3 @@
+//! etna-deploy: starts, watches and stops the process graph; in-process scenario runs.
+
+fn main() {}

@@ -1,0 +1,1 @@
+//! Simulated LRU hardware behind the etna/hal contract.

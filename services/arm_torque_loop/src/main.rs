@@ -1,0 +1,3 @@
+//! etna service arm_torque_loop.
+
+fn main() {}

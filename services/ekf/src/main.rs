@@ -1,0 +1,3 @@
+//! etna service ekf.
+
+fn main() {}

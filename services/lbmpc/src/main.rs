@@ -1,0 +1,3 @@
+//! etna service lbmpc.
+
+fn main() {}

@@ -1,0 +1,3 @@
+//! etna service planner.
+
+fn main() {}

@@ -1,0 +1,3 @@
+//! etna service recorder.
+
+fn main() {}

@@ -1,0 +1,3 @@
+//! etna service steering_position_loop.
+
+fn main() {}

@@ -1,0 +1,3 @@
+//! etna service wheel_torque_interface.
+
+fn main() {}

@@ -1,0 +1,90 @@
+//! The header every sample starts with.
+
+use crate::field::Field;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bits of [`Header::flags`].
+pub mod flags {
+    /// The producer considers the content usable.
+    pub const VALID: u32 = 1 << 0;
+    /// Produced by a simulator (hal_sim or an in-process run).
+    pub const SIMULATED: u32 = 1 << 1;
+    /// The producer is in its safe state (zero torque, hold, damping).
+    pub const SAFE_STATE: u32 = 1 << 2;
+    /// An input was older than its timeout when this sample was computed.
+    pub const STALE_INPUT: u32 = 1 << 3;
+    /// The producer counted a fault in this cycle (bad input, solver failure).
+    pub const FAULT: u32 = 1 << 4;
+    /// Stamped on simulated lockstep time rather than CLOCK_MONOTONIC.
+    pub const LOCKSTEP: u32 = 1 << 5;
+    /// A reference is being held (e.g. steering near a kinematic singularity).
+    pub const HOLDING: u32 = 1 << 6;
+}
+
+/// Common header: sequence, stamps, source, validity.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+pub struct Header {
+    /// Per-publisher sequence number, starting at 1; gaps mean lost samples.
+    pub seq: u64,
+    /// Time the sample refers to, ns (CLOCK_MONOTONIC, or simulated time in lockstep).
+    pub stamp_ns: u64,
+    /// HAL tick (1 kHz) this sample was computed at or for.
+    pub tick: u64,
+    /// Stamp of the newest HAL state this sample was computed from, ns (0 if none);
+    /// the HAL measures end-to-end latency from it.
+    pub input_stamp_ns: u64,
+    /// Producing process, see [`crate::ids::SourceId`].
+    pub source_id: u32,
+    /// Bit set of [`flags`].
+    pub flags: u32,
+}
+
+impl Header {
+    /// `true` if the `VALID` flag is set.
+    pub fn is_valid(&self) -> bool {
+        self.flags & flags::VALID != 0
+    }
+}
+
+impl Default for Header {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            stamp_ns: 0,
+            tick: 0,
+            input_stamp_ns: 0,
+            source_id: 0,
+            flags: 0,
+        }
+    }
+}
+
+impl Field for Header {
+    fn zero() -> Self {
+        Self::default()
+    }
+    fn schema(_unit: &str, doc: &str) -> serde_json::Value {
+        serde_json::json!({
+            "type": "object",
+            "description": if doc.is_empty() { "Common sample header" } else { doc },
+            "properties": {
+                "seq": u64::schema("", "Per-publisher sequence number; gaps mean lost samples"),
+                "stamp_ns": u64::schema("ns", "Time the sample refers to (monotonic or simulated)"),
+                "tick": u64::schema("", "HAL tick (1 kHz) the sample belongs to"),
+                "input_stamp_ns": u64::schema("ns", "Stamp of the HAL state it was computed from"),
+                "source_id": u32::schema("", "Producing process id"),
+                "flags": u32::schema("", "Bit set: 1 valid, 2 simulated, 4 safe state, 8 stale input, 16 fault, 32 lockstep, 64 holding"),
+            },
+            "required": ["seq", "stamp_ns", "tick", "input_stamp_ns", "source_id", "flags"],
+        })
+    }
+    fn write_json(&self, out: &mut String) {
+        use std::fmt::Write;
+        let _ = write!(
+            out,
+            "{{\"seq\":{},\"stamp_ns\":{},\"tick\":{},\"input_stamp_ns\":{},\"source_id\":{},\"flags\":{}}}",
+            self.seq, self.stamp_ns, self.tick, self.input_stamp_ns, self.source_id, self.flags
+        );
+    }
+}

@@ -1,0 +1,36 @@
+//! etna contracts: every sample that crosses a process boundary, the service
+//! names and their quality of service. Nothing else is shared between processes.
+//!
+//! Every sample is `#[repr(C)]`, fixed-size, zero-copy (`ZeroCopySend`),
+//! starts with a [`Header`], documents the SI unit of each field, describes
+//! itself as JSON schema (the recorder writes it) and validates itself
+//! ([`Sample::validate`]) when it is received.
+
+pub mod field;
+pub mod header;
+pub mod ids;
+pub mod sample;
+pub mod samples;
+pub mod services;
+
+pub use field::FixedName;
+pub use header::{flags, Header};
+pub use ids::SourceId;
+pub use sample::{RangeCheck, Sample, SampleError};
+pub use samples::diag::{Diag, LockstepAck};
+pub use samples::hal::{
+    arm_mode, drive_mode, ArmCmd, ArmState, GroundTruth, Imu, PlatformState, SteeringCmd,
+    VisualOdometry, WheelCmd,
+};
+pub use samples::nn::{NnRequest, NnResponse};
+pub use samples::obc::{Pose, TrackingStatus, Trajectory, VelocityCmd};
+pub use samples::rtc::{wrench_kind, PlatformWrench, SteeringRef, SteeringStatus};
+
+/// Number of wheels of the LRU platform.
+pub const N_WHEELS: usize = 4;
+/// Capacity of the arm joint arrays (the Jaco2 uses 6).
+pub const MAX_ARM_JOINTS: usize = 8;
+/// Points per trajectory window.
+pub const TRAJECTORY_POINTS: usize = 64;
+/// HAL tick period, ns (1 kHz).
+pub const TICK_NS: u64 = 1_000_000;

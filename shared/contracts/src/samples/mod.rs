@@ -1,0 +1,7 @@
+//! Sample types, grouped by the side that publishes them.
+
+pub mod diag;
+pub mod hal;
+pub mod nn;
+pub mod obc;
+pub mod rtc;

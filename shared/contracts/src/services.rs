@@ -1,0 +1,63 @@
+//! Service names and quality of service: the one place processes agree on them.
+
+/// Every pub-sub topic that is part of the data-flow "bus", invoking
+/// `$m! { field: Type = "service/name", Producer; ... }`.
+///
+/// `Producer` is `Hal` for samples the HAL publishes at tick k (a consumer at
+/// tick k may use them) and `Node` for everything else (a consumer at tick k
+/// uses the newest one stamped before k, which makes lockstep runs
+/// deterministic: every hop between processes costs exactly one tick).
+#[macro_export]
+macro_rules! for_each_topic {
+    ($m:ident) => {
+        $m! {
+            platform_state: $crate::PlatformState = "etna/hal/platform_state", Hal;
+            arm_state: $crate::ArmState = "etna/hal/arm_state", Hal;
+            imu: $crate::Imu = "etna/hal/imu", Hal;
+            vo: $crate::VisualOdometry = "etna/hal/vo", Hal;
+            ground_truth: $crate::GroundTruth = "etna/hal/ground_truth", Hal;
+            steering_cmd: $crate::SteeringCmd = "etna/hal/steering_cmd", Node;
+            wheel_cmd: $crate::WheelCmd = "etna/hal/wheel_cmd", Node;
+            arm_cmd: $crate::ArmCmd = "etna/hal/arm_cmd", Node;
+            platform_wrench: $crate::PlatformWrench = "etna/rtc/platform_wrench", Node;
+            steering_ref: $crate::SteeringRef = "etna/rtc/steering_ref", Node;
+            steering_status: $crate::SteeringStatus = "etna/rtc/steering_status", Node;
+            velocity_cmd: $crate::VelocityCmd = "etna/obc/velocity_cmd", Node;
+            pose: $crate::Pose = "etna/obc/pose", Node;
+            trajectory: $crate::Trajectory = "etna/obc/trajectory", Node;
+            tracking: $crate::TrackingStatus = "etna/obc/tracking", Node;
+        }
+    };
+}
+
+/// Event service the HAL notifies after publishing the state of each tick.
+pub const HAL_TICK_EVENT: &str = "etna/hal/tick";
+/// Lockstep acknowledgements (pub-sub, [`crate::LockstepAck`]).
+pub const LOCKSTEP_ACK: &str = "etna/sync/ack";
+/// Event notified after each lockstep acknowledgement.
+pub const LOCKSTEP_ACK_EVENT: &str = "etna/sync/ack_event";
+/// Request-response between lbmpc and dnn_inference.
+pub const NN: &str = "etna/obc/nn";
+/// Prefix of the per-process diagnostics services.
+pub const DIAG_PREFIX: &str = "etna/diag/";
+
+/// Diagnostics service of `process`.
+pub fn diag_service(process: &str) -> String {
+    format!("{DIAG_PREFIX}{process}")
+}
+
+/// Quality of service for every pub-sub service.
+pub mod qos {
+    /// Subscriber queue depth: the recorder must absorb bursts of ≥ 0.5 s at 1 kHz.
+    pub const SUBSCRIBER_BUFFER: usize = 512;
+    /// Subscribers per service (recorder, consumers, tests).
+    pub const MAX_SUBSCRIBERS: usize = 8;
+    /// Publishers per service (one producer; a second only while a replacement starts).
+    pub const MAX_PUBLISHERS: usize = 2;
+    /// Nodes per service.
+    pub const MAX_NODES: usize = 16;
+    /// Samples a subscriber may hold at once.
+    pub const MAX_BORROWED: usize = 2;
+    /// Event listeners / notifiers per event service.
+    pub const MAX_EVENT_PORTS: usize = 16;
+}

@@ -1,0 +1,8 @@
+//! etna-model: platform kinematics (§2.2.1), arm dynamics from URDF (§2.2.2),
+//! the combined wheeled-mobile-manipulator model (§2.2.3) and the task space
+//! (§2.2.4). Pinocchio-style: immutable models built once, preallocated data,
+//! algorithms as functions over both, no allocation in the cycle.
+
+pub mod platform;
+
+pub use platform::{PlatformModel, N_WHEELS};

@@ -1,0 +1,1 @@
+//! MCAP recording with JSON schemas, latency/jitter reports and PNG plots.

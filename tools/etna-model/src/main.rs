@@ -1,0 +1,3 @@
+//! etna-model: evaluate and check robot descriptions from the command line.
+
+fn main() {}
