@@ -1,1 +1,7 @@
-//! Simulated LRU hardware behind the etna/hal contract.
+//! hal_sim: simulated LRU hardware behind the `etna/hal/*` contract. The
+//! simulation cores are plain structs behind [`simulator::RobotSimulator`];
+//! the HAL node maps contract samples in and out.
+
+pub mod simulator;
+
+pub use simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
