@@ -72,14 +72,17 @@ sample! {
 sample! {
     /// Lockstep handshake: a participant has published everything due at `tick`.
     pub struct LockstepAck = "etna.LockstepAck", size 56 {
-        /// Participant index in the graph.
+        /// Participant (its source id).
         participant: u32 => "",
-        /// Reserved, zero.
-        reserved: u32 => "",
-        /// The tick completed.
+        /// Step period of the participant in ticks (the HAL waits for it on due ticks).
+        period_ticks: u32 => "",
+        /// The tick completed, or `HELLO` when the participant announces itself.
         completed_tick: u64 => "",
     }
 }
+
+/// [`LockstepAck::completed_tick`] of the announcement sent before tick 0.
+pub const HELLO: u64 = u64::MAX;
 
 impl RangeCheck for Diag {}
 impl RangeCheck for LockstepAck {}

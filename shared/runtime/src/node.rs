@@ -1,0 +1,68 @@
+//! The node abstraction: a functional core with declared inputs, outputs and
+//! rate. The same node runs inside its own process (see [`crate::shell`]) or
+//! composed with others in one process (the in-process runner of etna-deploy).
+
+use crate::bus::{Bus, Outbox, TopicSet};
+use crate::clock::ClockMode;
+use etna_contracts::SourceId;
+
+/// Which side of the RTC/OBC split a node lives on (§2.1.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// The hardware abstraction (clock master).
+    Hal,
+    /// Real-time computer: woken by the HAL's tick event, 1 kHz.
+    Rtc,
+    /// On-board computer: runs at its own rate.
+    Obc,
+}
+
+/// Time information of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepContext {
+    /// HAL tick of the step.
+    pub tick: u64,
+    /// Current time in ns on the graph's clock (simulated in lockstep).
+    pub now_ns: u64,
+    /// The clock the graph runs on.
+    pub clock: ClockMode,
+}
+
+/// A functional core wrapped with its I/O declaration.
+///
+/// `step` must not do IO or allocate; it reads the bus and writes outputs.
+pub trait Node: Send {
+    /// Process name (graphs, diagnostics).
+    fn name(&self) -> &'static str;
+    /// Source id written into every output header.
+    fn source(&self) -> SourceId;
+    /// RTC, OBC or HAL.
+    fn side(&self) -> Side;
+    /// Topics the node reads.
+    fn inputs(&self) -> TopicSet;
+    /// Topics the node writes.
+    fn outputs(&self) -> TopicSet;
+    /// Step period in HAL ticks (1 = 1 kHz).
+    fn period_ticks(&self) -> u64;
+    /// One step at `ctx.tick`.
+    fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox);
+    /// Outputs to send once when the process stops (zero torque, hold).
+    fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, _out: &mut Outbox) {}
+    /// Faults counted so far (bad or stale inputs, fallbacks).
+    fn faults(&self) -> u64 {
+        0
+    }
+    /// Node-specific counters for the diagnostics (documented by the node).
+    fn counters(&self) -> [u64; 8] {
+        [0; 8]
+    }
+    /// `true` once the node has finished its job (e.g. the HAL after its duration).
+    fn finished(&self) -> bool {
+        false
+    }
+}
+
+/// `true` if a node with `period` steps at `tick` (phase 0).
+pub fn is_due(tick: u64, period: u64) -> bool {
+    period <= 1 || tick % period == 0
+}

@@ -1,0 +1,86 @@
+//! Best-effort real-time setup: SCHED_FIFO priority, CPU affinity, mlockall.
+//! What was granted is printed in one line and reported in the diagnostics.
+
+use nix::sched::{sched_setaffinity, CpuSet};
+use nix::sys::mman::{mlockall, MlockAllFlags};
+use nix::unistd::Pid;
+
+/// What a process asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RtRequest {
+    /// SCHED_FIFO priority 1–99, or None for SCHED_OTHER.
+    pub priority: Option<u8>,
+    /// CPU to pin to.
+    pub cpu: Option<usize>,
+    /// Lock all current and future memory (avoids page faults in the cycle).
+    pub mlock: bool,
+}
+
+/// What the operating system granted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RtGranted {
+    /// SCHED_FIFO priority granted, if any.
+    pub fifo_priority: Option<u8>,
+    /// CPU pinned to, if any.
+    pub cpu: Option<usize>,
+    /// mlockall succeeded.
+    pub mlocked: bool,
+}
+
+/// Applies `request` to the calling thread/process as far as permitted and
+/// prints one line saying what was granted.
+pub fn apply(process: &str, request: &RtRequest) -> RtGranted {
+    let mut granted = RtGranted::default();
+    let mut notes = Vec::new();
+
+    if let Some(cpu) = request.cpu {
+        let mut set = CpuSet::new();
+        match set
+            .set(cpu)
+            .and_then(|_| sched_setaffinity(Pid::from_raw(0), &set))
+        {
+            Ok(()) => granted.cpu = Some(cpu),
+            Err(e) => notes.push(format!("cpu {cpu} refused ({e})")),
+        }
+    }
+    if let Some(prio) = request.priority {
+        use thread_priority::{
+            set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy,
+            ThreadPriority, ThreadSchedulePolicy,
+        };
+        let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+        let result = ThreadPriority::from_posix(thread_priority::ScheduleParams {
+            sched_priority: i32::from(prio.clamp(1, 99)),
+        });
+        match set_thread_priority_and_policy(thread_native_id(), result, policy) {
+            Ok(()) => granted.fifo_priority = Some(prio),
+            Err(e) => notes.push(format!("SCHED_FIFO {prio} refused ({e:?})")),
+        }
+    }
+    if request.mlock {
+        match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
+            Ok(()) => granted.mlocked = true,
+            Err(e) => notes.push(format!("mlockall refused ({e})")),
+        }
+    }
+    let sched = match granted.fifo_priority {
+        Some(p) => format!("SCHED_FIFO {p}"),
+        None => "SCHED_OTHER".to_string(),
+    };
+    let cpu = granted
+        .cpu
+        .map(|c| format!("cpu {c}"))
+        .unwrap_or_else(|| "any cpu".into());
+    let mlock = if granted.mlocked {
+        "memory locked"
+    } else {
+        "memory not locked"
+    };
+    let refused = if notes.is_empty() {
+        String::new()
+    } else {
+        format!("; {}", notes.join("; "))
+    };
+    eprintln!("{process}: real-time setup: {sched}, {cpu}, {mlock}{refused}");
+    granted
+}
