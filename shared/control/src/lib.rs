@@ -1,1 +1,25 @@
-//! Pure controllers: steering and wheel velocity interface, Kanayama NLC (4.2.1), arm joint PD, trajectories.
+//! Pure controllers of the platform and the arm: steering position loop and
+//! wheel velocity interface (§2.1.4, §2.2.1), Kanayama NLC (§4.2.1), joint
+//! PD for the arm, and platform reference trajectories.
+//!
+//! Everything here is a plain struct with a step-style method: no IO and no
+//! heap allocation in the cycle (trajectories allocate when they are built).
+
+pub mod arm_pd;
+pub mod nlc;
+pub mod parameter;
+pub mod steering;
+pub mod trajectory;
+pub mod wheel_velocity;
+
+pub use arm_pd::{JointPd, JointPdConfig, JointPdOutput, JACO2_JOINTS};
+pub use nlc::{body_frame_error, KanayamaNlc, NlcConfig, NlcOutput};
+pub use parameter::InvalidParameter;
+pub use steering::{
+    select_steering_candidate, SteeringCommand, SteeringLoopConfig, SteeringOutput,
+    SteeringPositionLoop,
+};
+pub use trajectory::{
+    PlatformTrajectory, Reference, Trajectory, TrajectoryConfig, TrajectoryError,
+};
+pub use wheel_velocity::{WheelVelocityInterface, WheelVelocityOutput};
