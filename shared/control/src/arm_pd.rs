@@ -151,8 +151,8 @@ mod tests {
             1.019035 - 15.0 * 0.1,
             10.0 * 0.05,
         ];
-        for i in 0..6 {
-            assert!((out.torque[i] - expected[i]).abs() < 1e-12, "joint {i}");
+        for (i, (t, e)) in out.torque.iter().zip(&expected).enumerate() {
+            assert!((t - e).abs() < 1e-12, "joint {i}");
         }
         assert_eq!(out.saturated, [false; 6]);
     }

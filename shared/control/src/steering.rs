@@ -157,14 +157,14 @@ impl SteeringPositionLoop {
     ) -> SteeringOutput {
         let limit = self.model.limits.steering_angle;
         if !self.initialised {
-            for i in 0..N_WHEELS {
-                self.setpoint[i] = if measured[i].is_finite() {
-                    measured[i].clamp(-limit, limit)
+            for (s, m) in self.setpoint.iter_mut().zip(measured) {
+                *s = if m.is_finite() {
+                    m.clamp(-limit, limit)
                 } else {
                     0.0
                 };
-                self.direction[i] = 1.0;
             }
+            self.direction = [1.0; N_WHEELS];
             self.initialised = true;
         }
 

@@ -75,8 +75,13 @@ impl WheelVelocityInterface {
             return out;
         }
         out.gated = false;
-        for i in 0..N_WHEELS {
-            out.wheel_speed[i] = steering.direction[i] * out.scale * wheels[i].speed() / r;
+        for ((speed, w), d) in out
+            .wheel_speed
+            .iter_mut()
+            .zip(&wheels)
+            .zip(&steering.direction)
+        {
+            *speed = d * out.scale * w.speed() / r;
         }
         out.body_velocity = v_cmd.map(|v| v * out.scale);
         out

@@ -94,7 +94,14 @@ pub fn interpolate_window(
     ]
     .iter()
     .all(|&l| l >= n);
-    if n == 0 || !len_ok || !(dt > 0.0) || !dt.is_finite() || !t.is_finite() || !t0.is_finite() {
+    if n == 0
+        || !len_ok
+        || dt.is_nan()
+        || dt <= 0.0
+        || !dt.is_finite()
+        || !t.is_finite()
+        || !t0.is_finite()
+    {
         return None;
     }
     let pos = (t - t0) / dt;

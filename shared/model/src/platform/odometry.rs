@@ -62,7 +62,7 @@ impl WheelOdometry {
         let (min, max) = eig.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| {
             (lo.min(e), hi.max(e))
         });
-        if !(min > 1e-9 * max) {
+        if min.is_nan() || min <= 1e-9 * max {
             return Err(DegenerateGeometry);
         }
         let inverse = normal.try_inverse().ok_or(DegenerateGeometry)?;
@@ -131,8 +131,8 @@ mod tests {
         ] {
             let (phi, w) = wheel_set(&m, &v);
             let e = odo.estimate(&phi, &w);
-            for k in 0..3 {
-                assert!((e.velocity[k] - v[k]).abs() < 1e-12, "{v:?}: {e:?}");
+            for (a, b) in e.velocity.iter().zip(&v) {
+                assert!((a - b).abs() < 1e-12, "{v:?}: {e:?}");
             }
             assert!(e.residual < 1e-12, "{e:?}");
         }
@@ -147,8 +147,8 @@ mod tests {
         phi[1] -= PI;
         w[1] = -w[1];
         let e = odo.estimate(&phi, &w);
-        for k in 0..3 {
-            assert!((e.velocity[k] - v[k]).abs() < 1e-12);
+        for (a, b) in e.velocity.iter().zip(&v) {
+            assert!((a - b).abs() < 1e-12);
         }
         assert!(e.residual < 1e-12);
     }

@@ -239,8 +239,8 @@ mod tests {
                 panic!("{v:?} must be translating");
             };
             let back = body_velocity(&p);
-            for k in 0..3 {
-                assert!((back[k] - v[k]).abs() < 1e-14, "{v:?} -> {back:?}");
+            for (a, b) in back.iter().zip(&v) {
+                assert!((a - b).abs() < 1e-14, "{v:?} -> {back:?}");
             }
         }
         // β, κ, ν → v → β, κ, ν for ν > 0, β ∈ (−π, π].
