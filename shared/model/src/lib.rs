@@ -3,6 +3,9 @@
 //! (§2.2.4). Pinocchio-style: immutable models built once, preallocated data,
 //! algorithms as functions over both, no allocation in the cycle.
 
+pub mod arm;
 pub mod platform;
+pub mod task;
+pub mod wmm;
 
 pub use platform::{PlatformModel, N_WHEELS};

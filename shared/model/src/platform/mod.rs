@@ -1,6 +1,8 @@
 //! Platform model, §2.2.1.
 
+pub mod constraints;
 pub mod geometry;
+pub mod wrench;
 
 pub use geometry::{PlatformLimits, PlatformModel, N_WHEELS};
 pub mod odometry;
