@@ -1,1 +1,24 @@
 //! MCAP recording with JSON schemas, latency/jitter reports and PNG plots.
+//!
+//! - [`mcap_writer::McapRecorder`] writes zstd-chunked MCAP files of JSON
+//!   messages that survive a crash up to the last closed chunk;
+//! - [`mcap_reader`] reads them back, finished or truncated;
+//! - [`foxglove`] holds the Foxglove well-known schemas and encoders so
+//!   that the 3D panel of Foxglove/Lichtblick shows the rover;
+//! - [`report`] writes the latency/jitter report (Markdown + PNG histograms);
+//! - [`plots`] draws path and time-series PNGs;
+//! - [`metrics::tracking`] computes tracking RMSEs.
+//!
+//! No IPC here: processes hand their samples to these functions.
+
+mod font;
+pub mod foxglove;
+pub mod mcap_reader;
+pub mod mcap_writer;
+pub mod metrics;
+pub mod plots;
+pub mod report;
+
+pub use mcap_reader::{list_channels, read_recording, ChannelSummary, RecordedMessage, Recording};
+pub use mcap_writer::{ChannelId, McapRecorder, RecorderOptions};
+pub use metrics::tracking::TrackingMetrics;

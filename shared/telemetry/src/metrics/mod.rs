@@ -1,0 +1,3 @@
+//! Scenario metrics computed from recorded or simulated runs.
+
+pub mod tracking;

@@ -1,0 +1,675 @@
+//! Latency/jitter report: Markdown tables (µs) with budget checks, and PNG
+//! histograms of wake-up lateness, compute time and end-to-end latency.
+
+use crate::plots::{plot_log_histogram, HistogramBar, PlotError};
+use etna_contracts::samples::diag::{hist_bin_lower_ns, HIST_BINS};
+use etna_contracts::Diag;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Why a report could not be written.
+#[derive(Debug)]
+pub struct ReportError {
+    /// File concerned.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub reason: String,
+}
+
+impl std::fmt::Display for ReportError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.reason)
+    }
+}
+
+impl std::error::Error for ReportError {}
+
+impl From<PlotError> for ReportError {
+    fn from(e: PlotError) -> Self {
+        Self {
+            path: e.path,
+            reason: e.reason,
+        }
+    }
+}
+
+/// Results of a cyclictest run on the same machine, µs.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CyclictestResult {
+    /// Minimum latency.
+    pub min_us: f64,
+    /// Mean latency.
+    pub avg_us: f64,
+    /// Median latency.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Maximum latency.
+    pub max_us: f64,
+    /// Histogram as cyclictest prints it: (latency bucket in µs, count), 1 µs buckets.
+    pub histogram: Vec<(u64, u64)>,
+}
+
+/// Budgets the report checks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatencyBudgets {
+    /// HAL state stamp → command arrival, p99 upper bound, µs.
+    pub e2e_p99_us: f64,
+    /// Wake-up lateness p99 may be at most this multiple of cyclictest's p99.
+    pub lateness_p99_vs_cyclictest: f64,
+}
+
+impl Default for LatencyBudgets {
+    fn default() -> Self {
+        Self {
+            e2e_p99_us: 300.0,
+            lateness_p99_vs_cyclictest: 1.5,
+        }
+    }
+}
+
+/// Everything a report is made of.
+#[derive(Debug, Clone, Default)]
+pub struct ReportInput {
+    /// Heading of the report (scenario or run name).
+    pub title: String,
+    /// The last diagnostics sample of each process.
+    pub processes: Vec<Diag>,
+    /// cyclictest results, if it was run.
+    pub cyclictest: Option<CyclictestResult>,
+    /// Further results as key/value lines (tracking RMSE, recorder losses, ...).
+    pub extra: Vec<(String, String)>,
+}
+
+/// Files written by [`write_report`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportFiles {
+    /// `report.md`.
+    pub markdown: PathBuf,
+    /// Every PNG written, in the order the report lists them.
+    pub histograms: Vec<PathBuf>,
+}
+
+/// Outcome of one budget check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BudgetStatus {
+    /// Within budget.
+    Pass,
+    /// Over budget.
+    Fail,
+    /// Not checkable (no reference measurement, no samples).
+    NotApplicable,
+}
+
+impl BudgetStatus {
+    fn check(value: f64, limit: Option<f64>) -> Self {
+        match limit {
+            Some(limit) if value <= limit => Self::Pass,
+            Some(_) => Self::Fail,
+            None => Self::NotApplicable,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Self::Pass => "PASS",
+            Self::Fail => "FAIL",
+            Self::NotApplicable => "n/a",
+        }
+    }
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.1}", ns as f64 / 1000.0)
+}
+
+/// Process name usable in a file name.
+fn file_stem(process: &str) -> String {
+    let stem: String = process
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if stem.is_empty() {
+        "unnamed".into()
+    } else {
+        stem
+    }
+}
+
+fn sched_label(policy: u32) -> String {
+    match policy {
+        0 => "SCHED_OTHER".into(),
+        1 => "SCHED_FIFO".into(),
+        p => format!("policy {p}"),
+    }
+}
+
+/// Lateness limit per process: the multiple of cyclictest's p99, µs.
+fn lateness_limit_us(input: &ReportInput, budgets: &LatencyBudgets) -> Option<f64> {
+    input
+        .cyclictest
+        .as_ref()
+        .map(|c| c.p99_us * budgets.lateness_p99_vs_cyclictest)
+}
+
+/// Status of the lateness budget of one process.
+pub fn lateness_status(diag: &Diag, input: &ReportInput, budgets: &LatencyBudgets) -> BudgetStatus {
+    BudgetStatus::check(
+        diag.lateness_ns[1] as f64 / 1000.0,
+        lateness_limit_us(input, budgets),
+    )
+}
+
+/// Status of the end-to-end budget of one process (n/a without samples).
+pub fn e2e_status(diag: &Diag, budgets: &LatencyBudgets) -> BudgetStatus {
+    if diag.e2e_count == 0 {
+        return BudgetStatus::NotApplicable;
+    }
+    BudgetStatus::check(diag.e2e_ns[1] as f64 / 1000.0, Some(budgets.e2e_p99_us))
+}
+
+/// PNG file names of the report, in listing order: (file name, what it shows).
+fn histogram_files(input: &ReportInput) -> Vec<(String, String)> {
+    let mut files = Vec::new();
+    for d in &input.processes {
+        let name = d.process.as_str();
+        let stem = file_stem(name);
+        files.push((
+            format!("lateness_{stem}.png"),
+            format!("wake-up lateness, {name}"),
+        ));
+        files.push((
+            format!("compute_{stem}.png"),
+            format!("compute time, {name}"),
+        ));
+    }
+    let mut first_e2e = true;
+    for d in input.processes.iter().filter(|d| d.e2e_count > 0) {
+        let name = d.process.as_str();
+        let file = if first_e2e {
+            "e2e_hal.png".to_string()
+        } else {
+            format!("e2e_{}.png", file_stem(name))
+        };
+        first_e2e = false;
+        files.push((file, format!("HAL state → command latency, {name}")));
+    }
+    if input
+        .cyclictest
+        .as_ref()
+        .is_some_and(|c| !c.histogram.is_empty())
+    {
+        files.push(("cyclictest.png".into(), "cyclictest latency".into()));
+    }
+    files
+}
+
+/// The Markdown text of the report.
+pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String {
+    let mut md = String::new();
+    let title = if input.title.is_empty() {
+        "Latency and jitter report"
+    } else {
+        input.title.as_str()
+    };
+    let _ = writeln!(md, "# {title}\n");
+    let lateness_limit = lateness_limit_us(input, budgets);
+    let mut failures = 0usize;
+
+    let _ = writeln!(md, "## Processes\n");
+    let _ = writeln!(
+        md,
+        "| process | cycles | overruns | faults | policy | priority | cpu | mlocked |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---|---:|---:|---|");
+    for d in &input.processes {
+        let cpu = if d.cpu < 0 {
+            "none".to_string()
+        } else {
+            d.cpu.to_string()
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            d.process.as_str(),
+            d.cycles,
+            d.overruns,
+            d.faults,
+            sched_label(d.sched_policy),
+            d.priority,
+            cpu,
+            if d.mlocked == 1 { "yes" } else { "no" },
+        );
+    }
+
+    let _ = writeln!(md, "\n## Wake-up lateness [µs]\n");
+    let budget_text = match (lateness_limit, &input.cyclictest) {
+        (Some(limit), Some(c)) => format!(
+            "≤ {:.1} ({} × cyclictest p99 {:.1})",
+            limit, budgets.lateness_p99_vs_cyclictest, c.p99_us
+        ),
+        _ => "no cyclictest".into(),
+    };
+    let _ = writeln!(
+        md,
+        "| process | p50 | p99 | p99.9 | max | budget p99 | status |"
+    );
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---|---|");
+    for d in &input.processes {
+        let status = lateness_status(d, input, budgets);
+        failures += usize::from(status == BudgetStatus::Fail);
+        let l = d.lateness_ns;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            d.process.as_str(),
+            us(l[0]),
+            us(l[1]),
+            us(l[2]),
+            us(l[3]),
+            budget_text,
+            status.label(),
+        );
+    }
+
+    let _ = writeln!(md, "\n## Compute time [µs]\n");
+    let _ = writeln!(md, "| process | p50 | p99 | p99.9 | max | overruns |");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
+    for d in &input.processes {
+        let c = d.compute_ns;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} |",
+            d.process.as_str(),
+            us(c[0]),
+            us(c[1]),
+            us(c[2]),
+            us(c[3]),
+            d.overruns,
+        );
+    }
+
+    let e2e: Vec<&Diag> = input.processes.iter().filter(|d| d.e2e_count > 0).collect();
+    if !e2e.is_empty() {
+        let _ = writeln!(md, "\n## HAL state → commands, end to end [µs]\n");
+        let _ = writeln!(
+            md,
+            "| process | samples | p50 | p99 | p99.9 | max | budget p99 | status |"
+        );
+        let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---|---|");
+        for d in e2e {
+            let status = e2e_status(d, budgets);
+            failures += usize::from(status == BudgetStatus::Fail);
+            let e = d.e2e_ns;
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | ≤ {:.1} | {} |",
+                d.process.as_str(),
+                d.e2e_count,
+                us(e[0]),
+                us(e[1]),
+                us(e[2]),
+                us(e[3]),
+                budgets.e2e_p99_us,
+                status.label(),
+            );
+        }
+    }
+
+    if let Some(c) = &input.cyclictest {
+        let _ = writeln!(md, "\n## cyclictest [µs]\n");
+        let _ = writeln!(md, "| min | avg | p50 | p99 | p99.9 | max |");
+        let _ = writeln!(md, "|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(
+            md,
+            "| {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            c.min_us, c.avg_us, c.p50_us, c.p99_us, c.p999_us, c.max_us
+        );
+    }
+
+    if !input.extra.is_empty() {
+        let _ = writeln!(md, "\n## Results\n");
+        let _ = writeln!(md, "| quantity | value |");
+        let _ = writeln!(md, "|---|---|");
+        for (key, value) in &input.extra {
+            let _ = writeln!(md, "| {key} | {value} |");
+        }
+    }
+
+    let _ = writeln!(md, "\n## Budgets\n");
+    let _ = writeln!(
+        md,
+        "{}: {failures} budget(s) exceeded.",
+        if failures == 0 { "PASS" } else { "FAIL" }
+    );
+
+    let _ = writeln!(md, "\n## Histograms\n");
+    for (file, what) in histogram_files(input) {
+        let _ = writeln!(md, "![{what}]({file})\n");
+    }
+    md
+}
+
+/// Bars of a `Diag` histogram in µs; bin 0 (below the first edge) and the
+/// overflow bin are drawn one bin-width beyond the finite range.
+pub fn diag_histogram_bars(bins: &[u64; HIST_BINS]) -> Vec<HistogramBar> {
+    // The finite bins are geometric: bin 0 gets the edge one ratio below bin 1's.
+    let ratio = hist_bin_lower_ns(2) / hist_bin_lower_ns(1);
+    (0..HIST_BINS)
+        .map(|i| {
+            let lower = if i == 0 {
+                hist_bin_lower_ns(1) / ratio
+            } else {
+                hist_bin_lower_ns(i)
+            };
+            HistogramBar {
+                lower: lower / 1000.0,
+                upper: hist_bin_lower_ns(i + 1) / 1000.0,
+                count: bins[i],
+            }
+        })
+        .collect()
+}
+
+fn cyclictest_bars(histogram: &[(u64, u64)]) -> Vec<HistogramBar> {
+    histogram
+        .iter()
+        .map(|&(bucket_us, count)| HistogramBar {
+            // Bucket 0 (< 1 µs) is drawn as [0.5, 1) on the log axis.
+            lower: if bucket_us == 0 {
+                0.5
+            } else {
+                bucket_us as f64
+            },
+            upper: bucket_us as f64 + 1.0,
+            count,
+        })
+        .collect()
+}
+
+/// Writes `report.md` and the histogram PNGs into `dir` (created if missing).
+pub fn write_report(
+    dir: impl AsRef<Path>,
+    input: &ReportInput,
+    budgets: &LatencyBudgets,
+) -> Result<ReportFiles, ReportError> {
+    let dir = dir.as_ref();
+    std::fs::create_dir_all(dir).map_err(|e| ReportError {
+        path: dir.to_path_buf(),
+        reason: format!("cannot create directory: {e}"),
+    })?;
+    let mut histograms = Vec::new();
+    let mut files = histogram_files(input).into_iter();
+    for d in &input.processes {
+        let name = d.process.as_str();
+        for (bins, what, x_label) in [
+            (&d.lateness_hist, "Wake-up lateness", "lateness [µs] (log)"),
+            (&d.compute_hist, "Compute time", "compute time [µs] (log)"),
+        ] {
+            let (file, _) = files.next().expect("one file per process histogram");
+            let path = dir.join(file);
+            let title = format!("{what}: {name} ({} cycles)", d.cycles);
+            plot_log_histogram(&path, &diag_histogram_bars(bins), &title, x_label)?;
+            histograms.push(path);
+        }
+    }
+    for d in input.processes.iter().filter(|d| d.e2e_count > 0) {
+        let (file, _) = files.next().expect("one file per e2e histogram");
+        let path = dir.join(file);
+        let title = format!(
+            "HAL state → command: {} ({} samples)",
+            d.process.as_str(),
+            d.e2e_count
+        );
+        plot_log_histogram(
+            &path,
+            &diag_histogram_bars(&d.e2e_hist),
+            &title,
+            "end-to-end latency [µs] (log)",
+        )?;
+        histograms.push(path);
+    }
+    if let Some((file, _)) = files.next() {
+        let c = input
+            .cyclictest
+            .as_ref()
+            .expect("cyclictest.png is listed only with a cyclictest histogram");
+        let path = dir.join(file);
+        plot_log_histogram(
+            &path,
+            &cyclictest_bars(&c.histogram),
+            "cyclictest latency",
+            "latency [µs] (log)",
+        )?;
+        histograms.push(path);
+    }
+    let markdown = dir.join("report.md");
+    std::fs::write(&markdown, render_markdown(input, budgets)).map_err(|e| ReportError {
+        path: markdown.clone(),
+        reason: format!("cannot write: {e}"),
+    })?;
+    Ok(ReportFiles {
+        markdown,
+        histograms,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_contracts::samples::diag::hist_bin;
+    use etna_contracts::FixedName;
+
+    /// A diagnostics sample whose histograms hold `samples_ns`.
+    fn diag(name: &str, lateness: [u64; 4], compute: [u64; 4], e2e: Option<[u64; 4]>) -> Diag {
+        let mut d = Diag {
+            process: FixedName::new(name),
+            cycles: 60_000,
+            overruns: 2,
+            faults: 1,
+            sched_policy: 1,
+            priority: 80,
+            cpu: 1,
+            mlocked: 1,
+            lateness_ns: lateness,
+            compute_ns: compute,
+            ..Diag::default()
+        };
+        for (i, ns) in [3_000.0, 8_000.0, 12_000.0, 45_000.0, 250_000.0]
+            .iter()
+            .enumerate()
+        {
+            d.lateness_hist[hist_bin(*ns)] += 10u64.pow(4 - i as u32);
+            d.compute_hist[hist_bin(ns * 2.0)] += 10u64.pow(4 - i as u32);
+        }
+        if let Some(e2e) = e2e {
+            d.e2e_ns = e2e;
+            d.e2e_count = 59_990;
+            d.e2e_hist[hist_bin(150_000.0)] = 59_000;
+            d.e2e_hist[hist_bin(400_000.0)] = 990;
+        }
+        d
+    }
+
+    fn input() -> ReportInput {
+        ReportInput {
+            title: "lockstep figure-eight".into(),
+            processes: vec![
+                diag(
+                    "hal_sim",
+                    [4_000, 30_000, 60_000, 120_000],
+                    [12_000, 45_500, 80_000, 95_000],
+                    Some([150_000, 280_400, 390_000, 410_000]),
+                ),
+                diag(
+                    "lbmpc",
+                    [5_000, 40_000, 70_000, 90_000],
+                    [900_000, 2_500_000, 3_000_000, 3_100_000],
+                    None,
+                ),
+            ],
+            cyclictest: Some(CyclictestResult {
+                min_us: 1.0,
+                avg_us: 4.2,
+                p50_us: 4.0,
+                p99_us: 22.0,
+                p999_us: 40.0,
+                max_us: 75.0,
+                histogram: vec![(0, 3), (1, 50), (4, 9_000), (22, 90), (75, 1)],
+            }),
+            extra: vec![
+                ("tracking RMSE (translation)".into(), "0.031 m".into()),
+                ("recorder losses etna/hal/state".into(), "0".into()),
+            ],
+        }
+    }
+
+    #[test]
+    fn markdown_tables_are_in_microseconds_with_budget_checks() {
+        let md = render_markdown(&input(), &LatencyBudgets::default());
+        assert!(md.starts_with("# lockstep figure-eight\n"));
+        assert!(
+            md.contains("| hal_sim | 60000 | 2 | 1 | SCHED_FIFO | 80 | 1 | yes |"),
+            "{md}"
+        );
+        // Lateness limit 1.5 × 22 µs = 33 µs: 30 µs passes, 40 µs fails.
+        assert!(
+            md.contains("| hal_sim | 4.0 | 30.0 | 60.0 | 120.0 | ≤ 33.0 (1.5 × cyclictest p99 22.0) | PASS |"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| lbmpc | 5.0 | 40.0 | 70.0 | 90.0 | ≤ 33.0 (1.5 × cyclictest p99 22.0) | FAIL |"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("| lbmpc | 900.0 | 2500.0 | 3000.0 | 3100.0 | 2 |"),
+            "{md}"
+        );
+        // Only the HAL has end-to-end samples; 280.4 µs ≤ 300 µs.
+        assert!(
+            md.contains("| hal_sim | 59990 | 150.0 | 280.4 | 390.0 | 410.0 | ≤ 300.0 | PASS |"),
+            "{md}"
+        );
+        assert!(!md.contains("| lbmpc | 0 |"), "{md}");
+        assert!(
+            md.contains("| 1.0 | 4.2 | 4.0 | 22.0 | 40.0 | 75.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| tracking RMSE (translation) | 0.031 m |"),
+            "{md}"
+        );
+        assert!(md.contains("FAIL: 1 budget(s) exceeded."), "{md}");
+        for png in [
+            "lateness_hal_sim.png",
+            "compute_lbmpc.png",
+            "e2e_hal.png",
+            "cyclictest.png",
+        ] {
+            assert!(md.contains(&format!("]({png})")), "{png} not linked");
+        }
+    }
+
+    #[test]
+    fn e2e_budget_fails_above_300_us_and_lateness_is_na_without_cyclictest() {
+        let mut input = input();
+        input.processes[0].e2e_ns[1] = 305_000;
+        input.cyclictest = None;
+        let budgets = LatencyBudgets::default();
+        assert_eq!(
+            e2e_status(&input.processes[0], &budgets),
+            BudgetStatus::Fail
+        );
+        assert_eq!(
+            e2e_status(&input.processes[1], &budgets),
+            BudgetStatus::NotApplicable
+        );
+        assert_eq!(
+            lateness_status(&input.processes[1], &input, &budgets),
+            BudgetStatus::NotApplicable
+        );
+        let md = render_markdown(&input, &budgets);
+        assert!(
+            md.contains("| 305.0 | 390.0 | 410.0 | ≤ 300.0 | FAIL |"),
+            "{md}"
+        );
+        assert!(md.contains("| no cyclictest | n/a |"), "{md}");
+        assert!(!md.contains("cyclictest.png"));
+    }
+
+    #[test]
+    fn histogram_bars_follow_the_diag_bins() {
+        let mut bins = [0u64; HIST_BINS];
+        bins[0] = 1;
+        bins[HIST_BINS - 1] = 2;
+        let bars = diag_histogram_bars(&bins);
+        assert_eq!(bars.len(), HIST_BINS);
+        assert_eq!((bars[0].count, bars[HIST_BINS - 1].count), (1, 2));
+        assert_eq!(bars[1].lower, 1.0); // HIST_MIN_NS = 1 µs
+        for (i, w) in bars.windows(2).enumerate() {
+            assert_eq!(w[0].upper, w[1].lower);
+            assert!(w[0].lower < w[0].upper);
+            // The geometric middle of bar i (in ns) falls into Diag bin i.
+            if i > 0 {
+                let mid_ns = (w[0].lower * w[0].upper).sqrt() * 1000.0;
+                assert_eq!(hist_bin(mid_ns), i);
+            }
+        }
+    }
+
+    #[test]
+    fn write_report_produces_markdown_and_pngs() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("report");
+        let files = write_report(&out, &input(), &LatencyBudgets::default()).unwrap();
+        let md = std::fs::read_to_string(&files.markdown).unwrap();
+        assert_eq!(md, render_markdown(&input(), &LatencyBudgets::default()));
+        let names: Vec<String> = files
+            .histograms
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "lateness_hal_sim.png",
+                "compute_hal_sim.png",
+                "lateness_lbmpc.png",
+                "compute_lbmpc.png",
+                "e2e_hal.png",
+                "cyclictest.png"
+            ]
+        );
+        for png in &files.histograms {
+            let bytes = std::fs::read(png).unwrap();
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+            assert!(
+                bytes.len() > 10_000,
+                "{} is {} bytes",
+                png.display(),
+                bytes.len()
+            );
+        }
+        if let Ok(keep) = std::env::var("ETNA_KEEP_REPORT") {
+            for p in files.histograms.iter().chain([&files.markdown]) {
+                std::fs::copy(p, std::path::Path::new(&keep).join(p.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn file_stems_are_safe() {
+        assert_eq!(file_stem("hal sim/1"), "hal_sim_1");
+        assert_eq!(file_stem(""), "unnamed");
+    }
+}
