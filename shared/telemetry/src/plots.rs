@@ -206,13 +206,33 @@ pub struct HistogramBar {
     pub count: u64,
 }
 
+/// Tick label of a logarithmic axis: whole numbers from 1 up, two decimals below.
+fn log_tick(v: &f64) -> String {
+    if v.abs() >= 1.0 {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// A vertical line drawn over a histogram (e.g. a latency budget).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker<'a> {
+    /// Position on the x axis.
+    pub x: f64,
+    /// Legend text.
+    pub label: &'a str,
+}
+
 /// Plots a histogram on logarithmic x and y axes (latency tails span decades
-/// in both). Empty bars are skipped; the x range covers the non-empty bars.
+/// in both). Empty bars are skipped; the x range covers the non-empty bars
+/// and the marker.
 pub fn plot_log_histogram(
     path: impl AsRef<Path>,
     bars: &[HistogramBar],
     title: &str,
     x_label: &str,
+    marker: Option<Marker<'_>>,
 ) -> Result<(), PlotError> {
     let path = path.as_ref();
     let shown: Vec<HistogramBar> = bars
@@ -226,7 +246,13 @@ pub fn plot_log_histogram(
         shown.iter().map(|b| b.upper).reduce(f64::max),
         shown.iter().map(|b| b.count).max(),
     ) {
-        (Some(lo), Some(hi), Some(max)) => (lo / 1.5..hi * 1.5, max),
+        (Some(lo), Some(hi), Some(max)) => {
+            let (lo, hi) = match marker {
+                Some(m) if m.x > 0.0 => (lo.min(m.x), hi.max(m.x)),
+                _ => (lo, hi),
+            };
+            (lo / 1.5..hi * 1.5, max)
+        }
         // Nothing recorded: still draw titled, labelled axes.
         _ => (1.0..1000.0, 1),
     };
@@ -244,6 +270,8 @@ pub fn plot_log_histogram(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc("samples")
+        .x_label_formatter(&log_tick)
+        .y_label_formatter(&log_tick)
         .label_style((font::FAMILY, LABEL_SIZE))
         .draw()
         .map_err(|e| fail(path, e))?;
@@ -255,6 +283,20 @@ pub fn plot_log_histogram(
             )
         }))
         .map_err(|e| fail(path, e))?;
+    if let Some(m) = marker.filter(|m| m.x > 0.0) {
+        let color = PALETTE[1];
+        chart
+            .draw_series(LineSeries::new(
+                [(m.x, 0.5), (m.x, max_count as f64 * 2.0)],
+                color.stroke_width(2),
+            ))
+            .map_err(|e| fail(path, e))?
+            .label(m.label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        draw_legend(&mut chart, path)?;
+    }
     if shown.is_empty() {
         root.draw(&Text::new(
             "no samples",

@@ -1,7 +1,7 @@
 //! Latency/jitter report: Markdown tables (µs) with budget checks, and PNG
 //! histograms of wake-up lateness, compute time and end-to-end latency.
 
-use crate::plots::{plot_log_histogram, HistogramBar, PlotError};
+use crate::plots::{plot_log_histogram, HistogramBar, Marker, PlotError};
 use etna_contracts::samples::diag::{hist_bin_lower_ns, HIST_BINS};
 use etna_contracts::Diag;
 use std::fmt::Write as _;
@@ -408,19 +408,39 @@ pub fn write_report(
     })?;
     let mut histograms = Vec::new();
     let mut files = histogram_files(input).into_iter();
+    let lateness_limit = lateness_limit_us(input, budgets);
+    let lateness_label = format!(
+        "budget p99 ≤ {} × cyclictest p99",
+        budgets.lateness_p99_vs_cyclictest
+    );
+    let lateness_marker = lateness_limit.map(|x| Marker {
+        x,
+        label: &lateness_label,
+    });
     for d in &input.processes {
         let name = d.process.as_str();
-        for (bins, what, x_label) in [
-            (&d.lateness_hist, "Wake-up lateness", "lateness [µs] (log)"),
-            (&d.compute_hist, "Compute time", "compute time [µs] (log)"),
+        for (bins, what, x_label, marker) in [
+            (
+                &d.lateness_hist,
+                "Wake-up lateness",
+                "lateness [µs] (log)",
+                lateness_marker,
+            ),
+            (
+                &d.compute_hist,
+                "Compute time",
+                "compute time [µs] (log)",
+                None,
+            ),
         ] {
             let (file, _) = files.next().expect("one file per process histogram");
             let path = dir.join(file);
             let title = format!("{what}: {name} ({} cycles)", d.cycles);
-            plot_log_histogram(&path, &diag_histogram_bars(bins), &title, x_label)?;
+            plot_log_histogram(&path, &diag_histogram_bars(bins), &title, x_label, marker)?;
             histograms.push(path);
         }
     }
+    let e2e_label = format!("budget p99 ≤ {:.0} µs", budgets.e2e_p99_us);
     for d in input.processes.iter().filter(|d| d.e2e_count > 0) {
         let (file, _) = files.next().expect("one file per e2e histogram");
         let path = dir.join(file);
@@ -434,6 +454,10 @@ pub fn write_report(
             &diag_histogram_bars(&d.e2e_hist),
             &title,
             "end-to-end latency [µs] (log)",
+            Some(Marker {
+                x: budgets.e2e_p99_us,
+                label: &e2e_label,
+            }),
         )?;
         histograms.push(path);
     }
@@ -448,6 +472,7 @@ pub fn write_report(
             &cyclictest_bars(&c.histogram),
             "cyclictest latency",
             "latency [µs] (log)",
+            None,
         )?;
         histograms.push(path);
     }
