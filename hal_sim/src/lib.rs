@@ -4,7 +4,21 @@
 
 pub mod config;
 pub mod kinematic;
+pub mod node;
+pub mod physics;
 pub mod sensors;
 pub mod simulator;
 
 pub use simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
+
+/// Builds the simulation core the configuration selects.
+pub fn build_simulator(
+    platform: &etna_model::PlatformModel,
+    config: &config::SimConfig,
+) -> Result<Box<dyn RobotSimulator>, String> {
+    match config.kind {
+        config::SimulatorKind::Kinematic => Ok(Box::new(kinematic::KinematicSim::new(platform, config))),
+        #[allow(unreachable_patterns)]
+        other => Err(format!("simulator kind {other:?} is not available in this build")),
+    }
+}

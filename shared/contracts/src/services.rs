@@ -51,7 +51,7 @@ pub mod qos {
     /// Subscriber queue depth: the recorder must absorb bursts of ≥ 0.5 s at 1 kHz.
     pub const SUBSCRIBER_BUFFER: usize = 512;
     /// Subscribers per service (recorder, consumers, tests).
-    pub const MAX_SUBSCRIBERS: usize = 8;
+    pub const MAX_SUBSCRIBERS: usize = 16;
     /// Publishers per service (one producer; a second only while a replacement starts).
     pub const MAX_PUBLISHERS: usize = 2;
     /// Nodes per service.

@@ -10,9 +10,9 @@ pub struct CommonArgs {
     /// Clock of the graph: realtime or lockstep.
     #[arg(long, default_value = "realtime")]
     pub clock: ClockMode,
-    /// Node configuration (TOML); built-in defaults (thesis values) otherwise.
+    /// Scenario file configuring every node (the default figure-eight scenario otherwise).
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub scenario: Option<PathBuf>,
     /// CPU to pin to.
     #[arg(long)]
     pub cpu: Option<usize>,

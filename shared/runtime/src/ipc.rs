@@ -25,13 +25,41 @@ pub type Pub<T> = Publisher<ipc::Service, T, ()>;
 /// Subscriber of a sample type.
 pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
 
+/// Environment variable naming the iceoryx2 file prefix of a graph (default
+/// `iox2_`). Tests give each graph its own prefix so that graphs running at
+/// the same time on one machine never see each other's services.
+pub const PREFIX_ENV: &str = "ETNA_IPC_PREFIX";
+
+fn set_semantic<const N: usize, T: SemanticString<N>>(
+    field: &mut T,
+    value: &str,
+) -> Result<(), String> {
+    *field =
+        T::new(value.as_bytes()).map_err(|e| format!("invalid {PREFIX_ENV} `{value}`: {e:?}"))?;
+    Ok(())
+}
+
+/// The iceoryx2 configuration of this process: the global one with the
+/// prefix of [`PREFIX_ENV`] if set.
+pub fn ipc_config() -> Result<Config, String> {
+    let mut config = Config::global_config().clone();
+    if let Ok(prefix) = std::env::var(PREFIX_ENV) {
+        set_semantic(&mut config.global.prefix, &prefix)?;
+    }
+    Ok(config)
+}
+
 /// Creates the iceoryx2 node of a process (signal handling is ours, not iceoryx2's).
 pub fn create_node(process: &str) -> Result<IpcNode, String> {
     let name: NodeName = process
         .try_into()
         .map_err(|e| format!("invalid node name `{process}`: {e:?}"))?;
+    // iceoryx2 warns when no config file exists; defaults are what we want.
+    set_log_level_from_env_or(LogLevel::Error);
+    let config = ipc_config()?;
     NodeBuilder::new()
         .name(&name)
+        .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| format!("cannot create iceoryx2 node `{process}`: {e:?}"))
@@ -50,9 +78,15 @@ pub fn open_pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     String,
 > {
+    // Many-to-one services (every participant acknowledges) take more publishers.
+    let publishers = if name == etna_contracts::services::LOCKSTEP_ACK {
+        qos::MAX_EVENT_PORTS
+    } else {
+        qos::MAX_PUBLISHERS
+    };
     node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .max_publishers(qos::MAX_PUBLISHERS)
+        .max_publishers(publishers)
         .max_subscribers(qos::MAX_SUBSCRIBERS)
         .max_nodes(qos::MAX_NODES)
         .subscriber_max_buffer_size(qos::SUBSCRIBER_BUFFER)

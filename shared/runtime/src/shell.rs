@@ -552,3 +552,14 @@ fn run_hal_inner(
     c.maybe_publish_diag(node, opts.ticks, true);
     Ok(exit)
 }
+
+/// Maps a run's end to the process exit code (0 clean, 1 failed), printing why.
+pub fn exit_code(process: &str, exit: Exit) -> std::process::ExitCode {
+    match exit {
+        Exit::Clean => std::process::ExitCode::SUCCESS,
+        Exit::Failed(reason) => {
+            eprintln!("{process}: error: {reason}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

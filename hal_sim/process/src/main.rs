@@ -1,0 +1,56 @@
+//! hal_sim process: the simulated LRU behind the `etna/hal/*` contract, and
+//! the clock master of the graph (1 kHz on CLOCK_MONOTONIC, or lockstep).
+
+use clap::Parser;
+use etna_hal_sim::node::HalNode;
+use etna_runtime::{CommonArgs, HalOptions};
+use std::process::ExitCode;
+
+/// Command line of hal_sim.
+#[derive(Debug, Parser)]
+#[command(name = "hal_sim")]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Run for this many seconds (the scenario's duration otherwise).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Lockstep: participants that must announce themselves before tick 0.
+    #[arg(long, default_value_t = 0)]
+    participants: usize,
+    /// Lockstep: seconds to wait for the participants.
+    #[arg(long, default_value_t = 30.0)]
+    startup_timeout_s: f64,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let scenario = match etna_scenario::load_or_default(args.common.scenario.as_deref(), None) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("hal_sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let duration = args.duration.unwrap_or(scenario.run.duration_s);
+    if !(duration.is_finite() && duration > 0.0) {
+        eprintln!("hal_sim: --duration must be > 0, got {duration}");
+        return ExitCode::from(2);
+    }
+    let sim = match etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("hal_sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let ticks = (duration * 1000.0).round() as u64;
+    let mut node = HalNode::new(sim, &scenario.simulator, ticks);
+    let opts = HalOptions {
+        ticks,
+        participants: args.participants,
+        startup_timeout_s: args.startup_timeout_s,
+    };
+    let exit = etna_runtime::run_hal(&mut node, &args.common, &opts);
+    etna_runtime::exit_code("hal_sim", exit)
+}

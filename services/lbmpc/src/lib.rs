@@ -1,0 +1,130 @@
+//! Node of the OBC tracking controller. v1 runs the Kanayama NLC of
+//! Eq. (4.44) with the gains of §4.2.2 on the reference interpolated from
+//! the planner's newest window; the learning-based MPC (4.53)–(4.57) adds
+//! u_mpc later (Eq. 4.45). Stale feedback or no reference → zero command.
+
+use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
+use etna_control::nlc::KanayamaNlc;
+use etna_control::trajectory::{interpolate_window, WindowRef};
+use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_scenario::{PoseSource, Scenario};
+
+/// The tracking controller node.
+pub struct LbmpcNode {
+    nlc: KanayamaNlc,
+    pose_source: PoseSource,
+    period: u64,
+    timeout_ticks: u64,
+    stale: u64,
+    no_reference: u64,
+}
+
+impl LbmpcNode {
+    /// Builds the node from the scenario's `[controller]` section.
+    pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        Ok(Self {
+            nlc: KanayamaNlc::new(&s.controller.nlc).map_err(|e| e.to_string())?,
+            pose_source: s.controller.pose_source,
+            period: u64::from(1000 / s.controller.rate_hz),
+            timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            stale: 0,
+            no_reference: 0,
+        })
+    }
+
+    fn feedback(&self, tick: u64, bus: &Bus) -> Option<[f64; 3]> {
+        let fresh = |h: &etna_contracts::Header| {
+            h.is_valid() && tick.saturating_sub(h.tick) <= self.timeout_ticks
+        };
+        match self.pose_source {
+            PoseSource::GroundTruth => bus
+                .ground_truth
+                .filter(|g| fresh(&g.header))
+                .map(|g| [g.position[0], g.position[1], g.orientation_rpy[2]]),
+            PoseSource::Estimator => bus.pose.filter(|p| fresh(&p.header)).map(|p| p.pose),
+        }
+    }
+}
+
+impl Node for LbmpcNode {
+    fn name(&self) -> &'static str {
+        "lbmpc"
+    }
+    fn source(&self) -> SourceId {
+        SourceId::Lbmpc
+    }
+    fn side(&self) -> Side {
+        Side::Obc
+    }
+    fn inputs(&self) -> TopicSet {
+        TopicSet::of(&[Topic::trajectory, Topic::pose, Topic::ground_truth])
+    }
+    fn outputs(&self) -> TopicSet {
+        TopicSet::of(&[Topic::velocity_cmd, Topic::tracking])
+    }
+    fn period_ticks(&self) -> u64 {
+        self.period
+    }
+
+    fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        let t = ctx.tick as f64 / 1000.0;
+        let mut cmd = VelocityCmd::zeroed();
+        cmd.header.flags = flags::VALID;
+        let reference = bus.trajectory.and_then(|w| {
+            let n = w.n_points as usize;
+            interpolate_window(
+                w.t0,
+                w.dt,
+                n,
+                &WindowRef {
+                    x: &w.x[..n],
+                    y: &w.y[..n],
+                    theta: &w.theta[..n],
+                    v: &w.v[..n],
+                    omega: &w.omega[..n],
+                },
+                t,
+            )
+        });
+        let pose = self.feedback(ctx.tick, bus);
+        match (reference, pose) {
+            (Some(r), Some(p)) => {
+                let u = self.nlc.step(&p, &r);
+                cmd.velocity = [u.u[0], 0.0, u.u[1]];
+                let mut status = TrackingStatus::zeroed();
+                status.header.flags = flags::VALID;
+                status.reference = [r.x, r.y, r.theta];
+                status.error_body = u.error;
+                status.u_nlc = u.u;
+                status.u_cmd = u.u;
+                status.v_des = r.v;
+                status.omega_des = r.omega;
+                out.tracking = Some(status);
+            }
+            (None, _) => {
+                self.no_reference += 1;
+                cmd.header.flags |= flags::SAFE_STATE;
+            }
+            (_, None) => {
+                self.stale += 1;
+                cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
+            }
+        }
+        out.velocity_cmd = Some(cmd);
+    }
+
+    fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+        let mut cmd = VelocityCmd::zeroed();
+        cmd.header.flags = flags::VALID | flags::SAFE_STATE;
+        out.velocity_cmd = Some(cmd);
+    }
+
+    fn faults(&self) -> u64 {
+        self.stale
+    }
+
+    /// 0: cycles with stale pose feedback, 1: cycles without a reference.
+    fn counters(&self) -> [u64; 8] {
+        [self.stale, self.no_reference, 0, 0, 0, 0, 0, 0]
+    }
+}

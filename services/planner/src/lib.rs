@@ -1,0 +1,73 @@
+//! Node of the OBC planner: publishes a window of the reference trajectory
+//! (TRAJECTORY_POINTS samples from now) at its rate.
+
+use etna_contracts::{flags, Sample, SourceId, Trajectory as TrajectorySample, TRAJECTORY_POINTS};
+use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
+use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_scenario::Scenario;
+
+/// The planner node.
+pub struct PlannerNode {
+    trajectory: Trajectory,
+    period: u64,
+    dt: f64,
+    trajectory_id: u32,
+}
+
+impl PlannerNode {
+    /// Builds the node from the scenario's `[trajectory]` and `[planner]`.
+    pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        Ok(Self {
+            trajectory: s.trajectory.clone(),
+            period: u64::from(1000 / s.planner.rate_hz),
+            dt: s.planner.window_dt_s,
+            trajectory_id: 1,
+        })
+    }
+}
+
+impl Node for PlannerNode {
+    fn name(&self) -> &'static str {
+        "planner"
+    }
+    fn source(&self) -> SourceId {
+        SourceId::Planner
+    }
+    fn side(&self) -> Side {
+        Side::Obc
+    }
+    fn inputs(&self) -> TopicSet {
+        TopicSet::EMPTY
+    }
+    fn outputs(&self) -> TopicSet {
+        TopicSet::of(&[Topic::trajectory])
+    }
+    fn period_ticks(&self) -> u64 {
+        self.period
+    }
+
+    fn step(&mut self, ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+        let mut w = TrajectorySample::zeroed();
+        let t0 = ctx.tick as f64 / 1000.0;
+        let fill = fill_window(
+            &self.trajectory,
+            t0,
+            self.dt,
+            TRAJECTORY_POINTS,
+            &mut WindowMut {
+                x: &mut w.x,
+                y: &mut w.y,
+                theta: &mut w.theta,
+                v: &mut w.v,
+                omega: &mut w.omega,
+            },
+        );
+        w.header.flags = flags::VALID;
+        w.trajectory_id = self.trajectory_id;
+        w.n_points = fill.n_points as u32;
+        w.dt = self.dt;
+        w.t0 = t0;
+        w.finished = u32::from(fill.finished);
+        out.trajectory = Some(w);
+    }
+}

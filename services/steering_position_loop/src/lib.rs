@@ -1,0 +1,102 @@
+//! Node of the RTC steering position loop: the newest steering reference
+//! (β, κ, ν) or velocity command in, steering setpoints and the consistency
+//! status (Remark 1) out, every tick.
+
+use etna_contracts::{flags, Sample, SourceId, SteeringCmd, SteeringStatus};
+use etna_control::steering::{SteeringCommand, SteeringPositionLoop};
+use etna_model::platform::velocity_kinematics::SteeringParameters;
+use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_scenario::Scenario;
+
+/// Commands older than this many ticks are ignored (the wheels stop, the steering holds).
+pub const COMMAND_TIMEOUT_TICKS: u64 = 100;
+
+/// The steering loop node.
+pub struct SteeringNode {
+    core: SteeringPositionLoop,
+    stale_commands: u64,
+}
+
+impl SteeringNode {
+    /// Builds the node from the scenario's platform and `[steering]` section.
+    pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        let core =
+            SteeringPositionLoop::new(&s.platform, &s.steering).map_err(|e| e.to_string())?;
+        Ok(Self {
+            core,
+            stale_commands: 0,
+        })
+    }
+}
+
+fn fresh(tick: u64, h: &etna_contracts::Header) -> bool {
+    h.is_valid() && tick.saturating_sub(h.tick) <= COMMAND_TIMEOUT_TICKS
+}
+
+impl Node for SteeringNode {
+    fn name(&self) -> &'static str {
+        "steering_position_loop"
+    }
+    fn source(&self) -> SourceId {
+        SourceId::SteeringPositionLoop
+    }
+    fn side(&self) -> Side {
+        Side::Rtc
+    }
+    fn inputs(&self) -> TopicSet {
+        TopicSet::of(&[
+            Topic::platform_state,
+            Topic::velocity_cmd,
+            Topic::steering_ref,
+        ])
+    }
+    fn outputs(&self) -> TopicSet {
+        TopicSet::of(&[Topic::steering_cmd, Topic::steering_status])
+    }
+    fn period_ticks(&self) -> u64 {
+        1
+    }
+
+    fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        let Some(state) = bus.platform_state else {
+            return;
+        };
+        // A whole-body controller's steering reference wins over a velocity command.
+        let command = if let Some(r) = bus.steering_ref.filter(|r| fresh(ctx.tick, &r.header)) {
+            SteeringCommand::Parameters(SteeringParameters {
+                beta: r.beta,
+                kappa: r.kappa,
+                nu: r.nu,
+            })
+        } else if let Some(v) = bus.velocity_cmd.filter(|v| fresh(ctx.tick, &v.header)) {
+            SteeringCommand::BodyVelocity(v.velocity)
+        } else {
+            self.stale_commands += 1;
+            // Zero velocity: every wheel holds its setpoint.
+            SteeringCommand::BodyVelocity([0.0; 3])
+        };
+        let result = self.core.step(&command, &state.steering_angle);
+
+        let mut cmd = SteeringCmd::zeroed();
+        cmd.header.flags = flags::VALID;
+        cmd.angle = result.setpoint;
+        out.steering_cmd = Some(cmd);
+
+        let mut status = SteeringStatus::zeroed();
+        status.header.flags = flags::VALID | if result.holding { flags::HOLDING } else { 0 };
+        status.setpoint = result.setpoint;
+        status.direction = result.direction;
+        status.max_error = if result.max_error.is_finite() {
+            result.max_error
+        } else {
+            f64::MAX
+        };
+        status.consistent = u32::from(result.consistent);
+        status.holding = u32::from(result.holding);
+        out.steering_status = Some(status);
+    }
+
+    fn counters(&self) -> [u64; 8] {
+        [self.stale_commands, 0, 0, 0, 0, 0, 0, 0]
+    }
+}

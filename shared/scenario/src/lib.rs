@@ -1,0 +1,341 @@
+//! Scenario files. A scenario names the trajectory, controller, simulator
+//! settings, seed and duration of a run, and carries the configuration of
+//! every node (thesis values as defaults). The process graph hands the same
+//! file to every process (`--scenario FILE`) and the in-process runner reads
+//! it once, so both compose identical cores.
+
+use etna_config::ConfigError;
+use etna_control::arm_pd::JointPdConfig;
+use etna_control::nlc::NlcConfig;
+use etna_control::steering::SteeringLoopConfig;
+use etna_control::trajectory::{Trajectory, TrajectoryConfig};
+use etna_estimation::odometry_pose::OdometryPoseConfig;
+use etna_hal_sim::config::SimConfig;
+use etna_model::PlatformModel;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// `[scenario]`: what the run is.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Name (used for output folders).
+    pub name: String,
+    /// What the scenario reproduces (e.g. "Exp. 4.1, NLC on the figure-eight").
+    #[serde(default)]
+    pub description: String,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// Tracking metrics ignore the first `settle_s` seconds (thesis: 20 s, §4.2.2).
+    #[serde(default = "default_settle")]
+    pub settle_s: f64,
+    /// Platform description (TOML); the built-in LRU placeholder geometry otherwise.
+    #[serde(default)]
+    pub platform: Option<PathBuf>,
+}
+
+fn default_settle() -> f64 {
+    20.0
+}
+
+/// Where the tracking controller takes its pose feedback from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// The tracking system (as in the thesis' PEL experiments, §4.2.2).
+    #[default]
+    GroundTruth,
+    /// The on-board estimator (`etna/obc/pose`).
+    Estimator,
+}
+
+/// Which tracking controller runs in `lbmpc`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerKind {
+    /// Kanayama nonlinear controller alone, Eq. (4.44).
+    #[default]
+    Nlc,
+}
+
+/// `[controller]`: the OBC tracking controller.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// Controller kind.
+    pub kind: ControllerKind,
+    /// Pose feedback.
+    pub pose_source: PoseSource,
+    /// Controller rate, Hz (divides 1000).
+    pub rate_hz: u32,
+    /// Gains of the NLC (§4.2.2 defaults).
+    pub nlc: NlcConfig,
+    /// Feedback older than this is stale (zero command, fault counted), s.
+    pub pose_timeout_s: f64,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::Nlc,
+            pose_source: PoseSource::GroundTruth,
+            rate_hz: 50,
+            nlc: NlcConfig::default(),
+            pose_timeout_s: 0.2,
+        }
+    }
+}
+
+/// `[wheels]`: the wheel interface.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelSection {
+    /// A velocity command older than this stops the wheels, s.
+    pub command_timeout_s: f64,
+}
+
+impl Default for WheelSection {
+    fn default() -> Self {
+        Self {
+            command_timeout_s: 0.1,
+        }
+    }
+}
+
+/// `[planner]`: how the trajectory is published.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSection {
+    /// Publication rate, Hz (divides 1000).
+    pub rate_hz: u32,
+    /// Spacing of the window points, s.
+    pub window_dt_s: f64,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        Self {
+            rate_hz: 10,
+            window_dt_s: 0.02,
+        }
+    }
+}
+
+/// `[estimator]`: the pose estimator.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorSection {
+    /// Publication rate of the pose, Hz (divides 1000).
+    pub rate_hz: u32,
+    /// Use the IMU yaw rate when one is fresh.
+    pub use_gyro: bool,
+    /// Noise model of the odometry integration.
+    pub odometry: OdometryPoseConfig,
+}
+
+impl Default for EstimatorSection {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100,
+            use_gyro: true,
+            odometry: OdometryPoseConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    scenario: RunSection,
+    trajectory: TrajectoryConfig,
+    #[serde(default)]
+    controller: ControllerSection,
+    #[serde(default)]
+    planner: PlannerSection,
+    #[serde(default)]
+    steering: SteeringLoopConfig,
+    #[serde(default)]
+    wheels: WheelSection,
+    #[serde(default)]
+    arm: JointPdConfig,
+    #[serde(default)]
+    estimator: EstimatorSection,
+    #[serde(default)]
+    simulator: SimConfig,
+}
+
+/// A loaded, validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// `[scenario]`.
+    pub run: RunSection,
+    /// The platform model.
+    pub platform: PlatformModel,
+    /// `[trajectory]` as written.
+    pub trajectory_config: TrajectoryConfig,
+    /// The trajectory, built.
+    pub trajectory: Trajectory,
+    /// `[controller]`.
+    pub controller: ControllerSection,
+    /// `[planner]`.
+    pub planner: PlannerSection,
+    /// `[steering]`.
+    pub steering: SteeringLoopConfig,
+    /// `[wheels]`.
+    pub wheels: WheelSection,
+    /// `[arm]`.
+    pub arm: JointPdConfig,
+    /// `[estimator]`.
+    pub estimator: EstimatorSection,
+    /// `[simulator]`.
+    pub simulator: SimConfig,
+}
+
+fn rate_divides(file: &Path, text: &str, key: &str, hz: u32) -> Result<(), ConfigError> {
+    if hz == 0 || 1000 % hz != 0 {
+        return Err(ConfigError::at_key(
+            file,
+            text,
+            key,
+            format!("`{key}` = {hz} must divide 1000 Hz"),
+        ));
+    }
+    Ok(())
+}
+
+impl Scenario {
+    /// Loads and validates a scenario. Relative paths inside it are relative
+    /// to the scenario file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new(path, format!("cannot read scenario: {e}")))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses a scenario (`file` names it in errors and anchors relative paths).
+    pub fn parse(file: &Path, text: &str) -> Result<Self, ConfigError> {
+        let raw: ScenarioFile = etna_config::parse_toml(file, text)?;
+        let base = file.parent().unwrap_or(Path::new("."));
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            }
+        };
+
+        if !(raw.scenario.duration_s.is_finite() && raw.scenario.duration_s > 0.0) {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "duration_s",
+                "`duration_s` must be > 0",
+            ));
+        }
+        if !(raw.scenario.settle_s.is_finite() && raw.scenario.settle_s >= 0.0) {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "settle_s",
+                "`settle_s` must be ≥ 0",
+            ));
+        }
+        rate_divides(file, text, "rate_hz", raw.controller.rate_hz)?;
+        rate_divides(file, text, "rate_hz", raw.planner.rate_hz)?;
+        rate_divides(file, text, "rate_hz", raw.estimator.rate_hz)?;
+        if !(raw.planner.window_dt_s > 0.0) {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "window_dt_s",
+                "`window_dt_s` must be > 0",
+            ));
+        }
+        let platform = match &raw.scenario.platform {
+            Some(p) => PlatformModel::from_file(&resolve(p))?,
+            None => PlatformModel::lru(),
+        };
+        raw.controller
+            .nlc
+            .validate()
+            .map_err(|e| e.into_config_error(file, text))?;
+        raw.steering
+            .validate()
+            .map_err(|e| e.into_config_error(file, text))?;
+        raw.arm
+            .validate()
+            .map_err(|e| e.into_config_error(file, text))?;
+        raw.estimator
+            .odometry
+            .validate()
+            .map_err(|(key, reason)| ConfigError::at_key(file, text, key, reason))?;
+        raw.simulator.validate(file, text)?;
+
+        let mut trajectory_config = raw.trajectory.clone();
+        if let TrajectoryConfig::Csv { path, .. } = &mut trajectory_config {
+            *path = resolve(path);
+        }
+        let trajectory = trajectory_config.build(file).map_err(|e| ConfigError {
+            file: e.file.clone(),
+            line: e.line,
+            column: None,
+            reason: e.reason.clone(),
+        })?;
+        Ok(Self {
+            file: file.to_path_buf(),
+            run: raw.scenario,
+            platform,
+            trajectory_config,
+            trajectory,
+            controller: raw.controller,
+            planner: raw.planner,
+            steering: raw.steering,
+            wheels: raw.wheels,
+            arm: raw.arm,
+            estimator: raw.estimator,
+            simulator: raw.simulator,
+        })
+    }
+
+    /// Replaces the trajectory by the CSV file `path` (the `--trajectory` option).
+    pub fn with_trajectory_file(mut self, path: &Path) -> Result<Self, ConfigError> {
+        let config = TrajectoryConfig::Csv {
+            path: path.to_path_buf(),
+            max_speed: etna_control::trajectory::CsvLimits::default().max_speed,
+            max_yaw_rate: etna_control::trajectory::CsvLimits::default().max_yaw_rate,
+        };
+        self.trajectory = config.build(path).map_err(|e| ConfigError {
+            file: e.file.clone(),
+            line: e.line,
+            column: None,
+            reason: e.reason.clone(),
+        })?;
+        self.trajectory_config = config;
+        Ok(self)
+    }
+
+    /// Number of HAL ticks of the run.
+    pub fn ticks(&self) -> u64 {
+        (self.run.duration_s * 1000.0).round() as u64
+    }
+}
+
+/// Text of the default scenario (`deploy/scenarios/figure_eight.toml`).
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../deploy/scenarios/figure_eight.toml");
+
+/// Loads `path`, or the built-in default scenario, and applies a trajectory override.
+pub fn load_or_default(
+    path: Option<&Path>,
+    trajectory: Option<&Path>,
+) -> Result<Scenario, ConfigError> {
+    let scenario = match path {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::parse(Path::new("<built-in figure_eight.toml>"), DEFAULT_SCENARIO)?,
+    };
+    match trajectory {
+        Some(t) => scenario.with_trajectory_file(t),
+        None => Ok(scenario),
+    }
+}
