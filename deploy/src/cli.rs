@@ -1,0 +1,235 @@
+//! The `etna-deploy` command line.
+
+use crate::graph::{self, ClockName, Graph, LoadOptions};
+use crate::progress::ProgressMode;
+use crate::supervisor::{self, command_line, CyclictestMode, NoHooks, RunOptions, StopSignal};
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Starts, watches and stops an etna process graph.
+#[derive(Debug, Parser)]
+#[command(name = "etna-deploy", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a process graph until the HAL ends its duration (or Ctrl-C).
+    Run(RunArgs),
+    /// Run a scenario in one process (all cores composed, simulated time).
+    Sim {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Validate a graph file and print its start order.
+    Check {
+        /// Graph file (TOML).
+        graph: PathBuf,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Graph file (TOML).
+    graph: PathBuf,
+    /// Run duration in seconds (overrides `[graph] duration_s`).
+    #[arg(long, value_parser = positive_seconds)]
+    duration: Option<f64>,
+    /// Clock (overrides `[graph] clock`).
+    #[arg(long, value_enum)]
+    clock: Option<ClockArg>,
+    /// Output directory (overrides `[graph] out_dir`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Trajectory file forwarded to the `planner` process as `--trajectory FILE`.
+    #[arg(long, value_parser = existing_file)]
+    trajectory: Option<PathBuf>,
+    /// Validate and print the start order with every command line; start nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Do not run cyclictest beside the graph.
+    #[arg(long)]
+    no_cyclictest: bool,
+    /// SCHED_FIFO priority for cyclictest (default: highest RTC priority, or 80).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    cyclictest_priority: Option<u8>,
+    /// Progress display.
+    #[arg(long, value_enum, default_value = "auto")]
+    progress: ProgressArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ClockArg {
+    Realtime,
+    Lockstep,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ProgressArg {
+    Auto,
+    Lines,
+    Off,
+}
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("must be a positive number of seconds, got {v}")),
+        Err(e) => Err(format!("not a number: {e}")),
+    }
+}
+
+fn existing_file(s: &str) -> Result<PathBuf, String> {
+    let p = PathBuf::from(s);
+    if p.is_file() {
+        Ok(p)
+    } else {
+        Err(format!("`{s}` is not an existing file"))
+    }
+}
+
+/// Entry point of the binary.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => run(args),
+        Command::Sim { scenario, out } => match crate::sim::run(&scenario, &out) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("etna-deploy sim: {}: {e}", scenario.display());
+                ExitCode::FAILURE
+            }
+        },
+        Command::Check { graph } => match load(&graph) {
+            Ok(g) => {
+                print_plan(&g, None, false);
+                ExitCode::SUCCESS
+            }
+            Err(code) => code,
+        },
+    }
+}
+
+fn load(path: &Path) -> Result<Graph, ExitCode> {
+    let options = LoadOptions::for_this_machine().map_err(|e| {
+        eprintln!("etna-deploy: cannot inspect this machine: {e}");
+        ExitCode::FAILURE
+    })?;
+    graph::load(path, &options).map_err(|e| {
+        eprintln!("{e}");
+        eprintln!(
+            "etna-deploy: {}: graph refused ({} problems)",
+            path.display(),
+            e.errors.len()
+        );
+        ExitCode::FAILURE
+    })
+}
+
+fn run(args: RunArgs) -> ExitCode {
+    let mut graph = match load(&args.graph) {
+        Ok(g) => g,
+        Err(code) => return code,
+    };
+    if let Some(d) = args.duration {
+        graph.duration_s = d;
+    }
+    if let Some(c) = args.clock {
+        graph.clock = match c {
+            ClockArg::Realtime => ClockName::Realtime,
+            ClockArg::Lockstep => ClockName::Lockstep,
+        };
+    }
+    if let Some(out) = args.out {
+        graph.out_dir = out;
+    }
+    if args.trajectory.is_some() && graph.process("planner").is_none() {
+        eprintln!(
+            "etna-deploy: --trajectory given but {} has no process named `planner`",
+            args.graph.display()
+        );
+        return ExitCode::FAILURE;
+    }
+    if args.dry_run {
+        print_plan(&graph, args.trajectory.as_deref(), true);
+        return ExitCode::SUCCESS;
+    }
+
+    let stop = StopSignal::new();
+    if let Err(e) = stop.install_handlers() {
+        eprintln!("etna-deploy: cannot install signal handlers: {e}");
+        return ExitCode::FAILURE;
+    }
+    let options = RunOptions {
+        trajectory: args.trajectory,
+        stop,
+        cyclictest: if args.no_cyclictest {
+            CyclictestMode::Off
+        } else {
+            CyclictestMode::IfInstalled {
+                priority: args.cyclictest_priority,
+                histogram_max_us: 1000,
+            }
+        },
+        progress: match args.progress {
+            ProgressArg::Auto => ProgressMode::Auto,
+            ProgressArg::Lines => ProgressMode::Lines,
+            ProgressArg::Off => ProgressMode::Off,
+        },
+        ..RunOptions::default()
+    };
+    println!(
+        "[etna-deploy] graph {} ({}): clock {}, duration {} s, output {}",
+        graph.name,
+        graph.source.display(),
+        graph.clock.as_str(),
+        graph.duration_s,
+        graph.out_dir.display()
+    );
+    let outcome = supervisor::run(&graph, &options, &mut NoHooks);
+    println!("{outcome}");
+    ExitCode::from(outcome.exit_code().clamp(0, 255) as u8)
+}
+
+fn print_plan(graph: &Graph, trajectory: Option<&Path>, with_commands: bool) {
+    println!(
+        "graph {} ({}): clock {}, duration {} s, output {}, {} processes",
+        graph.name,
+        graph.source.display(),
+        graph.clock.as_str(),
+        graph.duration_s,
+        graph.out_dir.display(),
+        graph.processes.len()
+    );
+    println!("start order:");
+    for (i, p) in graph.processes.iter().enumerate() {
+        let after = if p.depends_on.is_empty() {
+            String::new()
+        } else {
+            format!(", after {}", p.depends_on.join(", "))
+        };
+        let ready = p.readiness.as_ref().map_or(String::new(), |r| {
+            format!(
+                ", ready when `{}` exists (timeout {:.1} s)",
+                r.service,
+                r.timeout.as_secs_f64()
+            )
+        });
+        println!(
+            "  {:>2}. {} [{}]{after}{ready}",
+            i + 1,
+            p.name,
+            p.side.as_str()
+        );
+        if with_commands {
+            let args = command_line(graph, p, trajectory);
+            println!("      {} {}", p.binary.display(), args.join(" "));
+        }
+    }
+}

@@ -1,0 +1,176 @@
+//! The process graph: which processes run, how they are started, in which
+//! order, and when each counts as ready. Loaded from a TOML graph file and
+//! fully validated before anything starts; every refusal names the file, the
+//! line and the reason.
+
+mod schema;
+mod topology;
+mod validate;
+
+pub use schema::{ClockName, Side};
+
+use etna_config::ConfigError;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// A validated process graph. `processes` is in start order (dependencies first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Graph {
+    /// The graph file it was loaded from.
+    pub source: PathBuf,
+    /// `[graph] name`.
+    pub name: String,
+    /// `[graph] clock` (a CLI `--clock` overrides it).
+    pub clock: ClockName,
+    /// `[graph] duration_s`: how long the HAL runs (simulated seconds in lockstep).
+    pub duration_s: f64,
+    /// `[graph] out_dir`, default `out/<name>`; logs go to `<out_dir>/logs/`.
+    pub out_dir: PathBuf,
+    /// `[graph] wall_timeout_s`, if given.
+    pub wall_timeout_s: Option<f64>,
+    /// Every `[[process]]`, in start order.
+    pub processes: Vec<ProcessSpec>,
+}
+
+/// One process of the graph, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessSpec {
+    /// Unique name; also the log file name `<out_dir>/logs/<name>.log`.
+    pub name: String,
+    /// Resolved executable path.
+    pub binary: PathBuf,
+    /// Arguments as written (placeholders not yet substituted, see
+    /// [`crate::supervisor::command_line`]).
+    pub args: Vec<String>,
+    /// RTC, OBC, HAL or tool.
+    pub side: Side,
+    /// CPU the child pins itself to (`--cpu N`).
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority the child requests (`--priority P`), 1–99.
+    pub priority: Option<u8>,
+    /// Names of the processes that must be ready before this one starts.
+    pub depends_on: Vec<String>,
+    /// When the process counts as ready; `None`: as soon as it is started.
+    pub readiness: Option<Readiness>,
+    /// What to do when it dies unexpectedly.
+    pub restart: RestartPolicy,
+    /// Time between SIGTERM and SIGKILL when stopping.
+    pub stop_timeout: Duration,
+}
+
+/// Readiness probe: the process is ready once `service` exists in iceoryx2.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Readiness {
+    /// An iceoryx2 service name, e.g. `etna/diag/recorder`.
+    pub service: String,
+    /// How long to wait for it before the start is abandoned.
+    pub timeout: Duration,
+}
+
+/// `restart = "never" | "on-failure"` with `max_restarts` (default 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RestartPolicy {
+    /// An unexpected exit stops the graph.
+    Never,
+    /// A non-zero exit or a death by signal restarts the process, at most
+    /// `max_restarts` times; after that the graph stops.
+    OnFailure {
+        /// Restarts allowed over the whole run.
+        max_restarts: u32,
+    },
+}
+
+/// Restarts allowed by `restart = "on-failure"` when `max_restarts` is omitted.
+pub const DEFAULT_MAX_RESTARTS: u32 = 3;
+/// `stop_timeout_s` when omitted.
+pub const DEFAULT_STOP_TIMEOUT_S: f64 = 2.0;
+/// `readiness.timeout_s` when omitted.
+pub const DEFAULT_READINESS_TIMEOUT_S: f64 = 10.0;
+
+impl Graph {
+    /// The process with side `hal`, whose exit with status 0 ends the run.
+    pub fn hal(&self) -> Option<&ProcessSpec> {
+        self.processes.iter().find(|p| p.side == Side::Hal)
+    }
+
+    /// Wall-time bound of a whole run once every process is started:
+    /// `wall_timeout_s` if given, else `duration_s + 30 s` on the realtime
+    /// clock and `20 · duration_s + 30 s` in lockstep (simulated time may run
+    /// slower than wall time on a loaded machine).
+    pub fn wall_timeout(&self) -> Duration {
+        let s = self.wall_timeout_s.unwrap_or(match self.clock {
+            ClockName::Realtime => self.duration_s + 30.0,
+            ClockName::Lockstep => 20.0 * self.duration_s + 30.0,
+        });
+        Duration::from_secs_f64(s)
+    }
+
+    /// The process called `name`.
+    pub fn process(&self, name: &str) -> Option<&ProcessSpec> {
+        self.processes.iter().find(|p| p.name == name)
+    }
+}
+
+/// Machine facts the validation depends on.
+#[derive(Debug, Clone)]
+pub struct LoadOptions {
+    /// Where bare binary names are looked up (next to `etna-deploy`).
+    pub bin_dir: PathBuf,
+    /// Number of CPUs; `cpu` must be below it.
+    pub cpu_count: usize,
+}
+
+impl LoadOptions {
+    /// Binaries next to the running executable, CPUs available to this process.
+    pub fn for_this_machine() -> std::io::Result<Self> {
+        let exe = std::env::current_exe()?;
+        let bin_dir = exe
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        let cpu_count = std::thread::available_parallelism()?.get();
+        Ok(Self { bin_dir, cpu_count })
+    }
+}
+
+/// Every problem found in a graph file (all of them, not just the first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphError {
+    /// One entry per problem, each with file, line and reason.
+    pub errors: Vec<ConfigError>,
+}
+
+impl fmt::Display for GraphError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, e) in self.errors.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{e}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for GraphError {}
+
+impl From<ConfigError> for GraphError {
+    fn from(e: ConfigError) -> Self {
+        Self { errors: vec![e] }
+    }
+}
+
+/// Reads, parses and validates the graph file at `path`.
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Graph, GraphError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ConfigError::new(path, format!("cannot read graph file: {e}")))?;
+    parse(path, &text, options)
+}
+
+/// Parses and validates graph `text` (named `path` in errors; relative
+/// binary paths are resolved against `path`'s directory).
+pub fn parse(path: &Path, text: &str, options: &LoadOptions) -> Result<Graph, GraphError> {
+    let file: schema::GraphFile = etna_config::parse_toml(path, text)?;
+    validate::validate(path, text, file, options)
+}

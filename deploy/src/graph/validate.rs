@@ -1,0 +1,358 @@
+//! Semantic checks of a parsed graph file. Each refusal is placed at the line
+//! of the offending value, found through its TOML span.
+
+use super::schema::{GraphFile, ProcessEntry, RestartName, Side};
+use super::topology::start_order;
+use super::{
+    Graph, GraphError, LoadOptions, ProcessSpec, Readiness, RestartPolicy, DEFAULT_MAX_RESTARTS,
+    DEFAULT_READINESS_TIMEOUT_S, DEFAULT_STOP_TIMEOUT_S,
+};
+use etna_config::ConfigError;
+use std::collections::HashMap;
+use std::ops::Range;
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use toml::Spanned;
+
+/// Collects errors, each at the position of a span in the graph text.
+struct Errors<'a> {
+    file: &'a Path,
+    text: &'a str,
+    list: Vec<ConfigError>,
+}
+
+impl Errors<'_> {
+    fn at(&mut self, span: Range<usize>, reason: impl Into<String>) {
+        let (line, column) = line_column(self.text, span.start);
+        self.list.push(ConfigError {
+            file: self.file.to_path_buf(),
+            line: Some(line),
+            column: Some(column),
+            reason: reason.into(),
+        });
+    }
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+fn is_safe_name(name: &str) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+        && !name.starts_with('.')
+}
+
+/// A positive, finite number of seconds, else an error at its line.
+fn positive_seconds(errors: &mut Errors, value: &Spanned<f64>, key: &str) -> Option<f64> {
+    let v = *value.get_ref();
+    if v.is_finite() && v > 0.0 {
+        Some(v)
+    } else {
+        errors.at(
+            value.span(),
+            format!("`{key}` must be a positive number of seconds, got {v}"),
+        );
+        None
+    }
+}
+
+/// Where a `binary` value points: a bare name lives next to `etna-deploy`,
+/// anything with a `/` is a path (relative to the graph file's directory).
+fn resolve_binary(binary: &str, graph_file: &Path, bin_dir: &Path) -> PathBuf {
+    if binary.contains('/') {
+        let p = PathBuf::from(binary);
+        if p.is_absolute() {
+            p
+        } else {
+            graph_file
+                .parent()
+                .map_or_else(|| p.clone(), |dir| dir.join(&p))
+        }
+    } else {
+        bin_dir.join(binary)
+    }
+}
+
+fn check_executable(path: &Path) -> Result<(), String> {
+    match std::fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(format!("binary `{}` does not exist", path.display()))
+        }
+        Err(e) => Err(format!(
+            "binary `{}` cannot be inspected: {e}",
+            path.display()
+        )),
+        Ok(m) if !m.is_file() => Err(format!("binary `{}` is not a file", path.display())),
+        Ok(m) if m.permissions().mode() & 0o111 == 0 => Err(format!(
+            "binary `{}` is not executable (mode {:o})",
+            path.display(),
+            m.permissions().mode() & 0o777
+        )),
+        Ok(_) => Ok(()),
+    }
+}
+
+pub(super) fn validate(
+    path: &Path,
+    text: &str,
+    file: GraphFile,
+    options: &LoadOptions,
+) -> Result<Graph, GraphError> {
+    let mut errors = Errors {
+        file: path,
+        text,
+        list: Vec::new(),
+    };
+    let g = &file.graph;
+
+    let name = g.name.get_ref().clone();
+    if !is_safe_name(&name) {
+        errors.at(
+            g.name.span(),
+            format!("graph `name` = {name:?} must be non-empty and use only letters, digits, `_`, `-`, `.`"),
+        );
+    }
+    let duration_s = positive_seconds(&mut errors, &g.duration_s, "duration_s").unwrap_or(1.0);
+    let wall_timeout_s = g
+        .wall_timeout_s
+        .as_ref()
+        .and_then(|w| positive_seconds(&mut errors, w, "wall_timeout_s"));
+
+    if file.processes.is_empty() {
+        errors.list.push(ConfigError::new(
+            path,
+            "the graph has no [[process]] entries",
+        ));
+    }
+
+    let mut first_line_of: HashMap<&str, usize> = HashMap::new();
+    let mut hal_seen: Option<usize> = None;
+    let mut specs: Vec<ProcessSpec> = Vec::with_capacity(file.processes.len());
+    for entry in &file.processes {
+        let pname = entry.name.get_ref().as_str();
+        let (line, _) = line_column(text, entry.name.span().start);
+        if !is_safe_name(pname) {
+            errors.at(
+                entry.name.span(),
+                format!("process `name` = {pname:?} must be non-empty and use only letters, digits, `_`, `-`, `.` (it names the log file)"),
+            );
+        }
+        if let Some(first) = first_line_of.get(pname) {
+            errors.at(
+                entry.name.span(),
+                format!("duplicate process name `{pname}` (first defined on line {first})"),
+            );
+        } else {
+            first_line_of.insert(pname, line);
+        }
+        if *entry.side.get_ref() == Side::Hal {
+            if let Some(first) = hal_seen {
+                errors.at(
+                    entry.side.span(),
+                    format!("process `{pname}`: a second process with side = \"hal\" (the first is on line {first}); exactly one process ends the run"),
+                );
+            } else {
+                hal_seen = Some(line);
+            }
+        }
+        specs.push(validate_process(&mut errors, entry, path, options));
+    }
+
+    // Dependencies: names must exist; the relation must be acyclic.
+    let index_of: HashMap<&str, usize> = file
+        .processes
+        .iter()
+        .enumerate()
+        .rev() // the first definition wins for duplicates
+        .map(|(i, p)| (p.name.get_ref().as_str(), i))
+        .collect();
+    let mut depends_on: Vec<Vec<usize>> = vec![Vec::new(); file.processes.len()];
+    for (i, entry) in file.processes.iter().enumerate() {
+        for dep in &entry.depends_on {
+            match index_of.get(dep.get_ref().as_str()) {
+                Some(&d) => depends_on[i].push(d),
+                None => errors.at(
+                    dep.span(),
+                    format!(
+                        "process `{}` depends on `{}`, which is not a process of this graph",
+                        entry.name.get_ref(),
+                        dep.get_ref()
+                    ),
+                ),
+            }
+        }
+    }
+    let order = match start_order(&depends_on) {
+        Ok(order) => order,
+        Err(cycle) if !cycle.is_empty() => {
+            let mut names: Vec<&str> = cycle
+                .iter()
+                .map(|&i| file.processes[i].name.get_ref().as_str())
+                .collect();
+            names.push(names[0]);
+            let first = &file.processes[cycle[0]];
+            let second = cycle.get(1).copied().unwrap_or(cycle[0]);
+            let second_name = file.processes[second].name.get_ref();
+            let span = first
+                .depends_on
+                .iter()
+                .find(|d| d.get_ref() == second_name)
+                .map_or_else(|| first.name.span(), |d| d.span());
+            errors.at(
+                span,
+                format!(
+                    "dependency cycle: {} (each depends on the next)",
+                    names.join(" -> ")
+                ),
+            );
+            Vec::new()
+        }
+        Err(_) => Vec::new(),
+    };
+
+    if !errors.list.is_empty() {
+        return Err(GraphError {
+            errors: errors.list,
+        });
+    }
+    let mut slots: Vec<Option<ProcessSpec>> = specs.into_iter().map(Some).collect();
+    let processes = order.iter().filter_map(|&i| slots[i].take()).collect();
+    Ok(Graph {
+        source: path.to_path_buf(),
+        out_dir: g
+            .out_dir
+            .as_ref()
+            .map_or_else(|| Path::new("out").join(&name), PathBuf::from),
+        name,
+        clock: g.clock,
+        duration_s,
+        wall_timeout_s,
+        processes,
+    })
+}
+
+fn validate_process(
+    errors: &mut Errors,
+    entry: &ProcessEntry,
+    path: &Path,
+    options: &LoadOptions,
+) -> ProcessSpec {
+    let pname = entry.name.get_ref();
+
+    let binary = resolve_binary(entry.binary.get_ref(), path, &options.bin_dir);
+    if let Err(reason) = check_executable(&binary) {
+        errors.at(entry.binary.span(), format!("process `{pname}`: {reason}"));
+    }
+
+    let cpu = entry.cpu.as_ref().and_then(|c| {
+        let v = *c.get_ref();
+        if v < 0 || v as u64 >= options.cpu_count as u64 {
+            errors.at(
+                c.span(),
+                format!(
+                    "process `{pname}`: cpu = {v}, but this machine has {} CPUs (valid: 0..={})",
+                    options.cpu_count,
+                    options.cpu_count.saturating_sub(1)
+                ),
+            );
+            None
+        } else {
+            Some(v as usize)
+        }
+    });
+
+    let priority = entry.priority.as_ref().and_then(|p| {
+        let v = *p.get_ref();
+        if (1..=99).contains(&v) {
+            Some(v as u8)
+        } else {
+            errors.at(
+                p.span(),
+                format!("process `{pname}`: priority = {v} is out of range (SCHED_FIFO priorities are 1..=99)"),
+            );
+            None
+        }
+    });
+
+    let readiness = entry.readiness.as_ref().map(|r| {
+        let service = r.service.get_ref().clone();
+        if let Err(e) = iceoryx2::prelude::ServiceName::new(&service) {
+            errors.at(
+                r.service.span(),
+                format!("process `{pname}`: readiness service {service:?} is not a valid iceoryx2 service name ({e})"),
+            );
+        }
+        let timeout_s = r.timeout_s.as_ref().map_or(Some(DEFAULT_READINESS_TIMEOUT_S), |t| {
+            positive_seconds(errors, t, "readiness.timeout_s")
+        });
+        Readiness {
+            service,
+            timeout: Duration::from_secs_f64(timeout_s.unwrap_or(DEFAULT_READINESS_TIMEOUT_S)),
+        }
+    });
+
+    let restart_name = entry
+        .restart
+        .as_ref()
+        .map_or(RestartName::Never, |r| *r.get_ref());
+    let restart = match (restart_name, &entry.max_restarts) {
+        (RestartName::Never, None) => RestartPolicy::Never,
+        (RestartName::Never, Some(m)) => {
+            errors.at(
+                m.span(),
+                format!("process `{pname}`: `max_restarts` needs restart = \"on-failure\""),
+            );
+            RestartPolicy::Never
+        }
+        (RestartName::OnFailure, None) => RestartPolicy::OnFailure {
+            max_restarts: DEFAULT_MAX_RESTARTS,
+        },
+        (RestartName::OnFailure, Some(m)) => {
+            let v = *m.get_ref();
+            if (0..=i64::from(u16::MAX)).contains(&v) {
+                RestartPolicy::OnFailure {
+                    max_restarts: v as u32,
+                }
+            } else {
+                errors.at(
+                    m.span(),
+                    format!("process `{pname}`: max_restarts = {v} must be between 0 and 65535"),
+                );
+                RestartPolicy::Never
+            }
+        }
+    };
+
+    let stop_timeout_s = entry
+        .stop_timeout_s
+        .as_ref()
+        .map_or(Some(DEFAULT_STOP_TIMEOUT_S), |t| {
+            positive_seconds(errors, t, "stop_timeout_s")
+        })
+        .unwrap_or(DEFAULT_STOP_TIMEOUT_S);
+
+    ProcessSpec {
+        name: pname.clone(),
+        binary,
+        args: entry.args.clone(),
+        side: *entry.side.get_ref(),
+        cpu,
+        priority,
+        depends_on: entry
+            .depends_on
+            .iter()
+            .map(|d| d.get_ref().clone())
+            .collect(),
+        readiness,
+        restart,
+        stop_timeout: Duration::from_secs_f64(stop_timeout_s),
+    }
+}

@@ -1,0 +1,18 @@
+//! etna-deploy: starts, watches and stops the etna process graph, measures
+//! the machine floor with cyclictest beside it, and runs scenarios in one
+//! process (`sim`).
+//!
+//! - [`graph`]: the graph file (schema, validation with file:line, start order);
+//! - [`supervisor`]: the run itself ([`supervisor::run`] → [`supervisor::RunOutcome`]);
+//! - [`cyclictest`]: the machine floor ([`cyclictest::MachineFloor`]);
+//! - [`iceoryx`]: dead-node cleanup and service probes;
+//! - [`cli`]: the command line.
+
+pub mod cli;
+pub mod cyclictest;
+pub mod graph;
+pub mod iceoryx;
+pub mod progress;
+pub mod results;
+pub mod sim;
+pub mod supervisor;

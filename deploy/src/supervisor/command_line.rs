@@ -1,0 +1,58 @@
+//! The argument list each process is started with: its `args` from the
+//! graph (with placeholders substituted) followed by the options etna-deploy
+//! owns.
+
+use crate::graph::{Graph, ProcessSpec, Side};
+use std::path::Path;
+
+/// Arguments for `spec`:
+///
+/// 1. `args` as written, with `{name}`, `{graph}`, `{out_dir}`, `{clock}`,
+///    `{duration_s}`, `{participant}` (0-based index among the RTC and OBC
+///    processes in start order; empty for others) and `{participants}`
+///    (their count) substituted;
+/// 2. `--clock CLOCK` for every process except tools;
+/// 3. `--duration S` for the HAL;
+/// 4. `--cpu N` and `--priority P` when the graph sets them (the child's
+///    runtime applies them best effort);
+/// 5. `--trajectory FILE` for the process named `planner`, when given.
+pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>) -> Vec<String> {
+    let participants: Vec<&str> = graph
+        .processes
+        .iter()
+        .filter(|p| matches!(p.side, Side::Rtc | Side::Obc))
+        .map(|p| p.name.as_str())
+        .collect();
+    let participant = participants
+        .iter()
+        .position(|&n| n == spec.name)
+        .map_or(String::new(), |i| i.to_string());
+    let out_dir = graph.out_dir.display().to_string();
+    let duration = graph.duration_s.to_string();
+    let substitute = |arg: &str| {
+        arg.replace("{name}", &spec.name)
+            .replace("{graph}", &graph.name)
+            .replace("{out_dir}", &out_dir)
+            .replace("{clock}", graph.clock.as_str())
+            .replace("{duration_s}", &duration)
+            .replace("{participants}", &participants.len().to_string())
+            .replace("{participant}", &participant)
+    };
+    let mut args: Vec<String> = spec.args.iter().map(|a| substitute(a)).collect();
+    if spec.side != Side::Tool {
+        args.extend(["--clock".to_string(), graph.clock.as_str().to_string()]);
+    }
+    if spec.side == Side::Hal {
+        args.extend(["--duration".to_string(), duration.clone()]);
+    }
+    if let Some(cpu) = spec.cpu {
+        args.extend(["--cpu".to_string(), cpu.to_string()]);
+    }
+    if let Some(priority) = spec.priority {
+        args.extend(["--priority".to_string(), priority.to_string()]);
+    }
+    if let (Some(t), "planner") = (trajectory, spec.name.as_str()) {
+        args.extend(["--trajectory".to_string(), t.display().to_string()]);
+    }
+    args
+}

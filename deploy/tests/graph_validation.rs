@@ -1,0 +1,305 @@
+//! Graph files are refused before anything starts, each problem with
+//! file:line and reason.
+
+use etna_deploy::graph::{self, ClockName, GraphError, LoadOptions, RestartPolicy, Side};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+struct Fixture {
+    dir: tempfile::TempDir,
+}
+
+impl Fixture {
+    fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let f = Self { dir };
+        f.executable("svc");
+        f
+    }
+
+    fn executable(&self, name: &str) -> PathBuf {
+        let p = self.dir.path().join(name);
+        std::fs::write(&p, "#!/bin/sh\n").unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+        p
+    }
+
+    fn options(&self) -> LoadOptions {
+        LoadOptions {
+            bin_dir: self.dir.path().to_path_buf(),
+            cpu_count: 2,
+        }
+    }
+
+    fn load(&self, text: &str) -> Result<graph::Graph, GraphError> {
+        let path = self.dir.path().join("graph.toml");
+        std::fs::write(&path, text).unwrap();
+        graph::load(&path, &self.options())
+    }
+
+    fn refuse(&self, text: &str) -> String {
+        match self.load(text) {
+            Ok(g) => panic!("graph accepted: {g:?}"),
+            Err(e) => e.to_string(),
+        }
+    }
+}
+
+const HEADER: &str = "[graph]\nname = \"t\"\nclock = \"realtime\"\nduration_s = 1.0\n";
+
+/// Asserts one error line names graph.toml, `line` and contains `reason`.
+fn assert_error(errors: &str, line: usize, reason: &str) {
+    let prefix = format!("graph.toml:{line}:");
+    assert!(
+        errors
+            .lines()
+            .any(|l| l.contains(&prefix) && l.contains(reason)),
+        "expected an error at line {line} containing {reason:?}, got:\n{errors}"
+    );
+}
+
+#[test]
+fn valid_graph_starts_dependencies_first_with_defaults() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}\
+[[process]]
+name = \"planner\"
+binary = \"svc\"
+side = \"obc\"
+depends_on = [\"hal\"]
+restart = \"on-failure\"
+
+[[process]]
+name = \"hal\"
+binary = \"svc\"
+args = [\"--rate\", \"1000\"]
+side = \"hal\"
+cpu = 1
+priority = 80
+readiness = {{ service = \"etna/diag/hal\", timeout_s = 3.0 }}
+stop_timeout_s = 0.5
+"
+    );
+    let g = f.load(&text).unwrap();
+    assert_eq!(g.clock, ClockName::Realtime);
+    assert_eq!(g.out_dir, Path::new("out/t"));
+    let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["hal", "planner"]);
+    let hal = g.hal().unwrap();
+    assert_eq!(hal.side, Side::Hal);
+    assert_eq!(hal.binary, f.dir.path().join("svc"));
+    assert_eq!((hal.cpu, hal.priority), (Some(1), Some(80)));
+    assert_eq!(hal.args, ["--rate", "1000"]);
+    assert_eq!(hal.stop_timeout, Duration::from_millis(500));
+    let r = hal.readiness.as_ref().unwrap();
+    assert_eq!(
+        (r.service.as_str(), r.timeout),
+        ("etna/diag/hal", Duration::from_secs(3))
+    );
+    let planner = g.process("planner").unwrap();
+    assert_eq!(
+        planner.restart,
+        RestartPolicy::OnFailure { max_restarts: 3 }
+    );
+    assert_eq!(planner.stop_timeout, Duration::from_secs(2));
+    assert_eq!(planner.readiness, None);
+}
+
+#[test]
+fn unknown_key_is_refused_at_its_line() {
+    let f = Fixture::new();
+    let text =
+        format!("{HEADER}[[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"rtc\"\nprio = 3\n");
+    assert_error(&f.refuse(&text), 9, "unknown field `prio`");
+}
+
+#[test]
+fn duplicate_process_name_is_refused_at_the_second_definition() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"rtc\"\n\
+         [[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"obc\"\n"
+    );
+    assert_error(
+        &f.refuse(&text),
+        10,
+        "duplicate process name `a` (first defined on line 6)",
+    );
+}
+
+#[test]
+fn dependency_on_a_missing_process_is_refused() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"rtc\"\n\
+         depends_on = [\n  \"ghost\",\n]\n"
+    );
+    assert_error(
+        &f.refuse(&text),
+        10,
+        "process `a` depends on `ghost`, which is not a process of this graph",
+    );
+}
+
+#[test]
+fn dependency_cycle_is_named() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}\
+[[process]]
+name = \"hal\"
+binary = \"svc\"
+side = \"hal\"
+
+[[process]]
+name = \"a\"
+binary = \"svc\"
+side = \"rtc\"
+depends_on = [\"hal\", \"b\"]
+
+[[process]]
+name = \"b\"
+binary = \"svc\"
+side = \"rtc\"
+depends_on = [\"c\"]
+
+[[process]]
+name = \"c\"
+binary = \"svc\"
+side = \"obc\"
+depends_on = [\"a\"]
+"
+    );
+    assert_error(&f.refuse(&text), 14, "dependency cycle: a -> b -> c -> a");
+}
+
+#[test]
+fn missing_and_non_executable_binaries_are_refused() {
+    let f = Fixture::new();
+    let plain = f.dir.path().join("data.txt");
+    std::fs::write(&plain, "x").unwrap();
+    std::fs::set_permissions(&plain, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"a\"\nbinary = \"no_such_service\"\nside = \"rtc\"\n\
+         [[process]]\nname = \"b\"\nbinary = \"{}\"\nside = \"obc\"\n",
+        plain.display()
+    );
+    let errors = f.refuse(&text);
+    assert_error(&errors, 7, "does not exist");
+    assert_error(&errors, 7, "no_such_service");
+    assert_error(&errors, 11, "is not executable (mode 644)");
+}
+
+#[test]
+fn relative_binary_path_is_resolved_against_the_graph_directory() {
+    let f = Fixture::new();
+    std::fs::create_dir(f.dir.path().join("bin")).unwrap();
+    let exe = f.executable("bin/tool");
+    let text =
+        format!("{HEADER}[[process]]\nname = \"a\"\nbinary = \"bin/tool\"\nside = \"tool\"\n");
+    let g = f.load(&text).unwrap();
+    assert_eq!(g.processes[0].binary, exe);
+}
+
+#[test]
+fn priority_outside_sched_fifo_range_is_refused() {
+    let f = Fixture::new();
+    for (value, line) in [(0, 9), (100, 9), (-5, 9)] {
+        let text = format!(
+            "{HEADER}[[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"rtc\"\npriority = {value}\n"
+        );
+        assert_error(
+            &f.refuse(&text),
+            line,
+            &format!("priority = {value} is out of range (SCHED_FIFO priorities are 1..=99)"),
+        );
+    }
+}
+
+#[test]
+fn cpu_beyond_the_machine_is_refused() {
+    let f = Fixture::new();
+    let text =
+        format!("{HEADER}[[process]]\nname = \"a\"\nbinary = \"svc\"\nside = \"rtc\"\ncpu = 2\n");
+    assert_error(
+        &f.refuse(&text),
+        9,
+        "cpu = 2, but this machine has 2 CPUs (valid: 0..=1)",
+    );
+}
+
+#[test]
+fn every_problem_is_reported_at_once() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"a\"\nbinary = \"nope\"\nside = \"rtc\"\npriority = 200\n\
+         depends_on = [\"x\"]\nstop_timeout_s = 0.0\n"
+    );
+    let err = f.load(&text).unwrap_err();
+    assert_eq!(err.errors.len(), 4, "{err}");
+    let text = err.to_string();
+    assert_error(&text, 7, "does not exist");
+    assert_error(&text, 9, "out of range");
+    assert_error(&text, 10, "depends on `x`");
+    assert_error(
+        &text,
+        11,
+        "`stop_timeout_s` must be a positive number of seconds",
+    );
+}
+
+#[test]
+fn second_hal_and_bad_readiness_are_refused() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"h1\"\nbinary = \"svc\"\nside = \"hal\"\n\
+         [[process]]\nname = \"h2\"\nbinary = \"svc\"\nside = \"hal\"\n\
+         readiness = {{ service = \"etna/x\", timeout_s = -1.0 }}\n\
+         max_restarts = 2\n"
+    );
+    let errors = f.refuse(&text);
+    assert_error(
+        &errors,
+        12,
+        "a second process with side = \"hal\" (the first is on line 6)",
+    );
+    assert_error(
+        &errors,
+        13,
+        "`readiness.timeout_s` must be a positive number",
+    );
+    assert_error(&errors, 14, "`max_restarts` needs restart = \"on-failure\"");
+}
+
+#[test]
+fn shipped_sim_graph_is_valid_and_starts_the_recorder_then_the_hal() {
+    let f = Fixture::new();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("graphs/sim.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    for line in text.lines() {
+        if let Some(v) = line.strip_prefix("binary = ") {
+            f.executable(v.trim_matches('"'));
+        }
+    }
+    let g = graph::parse(&path, &text, &f.options()).unwrap();
+    let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names.len(), 8);
+    assert_eq!(&names[..2], ["recorder", "hal_sim"]);
+    for p in &g.processes {
+        for d in &p.depends_on {
+            let pos = |n: &str| names.iter().position(|&x| x == n).unwrap();
+            assert!(
+                pos(d) < pos(&p.name),
+                "{} starts before its dependency {d}",
+                p.name
+            );
+        }
+        assert_eq!(
+            p.readiness.as_ref().map(|r| r.service.clone()),
+            Some(format!("etna/diag/{}", p.name))
+        );
+    }
+    assert_eq!(g.hal().unwrap().name, "hal_sim");
+}
