@@ -285,12 +285,12 @@ impl PhysicsParams {
             }
         }
         for w in &self.external_wrench {
-            if !(w.start.is_finite()
+            let valid = w.start.is_finite()
                 && w.start >= 0.0
                 && w.duration.is_finite()
-                && w.duration > 0.0)
-                || !w.wrench.iter().all(|v| v.is_finite())
-            {
+                && w.duration > 0.0
+                && w.wrench.iter().all(|v| v.is_finite());
+            if !valid {
                 return Err(ConfigError::at_key(
                     file,
                     text,

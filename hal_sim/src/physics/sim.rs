@@ -393,7 +393,7 @@ impl PhysicsSim {
 
 impl RobotSimulator for PhysicsSim {
     fn step(&mut self, command: &ActuatorCommand, dt: f64) {
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return;
         }
         let mut cmd = *command;

@@ -138,11 +138,13 @@ pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
     let mut ramps = Vec::with_capacity(raw.ramp.len());
     for (i, r) in raw.ramp.iter().enumerate() {
         let length = r.length.unwrap_or(f64::INFINITY);
-        if !(r.slope_deg.is_finite() && r.slope_deg.abs() < 60.0)
-            || !(r.transition.is_finite() && r.transition > 0.0)
-            || !(length > 0.0)
-            || !r.start.iter().all(|v| v.is_finite())
-        {
+        let valid = r.slope_deg.is_finite()
+            && r.slope_deg.abs() < 60.0
+            && r.transition.is_finite()
+            && r.transition > 0.0
+            && length > 0.0
+            && r.start.iter().all(|v| v.is_finite());
+        if !valid {
             return Err(ConfigError::at_key(
                 file,
                 text,
