@@ -2,7 +2,7 @@
 
 use crate::graph::{self, ClockName, Graph, LoadOptions};
 use crate::progress::ProgressMode;
-use crate::supervisor::{self, command_line, CyclictestMode, NoHooks, RunOptions, StopSignal};
+use crate::supervisor::{self, command_line, CyclictestMode, RunOptions, StopSignal};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,6 +26,12 @@ enum Command {
         /// Output directory.
         #[arg(long)]
         out: PathBuf,
+        /// Override of the scenario's duration, s.
+        #[arg(long, value_parser = positive_seconds)]
+        duration: Option<f64>,
+        /// Replace the scenario's trajectory by this CSV file.
+        #[arg(long, value_parser = existing_file)]
+        trajectory: Option<PathBuf>,
     },
     /// Validate a graph file and print its start order.
     Check {
@@ -99,13 +105,29 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Run(args) => run(args),
-        Command::Sim { scenario, out } => match crate::sim::run(&scenario, &out) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("etna-deploy sim: {}: {e}", scenario.display());
-                ExitCode::FAILURE
+        Command::Sim {
+            scenario,
+            out,
+            duration,
+            trajectory,
+        } => {
+            let opts = crate::sim::SimOptions {
+                scenario: scenario.clone(),
+                out_dir: out.clone(),
+                duration_s: duration,
+                trajectory,
+            };
+            match crate::sim::run_scenario(&opts) {
+                Ok(r) => {
+                    crate::sim::print_results(&r, &out);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("etna-deploy sim: {}: {e}", scenario.display());
+                    ExitCode::from(2)
+                }
             }
-        },
+        }
         Command::Check { graph } => match load(&graph) {
             Ok(g) => {
                 print_plan(&g, None, false);
@@ -128,7 +150,7 @@ fn load(path: &Path) -> Result<Graph, ExitCode> {
             path.display(),
             e.errors.len()
         );
-        ExitCode::FAILURE
+        ExitCode::from(2)
     })
 }
 
@@ -156,8 +178,22 @@ fn run(args: RunArgs) -> ExitCode {
         );
         return ExitCode::FAILURE;
     }
+    // The scenario (and a trajectory override) is validated before anything starts.
+    let trajectory = args
+        .trajectory
+        .as_ref()
+        .map(|t| std::fs::canonicalize(t).unwrap_or_else(|_| t.clone()));
+    let scenario =
+        match etna_scenario::load_or_default(graph.scenario.as_deref(), trajectory.as_deref()) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{e}");
+                eprintln!("etna-deploy: refused before starting anything");
+                return ExitCode::from(2);
+            }
+        };
     if args.dry_run {
-        print_plan(&graph, args.trajectory.as_deref(), true);
+        print_plan(&graph, trajectory.as_deref(), true);
         return ExitCode::SUCCESS;
     }
 
@@ -167,7 +203,7 @@ fn run(args: RunArgs) -> ExitCode {
         return ExitCode::FAILURE;
     }
     let options = RunOptions {
-        trajectory: args.trajectory,
+        trajectory: trajectory.clone(),
         stop,
         cyclictest: if args.no_cyclictest {
             CyclictestMode::Off
@@ -192,8 +228,40 @@ fn run(args: RunArgs) -> ExitCode {
         graph.duration_s,
         graph.out_dir.display()
     );
-    let outcome = supervisor::run(&graph, &options, &mut NoHooks);
+    let mut watch = crate::diag_watch::DiagWatch::new(&graph);
+    let outcome = supervisor::run(&graph, &options, &mut watch);
+    watch.poll();
+    let diags = watch.summaries();
+    watch.close();
     println!("{outcome}");
+    let title = format!(
+        "etna graph `{}`: {} clock, {} s",
+        graph.name,
+        graph.clock.as_str(),
+        graph.duration_s
+    );
+    match crate::run_report::write_run_results(
+        &graph.out_dir,
+        &title,
+        &scenario,
+        diags,
+        &outcome.cyclictest,
+    ) {
+        Ok(Some(r)) => {
+            crate::sim::print_results(&r, &graph.out_dir);
+            println!("report: {}", graph.out_dir.join("report.md").display());
+        }
+        Ok(None) => println!(
+            "no recording: report without tracking metrics in {}",
+            graph.out_dir.display()
+        ),
+        Err(e) => {
+            eprintln!("etna-deploy: writing the results failed: {e}");
+            if outcome.success() {
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     ExitCode::from(outcome.exit_code().clamp(0, 255) as u8)
 }
 

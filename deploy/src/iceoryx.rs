@@ -57,7 +57,7 @@ fn info_of(details: &Option<iceoryx2::node::NodeDetails>) -> NodeInfo {
 /// and lists live nodes owned by a process for which `of_interest(pid)` holds.
 pub fn remove_dead_nodes(of_interest: impl Fn(i32) -> bool) -> Result<NodeSweep, String> {
     let mut sweep = NodeSweep::default();
-    Node::<ipc::Service>::list(Config::global_config(), |state| {
+    Node::<ipc::Service>::list(&graph_config(), |state| {
         match state {
             NodeState::Dead(view) => {
                 let info = info_of(view.details());
@@ -92,7 +92,7 @@ pub fn service_exists(name: &str) -> Result<bool, String> {
     let service_name =
         ServiceName::new(name).map_err(|e| format!("invalid service name {name:?}: {e:?}"))?;
     for pattern in PATTERNS {
-        match ipc::Service::does_exist(&service_name, Config::global_config(), pattern) {
+        match ipc::Service::does_exist(&service_name, &graph_config(), pattern) {
             Ok(true) => return Ok(true),
             Ok(false) => {}
             Err(e) => return Err(format!("cannot probe service {name:?}: {e:?}")),
@@ -104,7 +104,7 @@ pub fn service_exists(name: &str) -> Result<bool, String> {
 /// Names of the existing services that start with `prefix`, sorted.
 pub fn services_with_prefix(prefix: &str) -> Result<Vec<String>, String> {
     let mut names = Vec::new();
-    ipc::Service::list(Config::global_config(), |details| {
+    ipc::Service::list(&graph_config(), |details| {
         let name = details.static_details.name().as_str();
         if name.starts_with(prefix) {
             names.push(name.to_string());
@@ -152,4 +152,13 @@ mod tests {
         assert!(sweep.alive_of_interest.iter().any(|n| n.pid == me));
         drop(node);
     }
+}
+
+/// The iceoryx2 configuration of the graph: the global one with the file
+/// prefix of `ETNA_IPC_PREFIX`, exactly as the graph's processes use it.
+fn graph_config() -> Config {
+    etna_runtime::ipc::ipc_config().unwrap_or_else(|e| {
+        eprintln!("etna-deploy: {e}; using iceoryx2's default prefix");
+        Config::global_config().clone()
+    })
 }

@@ -10,9 +10,11 @@
 
 pub mod cli;
 pub mod cyclictest;
+pub mod diag_watch;
 pub mod graph;
 pub mod iceoryx;
 pub mod progress;
 pub mod results;
+pub mod run_report;
 pub mod sim;
 pub mod supervisor;

@@ -17,8 +17,13 @@ pub fn build_simulator(
     config: &config::SimConfig,
 ) -> Result<Box<dyn RobotSimulator>, String> {
     match config.kind {
-        config::SimulatorKind::Kinematic => Ok(Box::new(kinematic::KinematicSim::new(platform, config))),
-        #[allow(unreachable_patterns)]
-        other => Err(format!("simulator kind {other:?} is not available in this build")),
+        config::SimulatorKind::Kinematic => {
+            Ok(Box::new(kinematic::KinematicSim::new(platform, config)))
+        }
+        config::SimulatorKind::Physics => {
+            physics::PhysicsSim::new(platform, config, std::path::Path::new("[simulator]"))
+                .map(|s| Box::new(s) as Box<dyn RobotSimulator>)
+                .map_err(|e| e.to_string())
+        }
     }
 }

@@ -1,1 +1,217 @@
-//! Helpers for the cross-process tests in `tests/tests/`.
+//! Helpers for the cross-process tests in `tests/tests/`: locating the
+//! workspace binaries, giving every graph its own iceoryx2 prefix, and
+//! cleaning up child processes and shared memory also when a test fails.
+
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the workspace")
+        .to_path_buf()
+}
+
+/// A workspace binary of the same profile as the running test.
+pub fn bin(name: &str) -> PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace().join("target"));
+    let profile = if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    };
+    let path = target.join(profile).join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: build the binaries first (`cargo build {}--bins`)",
+        path.display(),
+        if cfg!(debug_assertions) {
+            ""
+        } else {
+            "--release "
+        }
+    );
+    path
+}
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A unique iceoryx2 file prefix for one graph of this test process.
+pub fn unique_prefix(tag: &str) -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let tag: String = tag
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(8)
+        .collect();
+    format!("et{}{}{}_", tag, std::process::id(), n)
+}
+
+/// iceoryx2 files (shared memory, service and node records) carrying `prefix`,
+/// except iceoryx2's one per-prefix management segment.
+pub fn iceoryx_leftovers(prefix: &str) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    let mut scan = |dir: &Path, depth: usize| {
+        let mut stack = vec![(dir.to_path_buf(), depth)];
+        while let Some((d, left)) = stack.pop() {
+            let Ok(entries) = std::fs::read_dir(&d) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                let p = e.path();
+                let name = e.file_name().to_string_lossy().to_string();
+                if name.starts_with(prefix) && !name.ends_with("global_mgmt") {
+                    found.push(p.clone());
+                }
+                if left > 0 && p.is_dir() {
+                    stack.push((p, left - 1));
+                }
+            }
+        }
+    };
+    scan(Path::new("/dev/shm"), 0);
+    scan(Path::new("/tmp/iceoryx2"), 3);
+    found
+}
+
+/// Removes every iceoryx2 file carrying `prefix`.
+pub fn remove_iceoryx_files(prefix: &str) {
+    for p in iceoryx_leftovers(prefix) {
+        let _ = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+    }
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// A running `etna-deploy` (or any command) in its own process group with its
+/// own iceoryx2 prefix; dropping it kills the group and removes the prefix's files.
+pub struct Guarded {
+    child: Option<Child>,
+    /// The iceoryx2 prefix of the graph.
+    pub prefix: String,
+}
+
+impl Guarded {
+    /// Starts `cmd` with `ETNA_IPC_PREFIX = prefix`, stdout/stderr to `log`.
+    pub fn spawn(mut cmd: Command, prefix: &str, log: &Path) -> Self {
+        use std::os::unix::process::CommandExt;
+        let out = std::fs::File::create(log).expect("log file");
+        let err = out.try_clone().expect("log file");
+        cmd.env("ETNA_IPC_PREFIX", prefix)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .process_group(0);
+        let child = cmd.spawn().expect("spawn");
+        Self {
+            child: Some(child),
+            prefix: prefix.to_string(),
+        }
+    }
+
+    /// Process id.
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().map(|c| c.id() as i32).unwrap_or(-1)
+    }
+
+    /// Sends `signal` to the process (not the group: the launcher forwards it).
+    pub fn signal(&self, signal: Signal) {
+        let _ = kill(Pid::from_raw(self.pid()), signal);
+    }
+
+    /// Waits up to `timeout` for the exit.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let start = Instant::now();
+        let child = self.child.as_mut()?;
+        loop {
+            if let Ok(Some(status)) = child.try_wait() {
+                self.child = None;
+                return Some(status);
+            }
+            if start.elapsed() > timeout {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+impl Drop for Guarded {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            // The whole group: the launcher and every process it started.
+            let _ = kill(Pid::from_raw(-(child.id() as i32)), Signal::SIGKILL);
+            let _ = child.wait();
+        }
+        remove_iceoryx_files(&self.prefix);
+    }
+}
+
+/// Runs `etna-deploy` with `args` to completion (bounded by `timeout`) under a
+/// fresh prefix; returns (status, combined output, prefix leftovers before cleanup).
+pub fn run_deploy(
+    args: &[&str],
+    dir: &Path,
+    timeout: Duration,
+) -> (ExitStatus, String, Vec<PathBuf>) {
+    let prefix = unique_prefix("run");
+    let log = dir.join("deploy.log");
+    let mut cmd = Command::new(bin("etna-deploy"));
+    cmd.args(args).current_dir(workspace());
+    let mut g = Guarded::spawn(cmd, &prefix, &log);
+    let status = g.wait_timeout(timeout).unwrap_or_else(|| {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        panic!("etna-deploy {args:?} did not finish within {timeout:?}; output:\n{text}")
+    });
+    let leftovers = iceoryx_leftovers(&prefix);
+    drop(g);
+    (
+        status,
+        std::fs::read_to_string(&log).unwrap_or_default(),
+        leftovers,
+    )
+}
+
+/// Per channel: (sequence, payload) of every message, sorted by sequence;
+/// channels whose topic starts with `etna/diag/` are left out (they hold
+/// wall-clock measurements of the machine).
+pub fn payloads_by_channel(
+    path: &Path,
+    max_tick: u64,
+) -> std::collections::BTreeMap<String, Vec<(u32, Vec<u8>)>> {
+    let rec =
+        etna_telemetry::read_recording(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut map: std::collections::BTreeMap<String, Vec<(u32, Vec<u8>)>> = Default::default();
+    for m in rec.messages {
+        if m.topic.starts_with("etna/diag/") {
+            continue;
+        }
+        // Safe outputs at shutdown are stamped after the last tick.
+        if m.log_time_ns > max_tick * 1_000_000 {
+            continue;
+        }
+        map.entry(m.topic.clone())
+            .or_default()
+            .push((m.sequence, m.payload));
+    }
+    for v in map.values_mut() {
+        v.sort();
+    }
+    map
+}

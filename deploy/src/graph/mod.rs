@@ -29,6 +29,9 @@ pub struct Graph {
     pub out_dir: PathBuf,
     /// `[graph] wall_timeout_s`, if given.
     pub wall_timeout_s: Option<f64>,
+    /// `[graph] scenario`: the scenario file every process is configured from
+    /// (relative to the graph file); processes use the built-in default otherwise.
+    pub scenario: Option<PathBuf>,
     /// Every `[[process]]`, in start order.
     pub processes: Vec<ProcessSpec>,
 }

@@ -24,6 +24,7 @@ pub(crate) struct GraphSection {
     pub out_dir: Option<String>,
     /// Wall-time bound of the whole run; see [`crate::graph::Graph::wall_timeout`].
     pub wall_timeout_s: Option<Spanned<f64>>,
+    pub scenario: Option<String>,
 }
 
 /// The clock every process of the graph runs on (architecture brief, "Two clocks").

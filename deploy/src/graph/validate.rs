@@ -235,6 +235,14 @@ pub(super) fn validate(
         clock: g.clock,
         duration_s,
         wall_timeout_s,
+        scenario: g.scenario.as_ref().map(|s| {
+            let p = Path::new(s);
+            if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                path.parent().unwrap_or(Path::new(".")).join(p)
+            }
+        }),
         processes,
     })
 }

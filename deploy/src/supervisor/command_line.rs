@@ -2,7 +2,7 @@
 //! graph (with placeholders substituted) followed by the options etna-deploy
 //! owns.
 
-use crate::graph::{Graph, ProcessSpec, Side};
+use crate::graph::{ClockName, Graph, ProcessSpec, Side};
 use std::path::Path;
 
 /// Arguments for `spec`:
@@ -20,7 +20,8 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     let participants: Vec<&str> = graph
         .processes
         .iter()
-        .filter(|p| matches!(p.side, Side::Rtc | Side::Obc))
+        // Every process but the HAL takes part in the lockstep handshake.
+        .filter(|p| p.side != Side::Hal)
         .map(|p| p.name.as_str())
         .collect();
     let participant = participants
@@ -45,10 +46,16 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     if spec.side == Side::Hal {
         args.extend(["--duration".to_string(), duration.clone()]);
     }
-    if let Some(cpu) = spec.cpu {
+    if let Some(scenario) = graph.scenario.as_ref().filter(|_| spec.side != Side::Tool) {
+        args.extend(["--scenario".to_string(), scenario.display().to_string()]);
+    }
+    // Lockstep results do not depend on scheduling; real-time priorities
+    // there would only compete with whatever else the machine runs.
+    let realtime = graph.clock == ClockName::Realtime;
+    if let Some(cpu) = spec.cpu.filter(|_| realtime) {
         args.extend(["--cpu".to_string(), cpu.to_string()]);
     }
-    if let Some(priority) = spec.priority {
+    if let Some(priority) = spec.priority.filter(|_| realtime) {
         args.extend(["--priority".to_string(), priority.to_string()]);
     }
     if let (Some(t), "planner") = (trajectory, spec.name.as_str()) {

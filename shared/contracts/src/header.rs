@@ -23,7 +23,7 @@ pub mod flags {
 
 /// Common header: sequence, stamps, source, validity.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 pub struct Header {
     /// Per-publisher sequence number, starting at 1; gaps mean lost samples.
     pub seq: u64,
@@ -44,19 +44,6 @@ impl Header {
     /// `true` if the `VALID` flag is set.
     pub fn is_valid(&self) -> bool {
         self.flags & flags::VALID != 0
-    }
-}
-
-impl Default for Header {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            stamp_ns: 0,
-            tick: 0,
-            input_stamp_ns: 0,
-            source_id: 0,
-            flags: 0,
-        }
     }
 }
 

@@ -64,5 +64,5 @@ pub trait Node: Send {
 
 /// `true` if a node with `period` steps at `tick` (phase 0).
 pub fn is_due(tick: u64, period: u64) -> bool {
-    period <= 1 || tick % period == 0
+    period <= 1 || tick.is_multiple_of(period)
 }

@@ -32,6 +32,14 @@ pub struct RunSection {
     /// Platform description (TOML); the built-in LRU placeholder geometry otherwise.
     #[serde(default)]
     pub platform: Option<PathBuf>,
+    /// Place the rover at the trajectory's start pose (overrides
+    /// `[simulator.initial_pose]`). Default true.
+    #[serde(default = "default_true")]
+    pub start_on_trajectory: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_settle() -> f64 {
@@ -164,6 +172,14 @@ struct ScenarioFile {
     simulator: SimConfig,
 }
 
+fn place_at_start(simulator: &mut SimConfig, trajectory: &Trajectory) {
+    use etna_control::trajectory::PlatformTrajectory;
+    let r = trajectory.sample(0.0);
+    simulator.initial_pose.x = r.x;
+    simulator.initial_pose.y = r.y;
+    simulator.initial_pose.theta = r.theta;
+}
+
 /// A loaded, validated scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -283,6 +299,10 @@ impl Scenario {
             column: None,
             reason: e.reason.clone(),
         })?;
+        let mut simulator = raw.simulator;
+        if raw.scenario.start_on_trajectory {
+            place_at_start(&mut simulator, &trajectory);
+        }
         Ok(Self {
             file: file.to_path_buf(),
             run: raw.scenario,
@@ -295,7 +315,7 @@ impl Scenario {
             wheels: raw.wheels,
             arm: raw.arm,
             estimator: raw.estimator,
-            simulator: raw.simulator,
+            simulator,
         })
     }
 
@@ -313,6 +333,9 @@ impl Scenario {
             reason: e.reason.clone(),
         })?;
         self.trajectory_config = config;
+        if self.run.start_on_trajectory {
+            place_at_start(&mut self.simulator, &self.trajectory);
+        }
         Ok(self)
     }
 

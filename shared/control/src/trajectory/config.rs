@@ -1,8 +1,8 @@
 //! Selecting a trajectory by configuration.
 
 use super::{
-    Circle, CsvLimits, CsvTrajectory, FigureEight, FigureEightConfig, PlatformTrajectory,
-    Reference, Sinusoid, SinusoidConfig, TrajectoryError,
+    Circle, CsvLimits, CsvTrajectory, FigureEight, FigureEightConfig, FigureEightStart,
+    PlatformTrajectory, Reference, Sinusoid, SinusoidConfig, TrajectoryError,
 };
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -59,6 +59,9 @@ pub enum TrajectoryConfig {
         /// Laps.
         #[serde(default = "default_eight_laps")]
         laps: u32,
+        /// Start point: `lobe` (tangent +x) or `crossing` (zero curvature).
+        #[serde(default)]
+        start: FigureEightStart,
     },
     /// [`SinusoidConfig`] fields.
     Sinusoid {
@@ -143,12 +146,14 @@ impl TrajectoryConfig {
                 width,
                 speed,
                 laps,
+                start,
             } => Trajectory::FigureEight(
                 FigureEight::new(&FigureEightConfig {
                     length: *length,
                     width: *width,
                     speed: *speed,
                     laps: *laps,
+                    start: *start,
                 })
                 .map_err(invalid)?,
             ),

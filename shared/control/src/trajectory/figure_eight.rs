@@ -14,6 +14,30 @@ use crate::parameter::{positive, InvalidParameter};
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_4, PI};
 
+/// Where on the curve the trajectory starts (the curve is shifted so that
+/// this point is the origin).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FigureEightStart {
+    /// u₀ = π/4, the top of the right lobe: tangent +x, curvature −4b/a².
+    #[default]
+    Lobe,
+    /// u₀ = 0, the crossing: an inflection point (zero curvature), tangent
+    /// atan2(b, a). A rover starting here at rest with straight steering
+    /// needs no steering change to follow, so Remark 1 does not stop the
+    /// wheels at the start (with K_x = 0.045 1/s such a stop decays slowly).
+    Crossing,
+}
+
+impl FigureEightStart {
+    fn parameter(self) -> f64 {
+        match self {
+            Self::Lobe => FRAC_PI_4,
+            Self::Crossing => 0.0,
+        }
+    }
+}
+
 /// Size, speed and laps of the figure-of-eight.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -26,6 +50,8 @@ pub struct FigureEightConfig {
     pub speed: f64,
     /// Number of laps. Default 3 (§4.2.2: "a minimum of 3 laps").
     pub laps: u32,
+    /// Start point on the curve. Default the lobe top (tangent +x).
+    pub start: FigureEightStart,
 }
 
 impl Default for FigureEightConfig {
@@ -35,6 +61,7 @@ impl Default for FigureEightConfig {
             width: 3.0,
             speed: 0.3,
             laps: 3,
+            start: FigureEightStart::Lobe,
         }
     }
 }
@@ -62,6 +89,7 @@ pub struct FigureEight {
     b: f64,
     speed: f64,
     laps: u32,
+    u0: f64,
     /// Arc length s(u_j) at u_j = u₀ + 2π j / NODES, j = 0…NODES.
     arc: Vec<f64>,
     /// Unwrapped heading at the nodes.
@@ -80,16 +108,20 @@ impl FigureEight {
             b,
             speed: config.speed,
             laps: config.laps,
+            u0: config.start.parameter(),
             arc: Vec::with_capacity(NODES + 1),
             heading: Vec::with_capacity(NODES + 1),
             origin: [0.0; 2],
         };
-        curve.origin = curve.point(FRAC_PI_4);
+        curve.origin = curve.point(curve.u0);
         let h = 2.0 * PI / NODES as f64;
         let mut s = 0.0;
-        let mut prev_heading = 0.0;
+        let mut prev_heading = {
+            let [dx, dy] = curve.d1(curve.u0);
+            dy.atan2(dx)
+        };
         for j in 0..=NODES {
-            let u = FRAC_PI_4 + h * j as f64;
+            let u = curve.u0 + h * j as f64;
             if j > 0 {
                 s += curve.arc_between(u - h, u);
             }
@@ -139,7 +171,7 @@ impl FigureEight {
             Err(j) => j.saturating_sub(1).min(NODES - 1),
         };
         let h = 2.0 * PI / NODES as f64;
-        let u_j = FRAC_PI_4 + h * j as f64;
+        let u_j = self.u0 + h * j as f64;
         // Newton on S(u) − s with S' = |r'(u)| > 0.
         let mut u = u_j + h * (s - self.arc[j]) / (self.arc[j + 1] - self.arc[j]);
         for _ in 0..3 {

@@ -18,7 +18,7 @@ mod window;
 pub use circle::Circle;
 pub use config::{Trajectory, TrajectoryConfig};
 pub use csv::{CsvLimits, CsvTrajectory, TrajectoryError};
-pub use figure_eight::{FigureEight, FigureEightConfig};
+pub use figure_eight::{FigureEight, FigureEightConfig, FigureEightStart};
 pub use sinusoid::{Sinusoid, SinusoidConfig};
 pub use window::{fill_window, interpolate_window, WindowFill, WindowMut, WindowRef};
 

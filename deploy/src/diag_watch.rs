@@ -1,0 +1,88 @@
+//! Watches `etna/diag/<process>` of every process of a running graph: the
+//! progress line shows cycles and overruns, the report uses the last summary.
+
+use crate::graph::Graph;
+use crate::supervisor::Hooks;
+use etna_contracts::services::diag_service;
+use etna_contracts::Diag;
+use etna_runtime::ipc::{self, IpcNode, Sub};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// Subscribers to the diagnostics of a graph's processes.
+pub struct DiagWatch {
+    node: Option<IpcNode>,
+    names: Vec<String>,
+    subs: BTreeMap<String, Sub<Diag>>,
+    latest: BTreeMap<String, Diag>,
+}
+
+impl DiagWatch {
+    /// A watch for every process of `graph` (subscribes lazily, as services appear).
+    pub fn new(graph: &Graph) -> Self {
+        let names = graph
+            .processes
+            .iter()
+            .map(|p| {
+                if p.side == crate::graph::Side::Hal {
+                    "hal".to_string()
+                } else {
+                    p.name.clone()
+                }
+            })
+            .collect();
+        Self {
+            node: ipc::create_node("etna_deploy").ok(),
+            names,
+            subs: BTreeMap::new(),
+            latest: BTreeMap::new(),
+        }
+    }
+
+    /// Drains every subscriber; subscribes to services that appeared.
+    pub fn poll(&mut self) {
+        let Some(node) = self.node.as_ref() else {
+            return;
+        };
+        for name in &self.names {
+            if !self.subs.contains_key(name) {
+                if let Ok(sub) = ipc::subscriber::<Diag>(node, &diag_service(name)) {
+                    self.subs.insert(name.clone(), sub);
+                }
+            }
+        }
+        for (name, sub) in &self.subs {
+            while let Ok(Some(s)) = sub.receive() {
+                self.latest.insert(name.clone(), *s.payload());
+            }
+        }
+    }
+
+    /// The newest summary of every process that published one, in graph order.
+    pub fn summaries(&self) -> Vec<Diag> {
+        self.names
+            .iter()
+            .filter_map(|n| self.latest.get(n).copied())
+            .collect()
+    }
+
+    /// Drops the iceoryx2 node (before the graph's cleanup check).
+    pub fn close(&mut self) {
+        self.subs.clear();
+        self.node = None;
+    }
+}
+
+impl Hooks for DiagWatch {
+    fn on_progress(&mut self, _elapsed: Duration) -> Option<String> {
+        self.poll();
+        let hal = self.latest.get("hal")?;
+        let overruns: u64 = self.latest.values().map(|d| d.overruns).sum();
+        let faults: u64 = self.latest.values().map(|d| d.faults).sum();
+        Some(format!(
+            "HAL cycles {}, overruns {overruns}, faults {faults}, HAL→commands p99 {:.0} µs",
+            hal.cycles,
+            hal.e2e_ns[1] as f64 / 1000.0
+        ))
+    }
+}
