@@ -15,27 +15,19 @@ pub struct DiagWatch {
     names: Vec<String>,
     subs: BTreeMap<String, Sub<Diag>>,
     latest: BTreeMap<String, Diag>,
+    hal: String,
 }
 
 impl DiagWatch {
     /// A watch for every process of `graph` (subscribes lazily, as services appear).
     pub fn new(graph: &Graph) -> Self {
-        let names = graph
-            .processes
-            .iter()
-            .map(|p| {
-                if p.side == crate::graph::Side::Hal {
-                    "hal".to_string()
-                } else {
-                    p.name.clone()
-                }
-            })
-            .collect();
+        let names = graph.processes.iter().map(|p| p.name.clone()).collect();
         Self {
             node: ipc::create_node("etna_deploy").ok(),
             names,
             subs: BTreeMap::new(),
             latest: BTreeMap::new(),
+            hal: graph.hal().map(|h| h.name.clone()).unwrap_or_default(),
         }
     }
 
@@ -76,7 +68,7 @@ impl DiagWatch {
 impl Hooks for DiagWatch {
     fn on_progress(&mut self, _elapsed: Duration) -> Option<String> {
         self.poll();
-        let hal = self.latest.get("hal")?;
+        let hal = self.latest.get(&self.hal)?;
         let overruns: u64 = self.latest.values().map(|d| d.overruns).sum();
         let faults: u64 = self.latest.values().map(|d| d.faults).sum();
         Some(format!(

@@ -117,6 +117,15 @@ pub fn services_with_prefix(prefix: &str) -> Result<Vec<String>, String> {
     Ok(names)
 }
 
+/// The iceoryx2 configuration of the graph: the global one with the file
+/// prefix of `ETNA_IPC_PREFIX`, exactly as the graph's processes use it.
+fn graph_config() -> Config {
+    etna_runtime::ipc::ipc_config().unwrap_or_else(|e| {
+        eprintln!("etna-deploy: {e}; using iceoryx2's default prefix");
+        Config::global_config().clone()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -152,13 +161,4 @@ mod tests {
         assert!(sweep.alive_of_interest.iter().any(|n| n.pid == me));
         drop(node);
     }
-}
-
-/// The iceoryx2 configuration of the graph: the global one with the file
-/// prefix of `ETNA_IPC_PREFIX`, exactly as the graph's processes use it.
-fn graph_config() -> Config {
-    etna_runtime::ipc::ipc_config().unwrap_or_else(|e| {
-        eprintln!("etna-deploy: {e}; using iceoryx2's default prefix");
-        Config::global_config().clone()
-    })
 }

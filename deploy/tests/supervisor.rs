@@ -462,7 +462,7 @@ fn bad_cli_arguments_are_clap_errors_with_status_2() {
 fn dry_run_prints_the_start_order_with_forwarded_options() {
     let s = Setup::new();
     let traj = s.path().join("traj.csv");
-    std::fs::write(&traj, "t,x\n").unwrap();
+    std::fs::write(&traj, "t,x,y,theta\n0,0,0,0\n1,0.1,0,0\n").unwrap();
     let (path, _) = s.graph(
         5.0,
         &[
@@ -477,7 +477,7 @@ fn dry_run_prints_the_start_order_with_forwarded_options() {
             "--duration",
             "2.5",
             "--clock",
-            "lockstep",
+            "realtime",
             "--trajectory",
         ])
         .arg(&traj)
@@ -502,11 +502,14 @@ fn dry_run_prints_the_start_order_with_forwarded_options() {
     assert!(hal_line < planner_line);
     let commands: Vec<&str> = stdout.lines().filter(|l| l.contains("/bin/sh")).collect();
     assert!(
-        commands[0].ends_with("--clock lockstep --duration 2.5 --cpu 0 --priority 80"),
+        commands[0].ends_with("--clock realtime --duration 2.5 --cpu 0 --priority 80"),
         "{stdout}"
     );
     assert!(
-        commands[1].ends_with(&format!("--clock lockstep --trajectory {}", traj.display())),
+        commands[1].ends_with(&format!(
+            "--clock realtime --trajectory {}",
+            std::fs::canonicalize(&traj).unwrap().display()
+        )),
         "{stdout}"
     );
     assert!(

@@ -115,7 +115,7 @@ impl HalNode {
 
 impl Node for HalNode {
     fn name(&self) -> &'static str {
-        "hal"
+        "hal_sim"
     }
     fn source(&self) -> SourceId {
         SourceId::Hal

@@ -80,7 +80,7 @@ impl Node for EkfNode {
             }
         }
         self.last_tick = Some(tick);
-        if ctx.tick % self.publish_period == 0 {
+        if ctx.tick.is_multiple_of(self.publish_period) {
             let e = self.estimator.estimate();
             let mut pose = Pose::zeroed();
             pose.header.flags = flags::VALID;

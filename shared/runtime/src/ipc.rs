@@ -198,16 +198,29 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
         }
     }
 
-    /// Moves every visible sample (pending first, then the queue) into `slot`.
+    /// Moves every visible sample (pending first, then the queue) into `slot`,
+    /// keeping the newest by (tick, sequence) so that the result does not
+    /// depend on whether a sample waited in the held-back queue.
     /// Returns `true` if `slot` changed.
     fn drain(&mut self, producer: Producer, vis: Visibility, slot: &mut Option<T>) -> bool {
+        fn newer<T: Sample>(candidate: &T, current: &Option<T>) -> bool {
+            match current {
+                None => true,
+                Some(c) => {
+                    let (a, b) = (candidate.header(), c.header());
+                    (a.tick, a.seq) >= (b.tick, b.seq)
+                }
+            }
+        }
         let mut changed = false;
         for p in self.pending.iter_mut() {
             if let Some(s) = p {
                 if vis.admits(producer, s.header().tick) {
-                    *slot = Some(*s);
+                    if newer(s, slot) {
+                        *slot = Some(*s);
+                        changed = true;
+                    }
                     *p = None;
-                    changed = true;
                 }
             }
         }
@@ -228,8 +241,10 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
                 continue;
             }
             if vis.admits(producer, sample.header().tick) {
-                *slot = Some(sample);
-                changed = true;
+                if newer(&sample, slot) {
+                    *slot = Some(sample);
+                    changed = true;
+                }
             } else if let Some(free) = self.pending.iter_mut().find(|p| p.is_none()) {
                 *free = Some(sample);
             } else {
@@ -262,15 +277,25 @@ macro_rules! define_ports {
             }
 
             /// Publishes every output present in `out` (outputs without a port are an error).
+            ///
+            /// The platform state goes last: a consumer that has seen the state
+            /// of tick k then also finds every other HAL sample of tick k in its
+            /// queues (they were delivered before), whenever it happens to drain.
             pub fn publish(&self, out: &Outbox) -> Result<(), String> {
                 $(
-                    if let Some(s) = out.$field {
+                    if let Some(s) = out.$field.filter(|_| Topic::$field != Topic::platform_state) {
                         match &self.$field {
                             Some(p) => send(p, s).map_err(|e| format!("{}: {e}", $service))?,
                             None => return Err(format!("output on undeclared topic {}", $service)),
                         }
                     }
                 )*
+                if let Some(s) = out.platform_state {
+                    match &self.platform_state {
+                        Some(p) => send(p, s).map_err(|e| format!("etna/hal/platform_state: {e}"))?,
+                        None => return Err("output on undeclared topic etna/hal/platform_state".into()),
+                    }
+                }
                 Ok(())
             }
         }

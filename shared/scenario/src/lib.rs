@@ -261,7 +261,7 @@ impl Scenario {
         rate_divides(file, text, "rate_hz", raw.controller.rate_hz)?;
         rate_divides(file, text, "rate_hz", raw.planner.rate_hz)?;
         rate_divides(file, text, "rate_hz", raw.estimator.rate_hz)?;
-        if !(raw.planner.window_dt_s > 0.0) {
+        if raw.planner.window_dt_s.is_nan() || raw.planner.window_dt_s <= 0.0 {
             return Err(ConfigError::at_key(
                 file,
                 text,
