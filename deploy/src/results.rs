@@ -9,7 +9,8 @@ use etna_telemetry::metrics::tracking::{tracking_errors, TrackingMetrics};
 use etna_telemetry::plots::{plot_time_series, plot_xy_path};
 use std::path::Path;
 
-/// Ground-truth samples (t, x, y, θ) of a recording, in stamp order.
+/// Ground-truth samples (t, x, y, θ) of a recording, in tick order; t is the
+/// HAL tick × 1 ms, i.e. time since the graph started on either clock.
 pub fn ground_truth_track(recording: &Recording) -> Result<Vec<(f64, f64, f64, f64)>, String> {
     let mut track = Vec::new();
     for m in recording.on_topic("etna/hal/ground_truth") {
@@ -17,7 +18,7 @@ pub fn ground_truth_track(recording: &Recording) -> Result<Vec<(f64, f64, f64, f
             .map_err(|e| format!("ground truth message {} is not JSON: {e}", m.sequence))?;
         let num = |p: &str| v.pointer(p).and_then(|x| x.as_f64());
         let (Some(stamp), Some(x), Some(y), Some(theta)) = (
-            num("/header/stamp_ns"),
+            num("/header/tick"),
             num("/position/0"),
             num("/position/1"),
             num("/orientation_rpy/2"),
@@ -27,7 +28,7 @@ pub fn ground_truth_track(recording: &Recording) -> Result<Vec<(f64, f64, f64, f
                 m.sequence
             ));
         };
-        track.push((stamp * 1e-9, x, y, theta));
+        track.push((stamp * 1e-3, x, y, theta));
     }
     track.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(track)
@@ -90,6 +91,12 @@ pub fn evaluate(
     )
     .map_err(|e| e.to_string())?;
     let errors = tracking_errors(&track, reference, 0.0);
+    if errors.is_empty() {
+        return Err(format!(
+            "{}: the ground truth does not overlap the reference trajectory (0 … {end:.1} s)",
+            recording_path.display()
+        ));
+    }
     let ex: Vec<(f64, f64)> = errors.iter().map(|e| (e.t, e.body_x)).collect();
     let ey: Vec<(f64, f64)> = errors.iter().map(|e| (e.t, e.body_y)).collect();
     let et: Vec<(f64, f64)> = errors.iter().map(|e| (e.t, e.translation())).collect();

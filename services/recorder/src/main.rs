@@ -30,6 +30,15 @@ struct Args {
     /// Clock of the graph.
     #[arg(long, default_value = "realtime")]
     clock: ClockMode,
+    /// CPU to pin to.
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// SCHED_FIFO priority (1–99).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: Option<u8>,
+    /// Do not lock memory with mlockall.
+    #[arg(long)]
+    no_mlock: bool,
     /// Seconds without any sample before giving up (0 = never).
     #[arg(long, default_value_t = 0.0)]
     stall_timeout_s: f64,
@@ -71,6 +80,12 @@ fn discover_diag(node: &ipc::IpcNode, subs: &mut BTreeMap<String, Sub<Diag>>) {
 
 fn run(args: &Args) -> Result<(), String> {
     let shutdown = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
+    let rt = etna_runtime::realtime_setup::RtRequest {
+        priority: args.priority,
+        cpu: args.cpu,
+        mlock: !args.no_mlock,
+    };
+    etna_runtime::realtime_setup::apply("recorder", &rt);
     let node = ipc::create_node("recorder")?;
     let mut ports = RecordingPorts::new(&node)?;
     let tick_listener = ipc::listener(&node, HAL_TICK_EVENT)?;
