@@ -1,39 +1,9 @@
-//! arm_torque_loop process: the IPC shell around [`etna_arm_torque_loop::ArmNode`].
+//! arm_torque_loop process: the IPC shell around [`etna_arm_torque_loop::ArmNode`], configured from the scenario
+//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
 
-use clap::Parser;
-use std::path::PathBuf;
-use std::process::ExitCode;
-
-/// Command line of arm_torque_loop.
-#[derive(Debug, Parser)]
-#[command(name = "arm_torque_loop")]
-struct Args {
-    #[command(flatten)]
-    common: etna_runtime::CommonArgs,
-    /// Replace the scenario's trajectory by this CSV file (t,x,y,theta[,v,omega]).
-    #[arg(long)]
-    trajectory: Option<PathBuf>,
-}
-
-fn main() -> ExitCode {
-    let args = Args::parse();
-    let scenario = match etna_scenario::load_or_default(
-        args.common.scenario.as_deref(),
-        args.trajectory.as_deref(),
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("arm_torque_loop: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let mut node = match etna_arm_torque_loop::ArmNode::from_scenario(&scenario) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("arm_torque_loop: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let exit = etna_runtime::run_node(&mut node, &args.common);
-    etna_runtime::exit_code("arm_torque_loop", exit)
+fn main() -> std::process::ExitCode {
+    etna_scenario::service_main(
+        "arm_torque_loop",
+        etna_arm_torque_loop::ArmNode::from_scenario,
+    )
 }

@@ -1,39 +1,6 @@
-//! planner process: the IPC shell around [`etna_planner::PlannerNode`].
+//! planner process: the IPC shell around [`etna_planner::PlannerNode`], configured from the scenario
+//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
 
-use clap::Parser;
-use std::path::PathBuf;
-use std::process::ExitCode;
-
-/// Command line of planner.
-#[derive(Debug, Parser)]
-#[command(name = "planner")]
-struct Args {
-    #[command(flatten)]
-    common: etna_runtime::CommonArgs,
-    /// Replace the scenario's trajectory by this CSV file (t,x,y,theta[,v,omega]).
-    #[arg(long)]
-    trajectory: Option<PathBuf>,
-}
-
-fn main() -> ExitCode {
-    let args = Args::parse();
-    let scenario = match etna_scenario::load_or_default(
-        args.common.scenario.as_deref(),
-        args.trajectory.as_deref(),
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("planner: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let mut node = match etna_planner::PlannerNode::from_scenario(&scenario) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("planner: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let exit = etna_runtime::run_node(&mut node, &args.common);
-    etna_runtime::exit_code("planner", exit)
+fn main() -> std::process::ExitCode {
+    etna_scenario::service_main("planner", etna_planner::PlannerNode::from_scenario)
 }

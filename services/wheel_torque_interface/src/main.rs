@@ -1,39 +1,9 @@
-//! wheel_torque_interface process: the IPC shell around [`etna_wheel_torque_interface::WheelNode`].
+//! wheel_torque_interface process: the IPC shell around [`etna_wheel_torque_interface::WheelNode`], configured from the scenario
+//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
 
-use clap::Parser;
-use std::path::PathBuf;
-use std::process::ExitCode;
-
-/// Command line of wheel_torque_interface.
-#[derive(Debug, Parser)]
-#[command(name = "wheel_torque_interface")]
-struct Args {
-    #[command(flatten)]
-    common: etna_runtime::CommonArgs,
-    /// Replace the scenario's trajectory by this CSV file (t,x,y,theta[,v,omega]).
-    #[arg(long)]
-    trajectory: Option<PathBuf>,
-}
-
-fn main() -> ExitCode {
-    let args = Args::parse();
-    let scenario = match etna_scenario::load_or_default(
-        args.common.scenario.as_deref(),
-        args.trajectory.as_deref(),
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("wheel_torque_interface: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let mut node = match etna_wheel_torque_interface::WheelNode::from_scenario(&scenario) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("wheel_torque_interface: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let exit = etna_runtime::run_node(&mut node, &args.common);
-    etna_runtime::exit_code("wheel_torque_interface", exit)
+fn main() -> std::process::ExitCode {
+    etna_scenario::service_main(
+        "wheel_torque_interface",
+        etna_wheel_torque_interface::WheelNode::from_scenario,
+    )
 }

@@ -362,3 +362,42 @@ pub fn load_or_default(
         None => Ok(scenario),
     }
 }
+
+/// An etna service process, configured from a scenario file.
+#[derive(Debug, clap::Parser)]
+pub struct ServiceArgs {
+    /// Options every etna process takes.
+    #[command(flatten)]
+    pub common: etna_runtime::CommonArgs,
+    /// Replace the scenario's trajectory by this CSV file (t,x,y,theta[,v,omega]).
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+}
+
+/// The `main` of a service process: parse the command line, load the
+/// scenario, build the node with `build` and run it in its IPC shell.
+/// Bad input (scenario, trajectory, configuration) exits with 2.
+pub fn service_main<N: etna_runtime::Node>(
+    process: &str,
+    build: impl FnOnce(&Scenario) -> Result<N, String>,
+) -> std::process::ExitCode {
+    use clap::Parser;
+    let args = ServiceArgs::parse();
+    let scenario =
+        match load_or_default(args.common.scenario.as_deref(), args.trajectory.as_deref()) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{process}: {e}");
+                return std::process::ExitCode::from(2);
+            }
+        };
+    let mut node = match build(&scenario) {
+        Ok(n) => n,
+        Err(e) => {
+            eprintln!("{process}: {e}");
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let exit = etna_runtime::run_node(&mut node, &args.common);
+    etna_runtime::exit_code(process, exit)
+}
