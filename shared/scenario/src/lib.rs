@@ -15,6 +15,9 @@ use etna_model::PlatformModel;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod wheels;
+pub use wheels::WheelSection;
+
 /// `[scenario]`: what the run is.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -90,22 +93,6 @@ impl Default for ControllerSection {
             rate_hz: 50,
             nlc: NlcConfig::default(),
             pose_timeout_s: 0.2,
-        }
-    }
-}
-
-/// `[wheels]`: the wheel interface.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WheelSection {
-    /// A velocity command older than this stops the wheels, s.
-    pub command_timeout_s: f64,
-}
-
-impl Default for WheelSection {
-    fn default() -> Self {
-        Self {
-            command_timeout_s: 0.1,
         }
     }
 }
