@@ -5,9 +5,11 @@
 //! Everything here is a plain struct with a step-style method: no IO and no
 //! heap allocation in the cycle (trajectories allocate when they are built).
 
+pub mod allocation;
 pub mod arm_pd;
 pub mod nlc;
 pub mod parameter;
+pub mod platform_tracking;
 pub mod steering;
 pub mod trajectory;
 pub mod wheel_velocity;
