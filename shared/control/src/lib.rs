@@ -6,7 +6,6 @@
 //! heap allocation in the cycle (trajectories allocate when they are built).
 
 pub mod allocation;
-pub mod allocation;
 pub mod arm_pd;
 pub mod nlc;
 pub mod parameter;
