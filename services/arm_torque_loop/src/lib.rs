@@ -1,11 +1,17 @@
-//! Node of the RTC arm torque loop v1: holds the Jaco2 at the pose it had
-//! when the loop started with a joint PD (gravity compensation joins once
-//! the arm model is wired in). Stale arm state → brakes (hold mode).
+//! Node of the RTC whole-body controller (the `arm_torque_loop` process).
+//! Arm: holds the Jaco2 at the pose it had when the loop started with a
+//! joint PD (gravity compensation joins with the whole-body controller);
+//! stale arm state → brakes (hold mode). Platform: with
+//! `controller.kind = "passivity_torque"` it runs the passivity-based
+//! platform tracking controller ([`platform_tracking`]).
+
+pub mod platform_tracking;
 
 use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
 use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::Scenario;
+use etna_scenario::{ControllerKind, PoseSource, Scenario};
+use platform_tracking::PlatformTrackingStage;
 
 /// Arm state older than this many ticks engages the brakes.
 pub const STATE_TIMEOUT_TICKS: u64 = 20;
@@ -16,18 +22,32 @@ pub struct ArmNode {
     holding_set: bool,
     stale: u64,
     saturated: u64,
+    platform: Option<PlatformTrackingStage>,
+    pose_source: PoseSource,
 }
 
 impl ArmNode {
-    /// Builds the node from the scenario's `[arm]` gains.
+    /// Builds the node from the scenario's `[arm]` gains and, for
+    /// `controller.kind = "passivity_torque"`, its `[controller]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         let pd = JointPd::new(&s.arm, &[0.0; JACO2_JOINTS]).map_err(|e| e.to_string())?;
+        let platform = match s.controller.kind {
+            ControllerKind::PassivityTorque => Some(PlatformTrackingStage::from_scenario(s)?),
+            ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
+        };
         Ok(Self {
             pd,
             holding_set: false,
             stale: 0,
             saturated: 0,
+            platform,
+            pose_source: s.controller.pose_source,
         })
+    }
+
+    /// The platform tracking stage, when it runs.
+    pub fn platform_tracking(&self) -> Option<&PlatformTrackingStage> {
+        self.platform.as_ref()
     }
 }
 
@@ -42,16 +62,37 @@ impl Node for ArmNode {
         Side::Rtc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::platform_state, Topic::arm_state])
+        match (&self.platform, self.pose_source) {
+            (None, _) => TopicSet::of(&[Topic::platform_state, Topic::arm_state]),
+            (Some(_), PoseSource::GroundTruth) => TopicSet::of(&[
+                Topic::platform_state,
+                Topic::arm_state,
+                Topic::trajectory,
+                Topic::ground_truth,
+            ]),
+            (Some(_), PoseSource::Estimator) => TopicSet::of(&[
+                Topic::platform_state,
+                Topic::arm_state,
+                Topic::trajectory,
+                Topic::pose,
+            ]),
+        }
     }
     fn outputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::arm_cmd])
+        if self.platform.is_some() {
+            TopicSet::of(&[Topic::arm_cmd, Topic::platform_wrench, Topic::steering_ref])
+        } else {
+            TopicSet::of(&[Topic::arm_cmd])
+        }
     }
     fn period_ticks(&self) -> u64 {
         1
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        if let Some(platform) = self.platform.as_mut() {
+            platform.step(ctx, bus, out);
+        }
         let mut cmd = ArmCmd::zeroed();
         cmd.header.flags = flags::VALID;
         cmd.n_joints = JACO2_JOINTS as u32;
@@ -86,6 +127,9 @@ impl Node for ArmNode {
     }
 
     fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+        if let Some(platform) = self.platform.as_mut() {
+            platform.safe_outputs(out);
+        }
         let mut cmd = ArmCmd::zeroed();
         cmd.header.flags = flags::VALID | flags::SAFE_STATE;
         cmd.mode = arm_mode::HOLD;
@@ -95,10 +139,30 @@ impl Node for ArmNode {
 
     fn faults(&self) -> u64 {
         self.stale
+            + self
+                .platform
+                .as_ref()
+                .map_or(0, |p| p.counters().stale_pose)
     }
 
-    /// 0: ticks with stale arm state, 1: ticks with a saturated joint torque.
+    /// 0: ticks with stale arm state, 1: ticks with a saturated joint
+    /// torque; platform tracking: 2: stale pose, 3: no reference, 4: steering
+    /// held, 5: ν_ref limited.
     fn counters(&self) -> [u64; 8] {
-        [self.stale, self.saturated, 0, 0, 0, 0, 0, 0]
+        let p = self
+            .platform
+            .as_ref()
+            .map(|p| p.counters())
+            .unwrap_or_default();
+        [
+            self.stale,
+            self.saturated,
+            p.stale_pose,
+            p.no_reference,
+            p.holding,
+            p.saturated,
+            0,
+            0,
+        ]
     }
 }

@@ -1,17 +1,24 @@
 //! Node of the OBC tracking controller. v1 runs the Kanayama NLC of
 //! Eq. (4.44) with the gains of §4.2.2 on the reference interpolated from
 //! the planner's newest window; the learning-based MPC (4.53)–(4.57) adds
-//! u_mpc later (Eq. 4.45). Stale feedback or no reference → zero command.
+//! u_mpc later (Eq. 4.45). With `controller.kind = "passivity_velocity"`
+//! it runs the velocity-interface variant of the passivity-based tracking
+//! controller instead (Assumption 7, Eq. 3.54 with (3.83)–(3.85)); with
+//! `"passivity_torque"` the whole-body controller drives the platform and
+//! this node publishes nothing. Stale feedback or no reference → zero command.
 
 use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
+use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_control::trajectory::{interpolate_window, WindowRef};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::{PoseSource, Scenario};
+use etna_scenario::{ControllerKind, PoseSource, Scenario};
 
 /// The tracking controller node.
 pub struct LbmpcNode {
+    kind: ControllerKind,
     nlc: KanayamaNlc,
+    kinematic_stability: KinematicStability,
     pose_source: PoseSource,
     period: u64,
     timeout_ticks: u64,
@@ -23,7 +30,9 @@ impl LbmpcNode {
     /// Builds the node from the scenario's `[controller]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         Ok(Self {
+            kind: s.controller.kind,
             nlc: KanayamaNlc::new(&s.controller.nlc).map_err(|e| e.to_string())?,
+            kinematic_stability: KinematicStability::new(&s.controller.passivity),
             pose_source: s.controller.pose_source,
             period: u64::from(1000 / s.controller.rate_hz),
             timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
@@ -32,16 +41,22 @@ impl LbmpcNode {
         })
     }
 
-    fn feedback(&self, tick: u64, bus: &Bus) -> Option<[f64; 3]> {
+    /// Pose (x, y, θ) and body velocity (v_x, v_y, ω) of the pose source.
+    fn feedback(&self, tick: u64, bus: &Bus) -> Option<([f64; 3], [f64; 3])> {
         let fresh = |h: &etna_contracts::Header| {
             h.is_valid() && tick.saturating_sub(h.tick) <= self.timeout_ticks
         };
         match self.pose_source {
-            PoseSource::GroundTruth => bus
-                .ground_truth
-                .filter(|g| fresh(&g.header))
-                .map(|g| [g.position[0], g.position[1], g.orientation_rpy[2]]),
-            PoseSource::Estimator => bus.pose.filter(|p| fresh(&p.header)).map(|p| p.pose),
+            PoseSource::GroundTruth => bus.ground_truth.filter(|g| fresh(&g.header)).map(|g| {
+                (
+                    [g.position[0], g.position[1], g.orientation_rpy[2]],
+                    g.body_velocity,
+                )
+            }),
+            PoseSource::Estimator => bus
+                .pose
+                .filter(|p| fresh(&p.header))
+                .map(|p| (p.pose, p.velocity)),
         }
     }
 }
@@ -67,28 +82,52 @@ impl Node for LbmpcNode {
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        if self.kind == ControllerKind::PassivityTorque {
+            return;
+        }
         let t = ctx.tick as f64 / 1000.0;
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID;
-        let reference = bus.trajectory.and_then(|w| {
-            let n = w.n_points as usize;
-            interpolate_window(
-                w.t0,
-                w.dt,
-                n,
-                &WindowRef {
-                    x: &w.x[..n],
-                    y: &w.y[..n],
-                    theta: &w.theta[..n],
-                    v: &w.v[..n],
-                    omega: &w.omega[..n],
-                },
-                t,
-            )
-        });
-        let pose = self.feedback(ctx.tick, bus);
-        match (reference, pose) {
-            (Some(r), Some(p)) => {
+        let window = bus.trajectory;
+        let sample = |t: f64| {
+            window.as_ref().and_then(|w| {
+                let n = w.n_points as usize;
+                interpolate_window(
+                    w.t0,
+                    w.dt,
+                    n,
+                    &WindowRef {
+                        x: &w.x[..n],
+                        y: &w.y[..n],
+                        theta: &w.theta[..n],
+                        v: &w.v[..n],
+                        omega: &w.omega[..n],
+                    },
+                    t,
+                )
+            })
+        };
+        let reference = sample(t);
+        let feedback = self.feedback(ctx.tick, bus);
+        match (reference, feedback) {
+            (Some(r), Some((p, body_velocity)))
+                if self.kind == ControllerKind::PassivityVelocity =>
+            {
+                let h = window.map_or(1e-3, |w| w.dt);
+                let desired = ReferenceMotion::from_sampler(sample, t, h)
+                    .unwrap_or_else(|| ReferenceMotion::from_unicycle(&r, 0.0, 0.0));
+                let k = self.kinematic_stability.solve(&p, &body_velocity, &desired);
+                cmd.velocity = k.body_velocity();
+                let mut status = TrackingStatus::zeroed();
+                status.header.flags = flags::VALID;
+                status.reference = [r.x, r.y, r.theta];
+                status.error_body = k.error_body;
+                status.u_cmd = [cmd.velocity[0], cmd.velocity[2]];
+                status.v_des = r.v;
+                status.omega_des = r.omega;
+                out.tracking = Some(status);
+            }
+            (Some(r), Some((p, _))) => {
                 let u = self.nlc.step(&p, &r);
                 cmd.velocity = [u.u[0], 0.0, u.u[1]];
                 let mut status = TrackingStatus::zeroed();
@@ -114,6 +153,9 @@ impl Node for LbmpcNode {
     }
 
     fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+        if self.kind == ControllerKind::PassivityTorque {
+            return;
+        }
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID | flags::SAFE_STATE;
         out.velocity_cmd = Some(cmd);

@@ -7,6 +7,7 @@
 use etna_config::ConfigError;
 use etna_control::arm_pd::JointPdConfig;
 use etna_control::nlc::NlcConfig;
+use etna_control::platform_tracking::PassivityTrackingConfig;
 use etna_control::steering::SteeringLoopConfig;
 use etna_control::trajectory::{Trajectory, TrajectoryConfig};
 use etna_estimation::odometry_pose::OdometryPoseConfig;
@@ -60,13 +61,22 @@ pub enum PoseSource {
     Estimator,
 }
 
-/// Which tracking controller runs in `lbmpc`.
+/// Which platform tracking controller runs, and where.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ControllerKind {
-    /// Kanayama nonlinear controller alone, Eq. (4.44).
+    /// Kanayama nonlinear controller alone, Eq. (4.44), in `lbmpc` (OBC),
+    /// wheels in velocity mode.
     #[default]
     Nlc,
+    /// Passivity-based tracking with the platform torque interface, Eq.
+    /// (3.35) with (3.83)–(3.85), at 1 kHz in the whole-body controller
+    /// (`arm_torque_loop`): steering reference to the steering loop, reduced
+    /// wrench to the wheel interface (torque mode).
+    PassivityTorque,
+    /// The velocity-interface variant (Assumption 7, Eq. 3.54) in `lbmpc`:
+    /// v_plf,ref = Σ(φ_ref) ν_ref to the wheels in velocity mode.
+    PassivityVelocity,
 }
 
 /// `[controller]`: the OBC tracking controller.
@@ -81,6 +91,8 @@ pub struct ControllerSection {
     pub rate_hz: u32,
     /// Gains of the NLC (§4.2.2 defaults).
     pub nlc: NlcConfig,
+    /// Gains of the passivity-based tracking controller (Exp. 3.6 defaults).
+    pub passivity: PassivityTrackingConfig,
     /// Feedback older than this is stale (zero command, fault counted), s.
     pub pose_timeout_s: f64,
 }
@@ -92,6 +104,7 @@ impl Default for ControllerSection {
             pose_source: PoseSource::GroundTruth,
             rate_hz: 50,
             nlc: NlcConfig::default(),
+            passivity: PassivityTrackingConfig::default(),
             pose_timeout_s: 0.2,
         }
     }
@@ -167,6 +180,19 @@ fn place_at_start(simulator: &mut SimConfig, trajectory: &Trajectory) {
     simulator.initial_pose.theta = r.theta;
 }
 
+/// A terrain file named in `[simulator.physics] terrain` is relative to the
+/// scenario file, like every other path in it (built-ins stay names).
+fn resolve_terrain_path(simulator: &mut SimConfig, resolve: &dyn Fn(&Path) -> PathBuf) {
+    let Some(table) = simulator.physics.as_mut() else {
+        return;
+    };
+    if let Some(toml::Value::String(terrain)) = table.get_mut("terrain") {
+        if !matches!(terrain.as_str(), "pel" | "etna" | "flat") {
+            *terrain = resolve(Path::new(terrain.as_str())).display().to_string();
+        }
+    }
+}
+
 /// A loaded, validated scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -219,7 +245,7 @@ impl Scenario {
 
     /// Parses a scenario (`file` names it in errors and anchors relative paths).
     pub fn parse(file: &Path, text: &str) -> Result<Self, ConfigError> {
-        let raw: ScenarioFile = etna_config::parse_toml(file, text)?;
+        let mut raw: ScenarioFile = etna_config::parse_toml(file, text)?;
         let base = file.parent().unwrap_or(Path::new("."));
         let resolve = |p: &Path| {
             if p.is_absolute() {
@@ -264,6 +290,10 @@ impl Scenario {
             .nlc
             .validate()
             .map_err(|e| e.into_config_error(file, text))?;
+        raw.controller
+            .passivity
+            .validate()
+            .map_err(|e| e.into_config_error(file, text))?;
         raw.steering
             .validate()
             .map_err(|e| e.into_config_error(file, text))?;
@@ -274,6 +304,7 @@ impl Scenario {
             .odometry
             .validate()
             .map_err(|(key, reason)| ConfigError::at_key(file, text, key, reason))?;
+        resolve_terrain_path(&mut raw.simulator, &resolve);
         raw.simulator.validate(file, text)?;
 
         let mut trajectory_config = raw.trajectory.clone();

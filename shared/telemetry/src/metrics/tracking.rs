@@ -79,6 +79,10 @@ pub fn tracking_errors(
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackingMetrics {
+    /// Largest |x̃| in the world frame, m (Exp. 3.6 reports x and y errors).
+    pub max_abs_world_x_m: f64,
+    /// Largest |ỹ| in the world frame, m.
+    pub max_abs_world_y_m: f64,
     /// Largest translational error √(x̃² + ỹ²), m.
     pub max_translation_error_m: f64,
     /// RMSE of the body-frame along-track error ᵇx̃, Eq. (4.34), m.
@@ -114,6 +118,8 @@ impl TrackingMetrics {
             }
         };
         Self {
+            max_abs_world_x_m: errors.iter().map(|e| e.world_x.abs()).fold(0.0, f64::max),
+            max_abs_world_y_m: errors.iter().map(|e| e.world_y.abs()).fold(0.0, f64::max),
             max_translation_error_m: errors
                 .iter()
                 .map(TrackingError::translation)
@@ -155,6 +161,8 @@ impl TrackingMetrics {
             }
         };
         let fields = [
+            ("max_abs_world_x_m", float(self.max_abs_world_x_m)),
+            ("max_abs_world_y_m", float(self.max_abs_world_y_m)),
             (
                 "max_translation_error_m",
                 float(self.max_translation_error_m),
