@@ -3,7 +3,8 @@
 //! joint PD (gravity compensation joins with the whole-body controller);
 //! stale arm state → brakes (hold mode). Platform: with
 //! `controller.kind = "passivity_torque"` it runs the passivity-based
-//! platform tracking controller ([`platform_tracking`]).
+//! platform tracking controller, with `"platform_impedance"` the platform
+//! impedance of Exp. 3.1/3.2 ([`platform_tracking`]).
 
 pub mod platform_tracking;
 
@@ -32,7 +33,9 @@ impl ArmNode {
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         let pd = JointPd::new(&s.arm, &[0.0; JACO2_JOINTS]).map_err(|e| e.to_string())?;
         let platform = match s.controller.kind {
-            ControllerKind::PassivityTorque => Some(PlatformTrackingStage::from_scenario(s)?),
+            ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
+                Some(PlatformTrackingStage::from_scenario(s)?)
+            }
             ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
         };
         Ok(Self {

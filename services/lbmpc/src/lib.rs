@@ -4,8 +4,8 @@
 //! u_mpc later (Eq. 4.45). With `controller.kind = "passivity_velocity"`
 //! it runs the velocity-interface variant of the passivity-based tracking
 //! controller instead (Assumption 7, Eq. 3.54 with (3.83)–(3.85)); with
-//! `"passivity_torque"` the whole-body controller drives the platform and
-//! this node publishes nothing. Stale feedback or no reference → zero command.
+//! `"passivity_torque"` or `"platform_impedance"` the whole-body controller
+//! drives the platform and this node publishes nothing. Stale feedback or no reference → zero command.
 
 use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
@@ -82,7 +82,7 @@ impl Node for LbmpcNode {
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
-        if self.kind == ControllerKind::PassivityTorque {
+        if self.kind.in_whole_body_controller() {
             return;
         }
         let t = ctx.tick as f64 / 1000.0;
@@ -153,7 +153,7 @@ impl Node for LbmpcNode {
     }
 
     fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
-        if self.kind == ControllerKind::PassivityTorque {
+        if self.kind.in_whole_body_controller() {
             return;
         }
         let mut cmd = VelocityCmd::zeroed();

@@ -9,6 +9,7 @@ pub mod allocation;
 pub mod arm_pd;
 pub mod nlc;
 pub mod parameter;
+pub mod platform_impedance;
 pub mod platform_tracking;
 pub mod steering;
 pub mod trajectory;

@@ -7,6 +7,7 @@
 use etna_config::ConfigError;
 use etna_control::arm_pd::JointPdConfig;
 use etna_control::nlc::NlcConfig;
+use etna_control::platform_impedance::PlatformImpedanceConfig;
 use etna_control::platform_tracking::PassivityTrackingConfig;
 use etna_control::steering::SteeringLoopConfig;
 use etna_control::trajectory::{Trajectory, TrajectoryConfig};
@@ -77,6 +78,18 @@ pub enum ControllerKind {
     /// The velocity-interface variant (Assumption 7, Eq. 3.54) in `lbmpc`:
     /// v_plf,ref = Σ(φ_ref) ν_ref to the wheels in velocity mode.
     PassivityVelocity,
+    /// Platform impedance (3.15) without feed-forward on the torque
+    /// interface, in the whole-body controller: body wrench to the wheel
+    /// interface, fixed steering (Exp. 3.1, 3.2).
+    PlatformImpedance,
+}
+
+impl ControllerKind {
+    /// Whether the whole-body controller (`arm_torque_loop`) drives the
+    /// platform (and `lbmpc` stays silent).
+    pub fn in_whole_body_controller(self) -> bool {
+        matches!(self, Self::PassivityTorque | Self::PlatformImpedance)
+    }
 }
 
 /// `[controller]`: the OBC tracking controller.
@@ -93,6 +106,8 @@ pub struct ControllerSection {
     pub nlc: NlcConfig,
     /// Gains of the passivity-based tracking controller (Exp. 3.6 defaults).
     pub passivity: PassivityTrackingConfig,
+    /// Gains of the platform impedance (Exp. 3.1, 3.2).
+    pub impedance: PlatformImpedanceConfig,
     /// Feedback older than this is stale (zero command, fault counted), s.
     pub pose_timeout_s: f64,
 }
@@ -105,6 +120,7 @@ impl Default for ControllerSection {
             rate_hz: 50,
             nlc: NlcConfig::default(),
             passivity: PassivityTrackingConfig::default(),
+            impedance: PlatformImpedanceConfig::default(),
             pose_timeout_s: 0.2,
         }
     }
@@ -292,6 +308,10 @@ impl Scenario {
             .map_err(|e| e.into_config_error(file, text))?;
         raw.controller
             .passivity
+            .validate()
+            .map_err(|e| e.into_config_error(file, text))?;
+        raw.controller
+            .impedance
             .validate()
             .map_err(|e| e.into_config_error(file, text))?;
         raw.steering

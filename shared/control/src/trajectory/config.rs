@@ -2,7 +2,7 @@
 
 use super::{
     Circle, CsvLimits, CsvTrajectory, FigureEight, FigureEightConfig, FigureEightStart,
-    PlatformTrajectory, Reference, Sinusoid, SinusoidConfig, TrajectoryError,
+    PlatformTrajectory, Reference, Sinusoid, SinusoidConfig, TrajectoryError, XProfile,
 };
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -18,6 +18,8 @@ pub enum Trajectory {
     Circle(Circle),
     /// From a CSV file.
     Csv(CsvTrajectory),
+    /// Trapezoidal x profile (Exp. 3.1, 3.2).
+    XProfile(XProfile),
 }
 
 impl PlatformTrajectory for Trajectory {
@@ -27,6 +29,7 @@ impl PlatformTrajectory for Trajectory {
             Self::Sinusoid(x) => x.sample(t),
             Self::Circle(x) => x.sample(t),
             Self::Csv(x) => x.sample(t),
+            Self::XProfile(x) => x.sample(t),
         }
     }
 
@@ -36,6 +39,7 @@ impl PlatformTrajectory for Trajectory {
             Self::Sinusoid(x) => x.duration(),
             Self::Circle(x) => x.duration(),
             Self::Csv(x) => x.duration(),
+            Self::XProfile(x) => x.duration(),
         }
     }
 }
@@ -86,6 +90,11 @@ pub enum TrajectoryConfig {
         speed: f64,
         /// Laps.
         laps: u32,
+    },
+    /// Trapezoidal position profile along x with heading 0 ([`XProfile`]).
+    XProfile {
+        /// `[t, x]` points, s and m; the first at t = 0.
+        waypoints: Vec<[f64; 2]>,
     },
     /// A CSV file; a relative `path` is resolved against the configuration file's directory.
     Csv {
@@ -171,6 +180,9 @@ impl TrajectoryConfig {
                 })
                 .map_err(invalid)?,
             ),
+            Self::XProfile { waypoints } => {
+                Trajectory::XProfile(XProfile::new(waypoints).map_err(invalid)?)
+            }
             Self::Circle {
                 radius,
                 speed,

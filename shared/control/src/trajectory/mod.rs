@@ -14,6 +14,7 @@ mod csv;
 mod figure_eight;
 mod sinusoid;
 mod window;
+mod x_profile;
 
 pub use circle::Circle;
 pub use config::{Trajectory, TrajectoryConfig};
@@ -21,6 +22,7 @@ pub use csv::{CsvLimits, CsvTrajectory, TrajectoryError};
 pub use figure_eight::{FigureEight, FigureEightConfig, FigureEightStart};
 pub use sinusoid::{Sinusoid, SinusoidConfig};
 pub use window::{fill_window, interpolate_window, WindowFill, WindowMut, WindowRef};
+pub use x_profile::{XProfile, MAX_RAMP_SPEED};
 
 /// One reference sample: ξ_des = (x, y, θ) in the world frame and the
 /// unicycle inputs (v_x,des, ω_des) of (4.33) that move along it.
