@@ -150,11 +150,50 @@ pub const STANDARD_GRAVITY: f64 = 9.80665;
 pub struct GroundTruthConfig {
     /// Sample rate, Hz (60 Hz like a motion-capture system).
     pub rate_hz: u32,
+    /// White noise on each position coordinate, m: 0 is the exact oracle
+    /// (motion capture), 0.1 a DGPS-like receiver.
+    pub position_noise: f64,
 }
 
 impl Default for GroundTruthConfig {
     fn default() -> Self {
-        Self { rate_hz: 60 }
+        Self {
+            rate_hz: 60,
+            position_noise: 0.0,
+        }
+    }
+}
+
+/// Visual odometry (stereo VO of the LRU, §2.1.2), see
+/// [`crate::sensors::VisualOdometry`]. Noise and dropout values are
+/// placeholders of the order of a stereo VO on rough terrain.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VoConfig {
+    /// Publish VO at all.
+    pub enabled: bool,
+    /// Frame rate, Hz (14 Hz on the LRU).
+    pub rate_hz: u32,
+    /// Translation noise floor per delta and axis, m (1σ).
+    pub translation_noise: f64,
+    /// Translation noise growing with the distance of the delta, m per m (1σ).
+    pub translation_noise_per_metre: f64,
+    /// Rotation noise per delta and axis, rad (1σ).
+    pub rotation_noise: f64,
+    /// Probability that a frame loses tracking, –.
+    pub dropout_probability: f64,
+}
+
+impl Default for VoConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            rate_hz: 14,
+            translation_noise: 0.002,
+            translation_noise_per_metre: 0.02,
+            rotation_noise: 0.002,
+            dropout_probability: 0.03,
+        }
     }
 }
 
@@ -216,6 +255,8 @@ pub struct SimConfig {
     pub imu: ImuConfig,
     /// Ground-truth output.
     pub ground_truth: GroundTruthConfig,
+    /// Visual odometry.
+    pub vo: VoConfig,
     /// Encoder resolutions.
     pub encoders: EncoderConfig,
     /// Arm joints.
@@ -236,6 +277,7 @@ impl Default for SimConfig {
             drives: DriveConfig::default(),
             imu: ImuConfig::default(),
             ground_truth: GroundTruthConfig::default(),
+            vo: VoConfig::default(),
             encoders: EncoderConfig::default(),
             arm: ArmConfig::default(),
             physics: None,
@@ -285,6 +327,7 @@ impl SimConfig {
         for (key, rate) in [
             ("imu.rate_hz", self.imu.rate_hz),
             ("ground_truth.rate_hz", self.ground_truth.rate_hz),
+            ("vo.rate_hz", self.vo.rate_hz),
         ] {
             if rate == 0 || rate > self.tick_rate_hz {
                 return err(
@@ -322,6 +365,24 @@ impl SimConfig {
             ("yaw_noise", i.yaw_noise),
         ] {
             non_negative(key, v)?;
+        }
+        for (key, v) in [
+            ("position_noise", self.ground_truth.position_noise),
+            ("translation_noise", self.vo.translation_noise),
+            (
+                "translation_noise_per_metre",
+                self.vo.translation_noise_per_metre,
+            ),
+            ("rotation_noise", self.vo.rotation_noise),
+        ] {
+            non_negative(key, v)?;
+        }
+        let p = self.vo.dropout_probability;
+        if !(0.0..1.0).contains(&p) {
+            return err(
+                "dropout_probability",
+                format!("`vo.dropout_probability` must be in [0, 1), got {p}"),
+            );
         }
         finite("gyro_bias", &i.gyro_bias)?;
         finite("accel_bias", &i.accel_bias)?;

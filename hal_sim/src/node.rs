@@ -10,7 +10,7 @@ use crate::sensors::SensorSuite;
 use crate::simulator::{ActuatorCommand, RobotSimulator, WheelMode};
 use etna_contracts::{
     arm_mode, drive_mode, flags, ArmState, GroundTruth, Imu, PlatformState, Sample, SourceId,
-    MAX_ARM_JOINTS, N_WHEELS,
+    VisualOdometry, MAX_ARM_JOINTS, N_WHEELS,
 };
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 
@@ -34,6 +34,7 @@ pub struct HalNode {
     sim: Box<dyn RobotSimulator>,
     sensors: SensorSuite,
     dt: f64,
+    tick_ns: u64,
     ticks: u64,
     finished: bool,
     counters: [u64; 8],
@@ -52,6 +53,7 @@ impl HalNode {
             sim,
             sensors: SensorSuite::new(config),
             dt: 1.0 / f64::from(config.tick_rate_hz),
+            tick_ns: 1_000_000_000 / u64::from(config.tick_rate_hz),
             ticks,
             finished: false,
             counters: [0; 8],
@@ -191,6 +193,16 @@ impl Node for HalNode {
             gt.orientation_xyzw = g.orientation_xyzw;
             gt.body_velocity = g.body_velocity;
             out.ground_truth = Some(gt);
+        }
+        if let Some(r) = sensed.vo {
+            let mut vo = VisualOdometry::zeroed();
+            vo.header.flags = base_flags;
+            vo.interval_ns = r.interval_ticks * self.tick_ns;
+            vo.delta_position = r.delta_position;
+            vo.delta_rpy = r.delta_rpy;
+            vo.variance = r.variance;
+            vo.valid = u32::from(r.valid);
+            out.vo = Some(vo);
         }
         if ctx.tick >= self.ticks {
             self.finished = true;

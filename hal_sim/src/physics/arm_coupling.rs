@@ -1,24 +1,14 @@
-//! The seam between the platform body and the arm.
+//! How the arm is attached to the platform in the physics core.
 //!
-//! The platform integrator hands the arm the motion of its mount
-//! ([`MountMotion`]: body-frame acceleration, angular velocity and gravity)
-//! and receives the arm's reaction wrench on the platform at the mount. A
-//! recursive-Newton–Euler arm (etna_model::arm) with a moving base plugs in
-//! here; until it lands, [`HeldArm`] keeps the joints at their initial
-//! angles (brakes engaged) and its mass is part of the platform mass.
+//! Earlier this was a trait seam (mount motion in, reaction wrench out).
+//! A wrench seam cannot be energy-consistent at one step: the arm's reaction
+//! depends on the platform acceleration of the same step and vice versa. The
+//! dynamic arm is therefore integrated *jointly* with the platform (one
+//! linear system with the combined M̄(q), see `sim`), and this module only
+//! selects between that and the rigid arm.
 
-use crate::simulator::{ActuatorCommand, MAX_ARM_JOINTS};
-
-/// Motion of the arm mount, body frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MountMotion {
-    /// Linear acceleration of the platform centre without gravity, m/s².
-    pub linear_acceleration: [f64; 3],
-    /// Angular velocity, rad/s.
-    pub angular_velocity: [f64; 3],
-    /// Gravity, m/s².
-    pub gravity: [f64; 3],
-}
+use super::arm_dynamics::MovingBaseArm;
+use crate::simulator::MAX_ARM_JOINTS;
 
 /// Joint state of the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -33,21 +23,12 @@ pub struct ArmJoints {
     pub tau: [f64; MAX_ARM_JOINTS],
 }
 
-/// Arm dynamics coupled to the moving platform.
-pub trait ArmCoupling: Send {
-    /// Advances the arm by `dt` with the mount moving as `mount`; returns the
-    /// reaction wrench (f, m) the arm exerts on the platform at its centre,
-    /// body frame, N and N m (beyond the static weight already in the platform mass).
-    fn step(&mut self, mount: &MountMotion, command: &ActuatorCommand, dt: f64) -> [f64; 6];
-    /// Joint state after the last step.
-    fn joints(&self) -> &ArmJoints;
-}
-
 /// Arm held rigid at its initial pose (brakes / position hold); commanded
 /// torques are recorded, not applied. Its weight is part of the platform mass.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeldArm {
-    joints: ArmJoints,
+    /// Joint state (constant positions, zero velocities).
+    pub joints: ArmJoints,
 }
 
 impl HeldArm {
@@ -63,14 +44,26 @@ impl HeldArm {
     }
 }
 
-impl ArmCoupling for HeldArm {
-    fn step(&mut self, _mount: &MountMotion, command: &ActuatorCommand, _dt: f64) -> [f64; 6] {
-        let n = self.joints.count;
-        self.joints.tau[..n].copy_from_slice(&command.arm_torque[..n]);
-        [0.0; 6]
-    }
+/// The arm of a [`super::PhysicsSim`].
+#[derive(Debug, Clone)]
+pub enum ArmCoupling {
+    /// Rigid arm (or none): LRU1, or `physics.arm.coupling = "held"`.
+    Held(HeldArm),
+    /// Joints integrated with the platform through M̄(q).
+    Dynamic {
+        /// Tree model and workspace.
+        model: Box<MovingBaseArm>,
+        /// Joint state.
+        joints: ArmJoints,
+    },
+}
 
-    fn joints(&self) -> &ArmJoints {
-        &self.joints
+impl ArmCoupling {
+    /// Joint state after the last step.
+    pub fn joints(&self) -> &ArmJoints {
+        match self {
+            Self::Held(h) => &h.joints,
+            Self::Dynamic { joints, .. } => joints,
+        }
     }
 }

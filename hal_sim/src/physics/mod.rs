@@ -9,11 +9,15 @@
 //!   suspension, its inertia, curvature and gravity terms;
 //! * [`drives`]: steering position loop with elastic spokes (Fig. 4.5 b),
 //!   propulsion drives in velocity or torque mode through a current loop;
-//! * [`arm_coupling`]: the arm ↔ platform seam (mount motion in, reaction
-//!   wrench out); the arm is held rigid for now;
+//! * [`arm_dynamics`]: the arm on the moving planar base (M̄, C̄ q̇, ḡ of
+//!   Eq. (2.26) for the arm's share, end-effector Jacobian, joint friction
+//!   and end stops);
+//! * [`arm_coupling`]: dynamic (jointly integrated) or held arm;
+//! * [`wrench_schedule`]: scripted wrenches on the platform or the end effector;
 //! * [`sim`]: [`PhysicsSim`], the integrator.
 
 pub mod arm_coupling;
+pub mod arm_dynamics;
 pub mod drives;
 pub mod params;
 pub mod platform_body;
@@ -24,5 +28,5 @@ pub mod terrain_file;
 pub mod wrench_schedule;
 
 pub use params::PhysicsParams;
-pub use sim::{PhysicsSim, WheelContact};
+pub use sim::{EnergyParts, PhysicsSim, WheelContact};
 pub use terrain::Terrain;

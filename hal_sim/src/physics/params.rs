@@ -5,9 +5,14 @@
 
 use super::terrain::Terrain;
 use super::terrain_file::load_terrain;
-use super::wrench_schedule::{ScheduledWrench, WrenchSchedule};
+use super::wrench_schedule::{ScheduledWrench, WrenchSchedule, WrenchTarget};
 use etna_config::ConfigError;
+use etna_model::arm::{ArmModel, Pose};
+use etna_model::wmm::WmmModel;
 use serde::Deserialize;
+
+/// The shipped Jaco2 description, built in so that the default needs no file lookup.
+const LRU2_URDF: &str = include_str!("../../../config/robots/j2n6s300.urdf");
 use std::path::{Path, PathBuf};
 
 /// Platform body beyond [`etna_model::PlatformModel`] (mass, yaw inertia, wheel layout come from there).
@@ -153,8 +158,67 @@ pub struct ExternalWrenchEntry {
     pub start: f64,
     /// Duration, s.
     pub duration: f64,
-    /// Wrench (f_x, f_y, f_z, m_x, m_y, m_z) at the platform centre in the body frame, N and N m.
+    /// Wrench (f_x, f_y, f_z, m_x, m_y, m_z), N and N m: at the platform
+    /// centre in the body frame (`at = "platform"`), or at the end-effector
+    /// frame origin with world-aligned axes (`at = "end_effector"`).
     pub wrench: [f64; 6],
+    /// Where the wrench acts (default the platform).
+    #[serde(default)]
+    pub at: WrenchTarget,
+}
+
+/// How the arm is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmCouplingKind {
+    /// Joints integrated with the platform through the combined mass matrix
+    /// M̄(q) of Eq. (2.26) (see `arm_dynamics`).
+    #[default]
+    Dynamic,
+    /// Joints held rigid at `arm.initial_q`, the arm's mass lumped into the platform.
+    Held,
+}
+
+/// The arm on the platform (`[physics.arm]`); used when `arm.initial_q` is non-empty.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmParams {
+    /// `"dynamic"` or `"held"`.
+    pub coupling: ArmCouplingKind,
+    /// WMM description: `"lru2"` (built-in: `config/robots/j2n6s300.urdf` at
+    /// the mount of `config/robots/lru2.toml`) or a path to a
+    /// `config/robots/*.toml` WMM file (relative to the working directory).
+    pub wmm: String,
+    /// Reflected rotor inertia ("armature") of each joint drive, added to
+    /// the diagonal of M̄ at the joints, kg m² (placeholder: rotor inertia
+    /// times the squared gear ratio of the Jaco2 actuators, ≈ 0.02 kg m²;
+    /// it dominates the wrist links' own inertia).
+    pub joint_armature: f64,
+    /// Viscous joint friction, N m s/rad (placeholder: Jaco2 harmonic drives).
+    pub joint_viscous: f64,
+    /// Coulomb joint friction, N m (placeholder).
+    pub joint_coulomb: f64,
+    /// Joint speed over which the Coulomb friction is smoothed (tanh), rad/s.
+    pub friction_regularization_speed: f64,
+    /// Stiffness of the end stops beyond the URDF position limits, N m/rad (placeholder).
+    pub limit_stiffness: f64,
+    /// Damping of the end stops while beyond a limit, N m s/rad (placeholder).
+    pub limit_damping: f64,
+}
+
+impl Default for ArmParams {
+    fn default() -> Self {
+        Self {
+            coupling: ArmCouplingKind::Dynamic,
+            wmm: "lru2".into(),
+            joint_armature: 0.02,
+            joint_viscous: 0.3,
+            joint_coulomb: 0.2,
+            friction_regularization_speed: 0.01,
+            limit_stiffness: 500.0,
+            limit_damping: 10.0,
+        }
+    }
 }
 
 /// The `[physics]` table.
@@ -172,7 +236,9 @@ pub struct PhysicsParams {
     pub steering: SteeringParams,
     /// Propulsion drives.
     pub wheel: WheelParams,
-    /// Scripted external wrenches on the platform.
+    /// The arm.
+    pub arm: ArmParams,
+    /// Scripted external wrenches on the platform or the end effector.
     pub external_wrench: Vec<ExternalWrenchEntry>,
 }
 
@@ -184,6 +250,7 @@ impl Default for PhysicsParams {
             contact: ContactParams::default(),
             steering: SteeringParams::default(),
             wheel: WheelParams::default(),
+            arm: ArmParams::default(),
             external_wrench: Vec::new(),
         }
     }
@@ -248,6 +315,10 @@ impl PhysicsParams {
             ),
             ("torque_constant", self.wheel.torque_constant),
             ("current_time_constant", self.wheel.current_time_constant),
+            (
+                "friction_regularization_speed",
+                self.arm.friction_regularization_speed,
+            ),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -265,6 +336,11 @@ impl PhysicsParams {
             ("velocity_kp", self.wheel.velocity_kp),
             ("velocity_ki", self.wheel.velocity_ki),
             ("current_noise", self.wheel.current_noise),
+            ("joint_armature", self.arm.joint_armature),
+            ("joint_viscous", self.arm.joint_viscous),
+            ("joint_coulomb", self.arm.joint_coulomb),
+            ("limit_stiffness", self.arm.limit_stiffness),
+            ("limit_damping", self.arm.limit_damping),
         ];
         for (key, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -314,7 +390,32 @@ impl PhysicsParams {
                 ),
             ));
         }
+        if self.arm.wmm != "lru2" && !Path::new(&self.arm.wmm).exists() {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "wmm",
+                format!(
+                    "`physics.arm.wmm` = {:?} is neither the built-in \"lru2\" nor an existing file",
+                    self.arm.wmm
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// The arm and its mount in the platform body frame that `arm.wmm` names.
+    pub fn build_arm(&self) -> Result<(ArmModel, Pose), ConfigError> {
+        if self.arm.wmm == "lru2" {
+            let arm = ArmModel::from_urdf_str(
+                Path::new("config/robots/j2n6s300.urdf"),
+                LRU2_URDF,
+                Some("ee"),
+            )?;
+            return Ok((arm, WmmModel::default_mount()));
+        }
+        let wmm = WmmModel::from_file(Path::new(&self.arm.wmm))?;
+        Ok((wmm.arm, wmm.mount))
     }
 
     /// The terrain this configuration names (built-in or loaded from its file).
@@ -336,6 +437,7 @@ impl PhysicsParams {
                     start: w.start,
                     duration: w.duration,
                     wrench: w.wrench,
+                    target: w.at,
                 })
                 .collect(),
         )
@@ -355,7 +457,10 @@ mod tests {
         let text = include_str!("../../../config/sim/physics_etna.toml");
         let p = PhysicsParams::from_toml_str(Path::new("physics_etna.toml"), text).unwrap();
         assert_eq!(p.terrain, "etna");
-        assert_eq!(p.wrench_schedule().wrench_at(21.0)[1], 40.0);
+        assert_eq!(
+            p.wrench_schedule().wrench_at(21.0, WrenchTarget::Platform)[1],
+            40.0
+        );
         let sim: crate::config::SimConfig =
             etna_config::parse_toml(Path::new("physics_etna.toml"), text).unwrap();
         assert_eq!(sim.kind, crate::config::SimulatorKind::Physics);

@@ -237,8 +237,9 @@ impl Terrain {
     }
 
     /// A Mt. Etna-like test site: 60 m × 60 m (x, y ∈ [0, 60]) of loose volcanic
-    /// gravel on a 3.4° mean incline with two undulations (slopes up to 14.8°
-    /// where they align), and a 10 m × 8 m patch of loosened soil around
+    /// gravel on a 3.4° mean incline with two undulations (0.92 m over 30 m,
+    /// 0.15 m over 12 m, nearly perpendicular): rolling slopes up to 14.9°
+    /// (the steepest point of the map, checked by a test), and a 10 m × 8 m patch of loosened soil around
     /// (20, 20) m. Per §4.1.3 the Table 4.1 calibration site was loosened
     /// (p2 = 0.1089 there) while elsewhere p2 ≈ 0.036 fits better (Fig. 4.6 a);
     /// the gravel is therefore specified with p2 = 0.036, the patch with 0.1089
@@ -273,7 +274,7 @@ impl Terrain {
                 transition: 1.0,
             }],
             waves: vec![
-                Wave::new(0.6, 30.0, 0.3, 0.0),
+                Wave::new(0.92, 30.0, 0.3, 0.0),
                 Wave::new(0.15, 12.0, 1.9, 1.0),
             ],
             default_soil: gravel,
@@ -364,7 +365,7 @@ mod tests {
     }
 
     #[test]
-    fn etna_slopes_stay_below_fifteen_degrees_and_have_a_loosened_patch() {
+    fn etna_slopes_reach_but_stay_below_fifteen_degrees_and_have_a_loosened_patch() {
         let t = Terrain::etna();
         let mut max_slope: f64 = 0.0;
         for i in 0..=120 {
@@ -374,7 +375,7 @@ mod tests {
             }
         }
         let max_deg = max_slope.to_degrees();
-        assert!(max_deg <= 15.0 && max_deg > 10.0, "max slope {max_deg}°");
+        assert!(max_deg <= 15.0 && max_deg > 14.5, "max slope {max_deg}°");
         check_derivatives(&t, [13.3, 41.7]);
         assert!(
             t.soil([20.0, 20.0]).rolling_resistance > 2.0 * t.soil([40.0, 40.0]).rolling_resistance
