@@ -17,4 +17,5 @@ pub mod progress;
 pub mod results;
 pub mod run_report;
 pub mod sim;
+pub mod slip_metrics;
 pub mod supervisor;

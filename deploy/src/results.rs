@@ -43,6 +43,8 @@ pub struct ScenarioResults {
     pub channel_counts: Vec<(String, u64)>,
     /// `true` if the recording had its summary and footer.
     pub complete: bool,
+    /// Slip against Eq. (4.2) when the run shows wheel slip ([`crate::slip_metrics`]).
+    pub slip: Option<crate::slip_metrics::SlipMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -73,6 +75,7 @@ pub fn evaluate(
     metrics
         .write_json(out_dir.join("metrics.json"))
         .map_err(|e| format!("cannot write metrics.json: {e}"))?;
+    let slip = crate::slip_metrics::write(&recording, settle_s, out_dir)?;
 
     let t_end = track.last().map(|p| p.0).unwrap_or(0.0).min(end);
     let n = (t_end / 0.05).ceil() as usize;
@@ -120,5 +123,6 @@ pub fn evaluate(
         metrics,
         channel_counts,
         complete: recording.complete,
+        slip,
     })
 }

@@ -135,5 +135,19 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
         "tracking after {:.0} s: translational RMSE {:.4} m (body x {:.4} m, body y {:.4} m, θ {:.4} rad), max {:.4} m over {} samples",
         m.settling_time_s, m.rmse_translation_m, m.rmse_body_x_m, m.rmse_body_y_m, m.rmse_theta_rad, m.max_translation_error_m, m.samples
     );
+    if let Some(s) = &r.slip {
+        println!(
+            "slip vs Eq. (4.2)/Table 4.1: flat {:.4} m/s = {:.3} × p2·ν; slope lateral {:.4} vs {:.4} m/s ({:.1} %), longitudinal {:.4} vs {:.4} m/s ({:.1} %); linear-fit residual {:.3} of the slip RMS",
+            s.flat_longitudinal_slip_m_s,
+            s.flat_ratio,
+            s.slope_lateral_slip_m_s,
+            s.slope_lateral_eq_4_2_m_s,
+            100.0 * s.slope_lateral_relative_error,
+            s.slope_longitudinal_slip_m_s,
+            s.slope_longitudinal_eq_4_2_m_s,
+            100.0 * s.slope_longitudinal_relative_error,
+            s.fit_residual_ratio
+        );
+    }
     println!("results in {}", out_dir.display());
 }

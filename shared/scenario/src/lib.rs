@@ -329,7 +329,10 @@ impl Scenario {
 
         let mut trajectory_config = raw.trajectory.clone();
         if let TrajectoryConfig::Csv { path, .. } = &mut trajectory_config {
-            *path = resolve(path);
+            // Absolute, so that `build` (which resolves relative paths
+            // against the file's directory again) does not join it twice.
+            let resolved = resolve(path);
+            *path = std::path::absolute(&resolved).unwrap_or(resolved);
         }
         let trajectory = trajectory_config.build(file).map_err(|e| ConfigError {
             file: e.file.clone(),
