@@ -3,7 +3,10 @@
 //! the same machine and URDF when `import pinocchio` works.
 //!
 //! ```text
-//! cargo run --release -p etna-perf --bin model_bench -- [--out FILE.json] [--smoke] [--urdf FILE] [--tip FRAME]
+//! cargo run --release -p etna-perf --bin model_bench -- [--json] [--out FILE.json] [--smoke] [--urdf FILE] [--tip FRAME]
+//! ```
+//! `--json` prints the result as one JSON line (Markdown table inside) for `perf_report`.
+//! ```text
 //! ```
 //! Each sample times a batch of calls over varied states (inputs through
 //! `black_box`); the table reports median and p99 of the per-call time.
@@ -11,6 +14,7 @@
 
 use etna_model::arm::{self, ArmData, ArmModel};
 use serde_json::{json, Value};
+use std::fmt::Write as _;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -22,6 +26,7 @@ const BUDGET_RATIO: f64 = 3.0;
 struct Args {
     out: Option<PathBuf>,
     smoke: bool,
+    json: bool,
     urdf: PathBuf,
     tip: String,
 }
@@ -30,6 +35,7 @@ fn parse_args() -> Result<Args, String> {
     let mut args = Args {
         out: None,
         smoke: false,
+        json: false,
         urdf: Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/robots/j2n6s300.urdf"),
         tip: "ee".to_string(),
     };
@@ -40,8 +46,11 @@ fn parse_args() -> Result<Args, String> {
             "--urdf" => args.urdf = it.next().ok_or("--urdf needs a path")?.into(),
             "--tip" => args.tip = it.next().ok_or("--tip needs a frame name")?,
             "--smoke" => args.smoke = true,
+            "--json" => args.json = true,
             "-h" | "--help" => {
-                println!("model_bench [--out FILE.json] [--smoke] [--urdf FILE] [--tip FRAME]");
+                println!(
+                    "model_bench [--json] [--out FILE.json] [--smoke] [--urdf FILE] [--tip FRAME]"
+                );
                 std::process::exit(0);
             }
             other => return Err(format!("unknown argument `{other}` (see --help)")),
@@ -248,15 +257,19 @@ fn main() {
         .ok()
         .and_then(|v| cross_check(&model, &mut data, &v["check"]));
 
-    println!(
+    let mut md = String::new();
+    writeln!(
+        md,
         "## Arm model compute, {} ({} DOF){}",
         model.name,
         n,
         if args.smoke { " — smoke run" } else { "" }
-    );
-    println!();
-    println!("| algorithm | etna median ns | etna p99 ns | Pinocchio median ns (py, raw) | Pinocchio median ns (binding overhead subtracted) | ratio etna/Pinocchio | budget |");
-    println!("|---|---|---|---|---|---|---|");
+    )
+    .expect("write to String");
+    writeln!(md).expect("write to String");
+    writeln!(
+        md,"| algorithm | etna median ns | etna p99 ns | Pinocchio median ns (py, raw) | Pinocchio median ns (binding overhead subtracted) | ratio etna/Pinocchio | budget |").expect("write to String");
+    writeln!(md, "|---|---|---|---|---|---|---|").expect("write to String");
     let mut json_rows = Vec::new();
     for (name, label, st) in &rows {
         let p = pin_results.as_ref().map(|r| &r[*name]);
@@ -275,14 +288,16 @@ fn main() {
             _ => "–".to_string(),
         };
         let fmt = |v: Option<f64>, d: usize| v.map_or("–".to_string(), |x| format!("{x:.d$}"));
-        println!(
+        writeln!(
+            md,
             "| {label} | {:.0} | {:.0} | {} | {} | {} | {budget} |",
             st.median_ns,
             st.p99_ns,
             fmt(raw, 0),
             fmt(corrected, 0),
             fmt(ratio, 2)
-        );
+        )
+        .expect("write to String");
         json_rows.push(json!({
             "algorithm": name,
             "etna_median_ns": st.median_ns,
@@ -291,21 +306,35 @@ fn main() {
             "ratio_vs_corrected_pinocchio": ratio,
         }));
     }
-    println!();
+    writeln!(md).expect("write to String");
     match &pin {
         Ok(v) => {
-            println!(
+            writeln!(
+        md,
                 "Pinocchio {} via Python bindings; its per-call binding overhead (same call on an empty model) is subtracted for the ratio.",
                 v["pinocchio_version"].as_str().unwrap_or("?")
-            );
+            ).expect("write to String");
             if let Some(d) = deviation {
-                println!("Cross-check at q = (0.3, 2.5, 1.2, −0.5, 0.8, 1.1): max |etna − Pinocchio| over M, C, τ, g, tip position = {d:.2e}");
+                writeln!(
+        md,"Cross-check at q = (0.3, 2.5, 1.2, −0.5, 0.8, 1.1): max |etna − Pinocchio| over M, C, τ, g, tip position = {d:.2e}").expect("write to String");
             }
         }
-        Err(msg) => println!("{msg}"),
+        Err(msg) => writeln!(md, "{msg}").expect("write to String"),
     }
 
+    let budgets: Vec<Value> = rows
+        .iter()
+        .filter(|(name, _, _)| matches!(*name, "rnea" | "crba"))
+        .filter_map(|(name, _, st)| {
+            let c = pin_results.as_ref()?[*name]["corrected_median_ns"].as_f64()?;
+            let r = (c > 0.0).then(|| st.median_ns / c)?;
+            Some(json!({"what": format!("arm {} etna/Pinocchio (median)", name.to_uppercase()), "value": r,
+                        "budget": format!("≤ {BUDGET_RATIO}"), "met": r <= BUDGET_RATIO}))
+        })
+        .collect();
     let report = json!({
+        "bench": "model",
+        "title": format!("Arm model compute: {} ({} DOF) beside Pinocchio", model.name, n),
         "model": model.name,
         "dof": n,
         "smoke": args.smoke,
@@ -316,6 +345,7 @@ fn main() {
         "pinocchio_status": match &pin { Ok(_) => "measured".to_string(), Err(e) => e.clone() },
         "max_deviation_from_pinocchio": deviation,
         "budget_ratio": BUDGET_RATIO,
+        "budgets": budgets,
     });
     if let Some(path) = &args.out {
         if let Err(e) = std::fs::write(
@@ -325,6 +355,13 @@ fn main() {
             eprintln!("model_bench: cannot write {}: {e}", path.display());
             std::process::exit(2);
         }
-        println!("JSON written to {}", path.display());
+        eprintln!("JSON written to {}", path.display());
+    }
+    if args.json {
+        let mut line = report;
+        line["markdown"] = json!(md);
+        etna_perf::bench_line::print_result(&line);
+    } else {
+        print!("{md}");
     }
 }

@@ -1,0 +1,261 @@
+//! Compute time of the per-cycle cores that exist, each beside its budget
+//! from the architecture brief: platform velocity kinematics (2.6)-(2.7),
+//! wheel odometry least squares (2.9), the steering position loop, the wheel
+//! velocity interface (Remark 1), the Kanayama NLC (4.44), the odometry pose
+//! estimator and the arm joint PD + gravity (RNEA g(q)) of the arm loop.
+//!
+//! ```text
+//! compute_bench [--json] [--smoke]
+//! ```
+//! Each sample times a batch of calls over 256 varied inputs (through
+//! `black_box`); the table gives median and p99 of the per-call time.
+
+use clap::Parser;
+use etna_control::{
+    JointPd, JointPdConfig, KanayamaNlc, NlcConfig, Reference, SteeringCommand, SteeringLoopConfig,
+    SteeringPositionLoop, WheelVelocityInterface, JACO2_JOINTS,
+};
+use etna_estimation::odometry_pose::{OdometryPoseConfig, OdometryPoseEstimator};
+use etna_model::arm::{self, ArmData, ArmModel};
+use etna_model::platform::velocity_kinematics::{wheel_steering, wheel_velocities};
+use etna_model::platform::WheelOdometry;
+use etna_model::{PlatformModel, N_WHEELS};
+use etna_perf::bench_line::print_result;
+use serde_json::json;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(about = "Compute time of the controller, estimator and kinematics steps")]
+struct Args {
+    /// Print the result as one JSON line (for perf_report).
+    #[arg(long)]
+    json: bool,
+    /// A few samples: checks that numbers come out.
+    #[arg(long)]
+    smoke: bool,
+}
+
+/// Deterministic inputs in [lo, hi) (xorshift64*), so that runs compare.
+struct Inputs(u64);
+
+impl Inputs {
+    fn next(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+        lo + (hi - lo) * (x as f64 / (1u64 << 53) as f64)
+    }
+    fn array<const N: usize>(&mut self, lo: f64, hi: f64) -> [f64; N] {
+        std::array::from_fn(|_| self.next(lo, hi))
+    }
+}
+
+struct Timing {
+    median_ns: f64,
+    p99_ns: f64,
+}
+
+fn time_calls<S>(
+    samples: usize,
+    batch: usize,
+    inputs: &[S],
+    mut f: impl FnMut(&S) -> f64,
+) -> Timing {
+    let mut per_call = Vec::with_capacity(samples);
+    let mut sink = 0.0;
+    let mut k = 0;
+    for _ in 0..samples {
+        let t0 = Instant::now();
+        for _ in 0..batch {
+            sink += f(black_box(&inputs[k]));
+            k = (k + 1) % inputs.len();
+        }
+        per_call.push(t0.elapsed().as_nanos() as f64 / batch as f64);
+    }
+    black_box(sink);
+    per_call.sort_by(f64::total_cmp);
+    let at = |p: f64| {
+        per_call[((p * (per_call.len() - 1) as f64).round() as usize).min(per_call.len() - 1)]
+    };
+    Timing {
+        median_ns: at(0.5),
+        p99_ns: at(0.99),
+    }
+}
+
+struct PlatformInput {
+    body: [f64; 3],
+    steering: [f64; N_WHEELS],
+    wheel_speed: [f64; N_WHEELS],
+    pose: [f64; 3],
+    reference: Reference,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    let (samples, batch) = if args.smoke { (30, 10) } else { (2000, 100) };
+    let model = PlatformModel::lru();
+    let mut rng = Inputs(0x9e37_79b9_7f4a_7c15);
+    let inputs: Vec<PlatformInput> = (0..256)
+        .map(|_| PlatformInput {
+            body: [
+                rng.next(-0.4, 0.4),
+                rng.next(-0.2, 0.2),
+                rng.next(-0.5, 0.5),
+            ],
+            steering: rng.array(-1.5, 1.5),
+            wheel_speed: rng.array(-3.0, 3.0),
+            pose: [
+                rng.next(-1.0, 1.0),
+                rng.next(-1.0, 1.0),
+                rng.next(-3.0, 3.0),
+            ],
+            reference: Reference {
+                t: 0.0,
+                x: rng.next(-1.0, 1.0),
+                y: rng.next(-1.0, 1.0),
+                theta: rng.next(-3.0, 3.0),
+                v: rng.next(0.0, 0.3),
+                omega: rng.next(-0.3, 0.3),
+            },
+        })
+        .collect();
+
+    let odometry = match WheelOdometry::new(&model) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("compute_bench: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    let mut steering_loop = SteeringPositionLoop::new(&model, &SteeringLoopConfig::default())
+        .expect("default steering config is valid");
+    let mut wheel_interface = WheelVelocityInterface::new(&model);
+    let nlc = KanayamaNlc::new(&NlcConfig::default()).expect("default NLC config is valid");
+    let mut pose = OdometryPoseEstimator::new(&model, &OdometryPoseConfig::default(), [0.0; 3])
+        .expect("LRU geometry is not degenerate");
+    let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/robots/j2n6s300.urdf");
+    let arm_model = match ArmModel::from_urdf_file(&urdf, Some("ee")) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("compute_bench: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    let mut arm_data = ArmData::new(&arm_model);
+    let pd = JointPd::new(&JointPdConfig::default(), &[0.0, 2.9, 1.3, 4.2, 1.4, 0.0])
+        .expect("default PD config is valid");
+    let arm_states: Vec<([f64; JACO2_JOINTS], [f64; JACO2_JOINTS])> = (0..256)
+        .map(|_| (rng.array(-3.0, 3.0), rng.array(-1.0, 1.0)))
+        .collect();
+
+    let rtc = "share of HAL→commands p99 ≤ 300 µs";
+    let rows: Vec<(&str, &str, &str, Timing)> = vec![
+        (
+            "velocity_kinematics",
+            "platform velocity kinematics: wheel velocities + steering angles, Eq. (2.6)-(2.7)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                wheel_velocities(&model, &i.body)[0].vx + wheel_steering(&model, &i.body)[3].angle
+            }),
+        ),
+        (
+            "odometry_ls",
+            "wheel odometry least squares, Eq. (2.9)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                odometry.estimate(&i.steering, &i.wheel_speed).velocity[2]
+            }),
+        ),
+        (
+            "steering_loop",
+            "steering position loop step (RTC)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                steering_loop
+                    .step(&SteeringCommand::BodyVelocity(i.body), &i.steering)
+                    .setpoint[1]
+            }),
+        ),
+        (
+            "steering_and_wheel_interface",
+            "steering loop + wheel velocity interface, Remark 1 (RTC)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                let s = steering_loop.step(&SteeringCommand::BodyVelocity(i.body), &i.steering);
+                wheel_interface.step(&i.body, &s).wheel_speed[2]
+            }),
+        ),
+        (
+            "arm_pd_gravity",
+            "arm loop: g(q) by RNEA + joint PD (RTC)",
+            rtc,
+            time_calls(samples, batch, &arm_states, |(q, qd)| {
+                let g = arm::gravity(&arm_model, &mut arm_data, q);
+                let g6: [f64; JACO2_JOINTS] = std::array::from_fn(|k| g[k]);
+                pd.step(q, qd, Some(&g6)).torque[1]
+            }),
+        ),
+        (
+            "nlc",
+            "Kanayama NLC step, Eq. (4.34)/(4.44)",
+            "LB-MPC cycle incl. DNN p99 ≤ 1 ms",
+            time_calls(samples, batch, &inputs, |i| {
+                nlc.step(&i.pose, &i.reference).u[0]
+            }),
+        ),
+        (
+            "odometry_pose",
+            "pose estimator step (odometry + gyro, v1 of the EKF service)",
+            "– (100 Hz service)",
+            time_calls(samples, batch, &inputs, |i| {
+                pose.step(1e-3, &i.steering, &i.wheel_speed, Some(i.body[2]))
+                    .pose[0]
+            }),
+        ),
+    ];
+
+    let mut md = String::from(
+        "Per-call time over 256 varied inputs, single thread, SCHED_OTHER. The RTC steps have no budget of their own: \
+         they are part of the HAL→commands path (p99 ≤ 300 µs for everything from the HAL's publish to the commands' arrival).\n\n\
+         | step | median ns | p99 ns | budget |\n|---|---|---|---|\n",
+    );
+    let mut json_rows = Vec::new();
+    for (key, label, budget, t) in &rows {
+        md.push_str(&format!(
+            "| {label} | {:.0} | {:.0} | {budget} |\n",
+            t.median_ns, t.p99_ns
+        ));
+        json_rows.push(json!({"step": key, "label": label, "median_ns": t.median_ns, "p99_ns": t.p99_ns, "budget": budget}));
+    }
+    md.push_str(
+        "\nNot measured because not built yet: allocation QP (see its own bench when present), whole-body control step \
+         (budget p99 ≤ 150 µs), LB-MPC cycle with DNN (p99 ≤ 1 ms), DNN inference (median ≤ 20 µs), EKF with VO updates.\n",
+    );
+    let ok = rows
+        .iter()
+        .all(|r| r.3.median_ns.is_finite() && r.3.median_ns > 0.0);
+    let v = json!({
+        "bench": "compute",
+        "title": "Compute: kinematics, controller and estimator steps",
+        "smoke": args.smoke,
+        "samples": samples,
+        "batch": batch,
+        "rows": json_rows,
+        "markdown": md,
+    });
+    if args.json {
+        print_result(&v);
+    } else {
+        println!("{md}");
+    }
+    if ok {
+        std::process::ExitCode::SUCCESS
+    } else {
+        eprintln!("compute_bench: a step produced no timing");
+        std::process::ExitCode::FAILURE
+    }
+}
