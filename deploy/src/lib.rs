@@ -8,6 +8,7 @@
 //! - [`iceoryx`]: dead-node cleanup and service probes;
 //! - [`cli`]: the command line.
 
+pub mod allocation_metrics;
 pub mod cli;
 pub mod cyclictest;
 pub mod diag_watch;

@@ -45,12 +45,15 @@ pub struct ScenarioResults {
     pub complete: bool,
     /// Slip against Eq. (4.2) when the run shows wheel slip ([`crate::slip_metrics`]).
     pub slip: Option<crate::slip_metrics::SlipMetrics>,
+    /// Torque-interface metrics of a torque-mode run ([`crate::allocation_metrics`]).
+    pub allocation: Option<crate::allocation_metrics::AllocationMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
 /// writes `metrics.json`, `tracking_path.png` and `tracking_error.png` into `out_dir`.
 pub fn evaluate(
     recording_path: &Path,
+    platform: &etna_model::PlatformModel,
     trajectory: &Trajectory,
     settle_s: f64,
     out_dir: &Path,
@@ -76,6 +79,7 @@ pub fn evaluate(
         .write_json(out_dir.join("metrics.json"))
         .map_err(|e| format!("cannot write metrics.json: {e}"))?;
     let slip = crate::slip_metrics::write(&recording, settle_s, out_dir)?;
+    let allocation = crate::allocation_metrics::write(&recording, platform, out_dir)?;
 
     let t_end = track.last().map(|p| p.0).unwrap_or(0.0).min(end);
     let n = (t_end / 0.05).ceil() as usize;
@@ -124,5 +128,6 @@ pub fn evaluate(
         channel_counts,
         complete: recording.complete,
         slip,
+        allocation,
     })
 }

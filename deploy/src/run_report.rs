@@ -67,6 +67,7 @@ pub fn write_run_results(
     let results = if recording.exists() {
         let r = evaluate(
             &recording,
+            &scenario.platform,
             &scenario.trajectory,
             scenario.run.settle_s,
             out_dir,

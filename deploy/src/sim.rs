@@ -109,6 +109,7 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
     sink.finish().map_err(|e| e.to_string())?;
     evaluate(
         &recording,
+        &scenario.platform,
         &scenario.trajectory,
         scenario.run.settle_s,
         &opts.out_dir,

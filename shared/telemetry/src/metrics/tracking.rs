@@ -79,6 +79,8 @@ pub fn tracking_errors(
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackingMetrics {
+    /// Translational error of the last sample, m (is the goal reached?).
+    pub final_translation_error_m: f64,
     /// Largest |x̃| in the world frame, m (Exp. 3.6 reports x and y errors).
     pub max_abs_world_x_m: f64,
     /// Largest |ỹ| in the world frame, m.
@@ -118,6 +120,7 @@ impl TrackingMetrics {
             }
         };
         Self {
+            final_translation_error_m: errors.last().map_or(0.0, TrackingError::translation),
             max_abs_world_x_m: errors.iter().map(|e| e.world_x.abs()).fold(0.0, f64::max),
             max_abs_world_y_m: errors.iter().map(|e| e.world_y.abs()).fold(0.0, f64::max),
             max_translation_error_m: errors
@@ -161,6 +164,10 @@ impl TrackingMetrics {
             }
         };
         let fields = [
+            (
+                "final_translation_error_m",
+                float(self.final_translation_error_m),
+            ),
             ("max_abs_world_x_m", float(self.max_abs_world_x_m)),
             ("max_abs_world_y_m", float(self.max_abs_world_y_m)),
             (
