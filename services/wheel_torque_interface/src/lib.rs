@@ -1,33 +1,198 @@
-//! Node of the RTC wheel interface, velocity mode: wheel speeds from the
-//! commanded body velocity (Eq. 2.6–2.8), zero while the measured steering
-//! is not consistent with the setpoints (Remark 1), zero when the command
-//! is stale. Torque mode joins with the allocation QP (§3.1).
+//! Node of the RTC wheel interface, in velocity or torque mode.
+//!
+//! - Velocity mode: wheel speeds from the commanded body velocity
+//!   (Eq. 2.6–2.8), `etna/obc/velocity_cmd`.
+//! - Torque mode: wheel forces allocated from `etna/rtc/platform_wrench`
+//!   (body wrench: full (3.4)–(3.7) or simplified (3.8)–(3.10) form; reduced
+//!   wrench: (3.12)–(3.14) with (β, κ) from `etna/rtc/steering_ref`), sent as
+//!   wheel torques τ = r_w f_w (drive_mode::TORQUE; positive drives forward).
+//!
+//! In both modes the command is zero while the measured steering is not
+//! consistent with the setpoints (Remark 1), when the command is stale,
+//! when the measured steering state is older than `state_timeout_s`, or when
+//! the wrench is not finite; each case is counted. Mode selection and the
+//! bumpless transfer: see `etna_control::allocation::mode_switch`
+//! (`[wheels] mode`, `switching`, `transfer_s`).
 
-use etna_contracts::{drive_mode, flags, Sample, SourceId, WheelCmd, N_WHEELS};
+use etna_contracts::{
+    drive_mode, flags, wrench_kind, Header, PlatformState, Sample, SourceId, SteeringStatus,
+    WheelCmd, N_WHEELS,
+};
+use etna_control::allocation::{
+    select_mode, AllocationStatus, BumplessTransfer, DriveMode, ModeSwitching, WheelForceAllocator,
+    WrenchDemand,
+};
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
+/// Counter slots of [`WheelNode::counters`].
+pub mod counter {
+    /// Ticks without a fresh command for the active mode.
+    pub const STALE_COMMAND: usize = 0;
+    /// Ticks gated by inconsistent steering (Remark 1).
+    pub const GATED: usize = 1;
+    /// Velocity commands scaled down to the wheel speed limit.
+    pub const VELOCITY_CLIPS: usize = 2;
+    /// Allocations solved by the fallback (solver failure).
+    pub const SOLVER_FALLBACKS: usize = 3;
+    /// Non-finite wrench or allocation input (zero torque sent).
+    pub const INVALID_INPUT: usize = 4;
+    /// Ticks with the platform state or steering status older than the timeout.
+    pub const STALE_STATE: usize = 5;
+    /// Mode switches (velocity ↔ torque).
+    pub const MODE_SWITCHES: usize = 6;
+    /// Allocations with at least one wheel force at its limit.
+    pub const FORCE_LIMITED: usize = 7;
+}
+
+/// What the active mode asks the drives for this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Command {
+    /// A command computed from fresh, valid input.
+    Live([f64; N_WHEELS]),
+    /// Zero by rule (Remark 1 gating, invalid input): never ramped.
+    Zero,
+}
+
 /// The wheel interface node.
 pub struct WheelNode {
-    core: WheelVelocityInterface,
+    velocity: WheelVelocityInterface,
+    allocator: WheelForceAllocator,
     tolerance: f64,
-    timeout_ticks: u64,
-    stale: u64,
-    gated: u64,
+    command_timeout_ticks: u64,
+    state_timeout_ticks: u64,
+    preferred: DriveMode,
+    switching: ModeSwitching,
+    mode: DriveMode,
+    transfer: BumplessTransfer,
+    counts: [u64; 8],
+}
+
+fn ticks(seconds: f64) -> u64 {
+    (seconds * 1000.0).round() as u64
 }
 
 impl WheelNode {
-    /// Builds the node from the scenario's platform, `[steering]` and `[wheels]`.
+    /// Builds the node from the scenario's platform, `[steering]` and
+    /// `[wheels]` (with `[wheels.allocation]`).
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        let w = &s.wheels;
+        let allocator = WheelForceAllocator::new(&s.platform, &w.allocation)
+            .map_err(|e| format!("[wheels.allocation] {e}"))?;
         Ok(Self {
-            core: WheelVelocityInterface::new(&s.platform),
+            velocity: WheelVelocityInterface::new(&s.platform),
+            allocator,
             tolerance: s.steering.consistency_tolerance_deg.to_radians(),
-            timeout_ticks: (s.wheels.command_timeout_s * 1000.0).round() as u64,
-            stale: 0,
-            gated: 0,
+            command_timeout_ticks: ticks(w.command_timeout_s),
+            state_timeout_ticks: ticks(w.state_timeout_s),
+            preferred: w.mode,
+            switching: w.switching,
+            mode: w.mode,
+            transfer: BumplessTransfer::new(ticks(w.transfer_s)),
+            counts: [0; 8],
         })
+    }
+
+    /// The drive mode of the last step.
+    pub fn mode(&self) -> DriveMode {
+        self.mode
+    }
+
+    fn fresh(&self, ctx: &StepContext, h: &Header, timeout: u64) -> bool {
+        h.is_valid() && ctx.tick.saturating_sub(h.tick) <= timeout
+    }
+
+    /// Remark 1 against the steering measured now, not the status' one-tick-old view.
+    fn steering(&self, state: &PlatformState, status: &SteeringStatus) -> SteeringOutput {
+        let mut max_error = 0.0f64;
+        for i in 0..N_WHEELS {
+            let e = (state.steering_angle[i] - status.setpoint[i]).abs();
+            max_error = if e.is_nan() {
+                f64::INFINITY
+            } else {
+                max_error.max(e)
+            };
+        }
+        SteeringOutput {
+            setpoint: status.setpoint,
+            direction: status.direction,
+            max_error,
+            consistent: max_error <= self.tolerance,
+            holding: status.holding != 0,
+            held: [false; N_WHEELS],
+        }
+    }
+
+    /// Wheel speeds (velocity mode), or `None` without a fresh command.
+    fn velocity_target(
+        &mut self,
+        ctx: &StepContext,
+        bus: &Bus,
+        steering: &SteeringOutput,
+    ) -> Option<Command> {
+        let v = bus
+            .velocity_cmd
+            .filter(|v| self.fresh(ctx, &v.header, self.command_timeout_ticks))?;
+        let clips = self.velocity.clip_count();
+        let r = self.velocity.step(&v.velocity, steering);
+        self.counts[counter::VELOCITY_CLIPS] += self.velocity.clip_count() - clips;
+        if r.gated {
+            self.counts[counter::GATED] += 1;
+            return Some(Command::Zero);
+        }
+        Some(Command::Live(r.wheel_speed))
+    }
+
+    /// Wheel torques (torque mode), or `None` without a fresh wrench (or,
+    /// for a reduced wrench, without a fresh steering reference).
+    fn torque_target(
+        &mut self,
+        ctx: &StepContext,
+        bus: &Bus,
+        state: &PlatformState,
+        steering: &SteeringOutput,
+    ) -> Option<Command> {
+        let w = bus
+            .platform_wrench
+            .filter(|w| self.fresh(ctx, &w.header, self.command_timeout_ticks))?;
+        let demand = match w.kind {
+            wrench_kind::BODY => WrenchDemand::Body(w.wrench),
+            wrench_kind::REDUCED => {
+                let s = bus
+                    .steering_ref
+                    .filter(|s| self.fresh(ctx, &s.header, self.command_timeout_ticks))?;
+                WrenchDemand::Reduced {
+                    tau: w.wrench[0],
+                    beta: s.beta,
+                    kappa: s.kappa,
+                }
+            }
+            _ => {
+                self.counts[counter::INVALID_INPUT] += 1;
+                return Some(Command::Zero);
+            }
+        };
+        if !steering.consistent {
+            self.counts[counter::GATED] += 1;
+            return Some(Command::Zero);
+        }
+        let out = self
+            .allocator
+            .solve(&demand, &state.steering_angle, &state.wheel_speed);
+        match out.status {
+            AllocationStatus::InvalidInput => {
+                self.counts[counter::INVALID_INPUT] += 1;
+                return Some(Command::Zero);
+            }
+            AllocationStatus::Fallback => self.counts[counter::SOLVER_FALLBACKS] += 1,
+            AllocationStatus::Optimal => {}
+        }
+        if out.at_limit.iter().any(|a| *a) {
+            self.counts[counter::FORCE_LIMITED] += 1;
+        }
+        Some(Command::Live(out.torque))
     }
 }
 
@@ -46,6 +211,8 @@ impl Node for WheelNode {
             Topic::platform_state,
             Topic::velocity_cmd,
             Topic::steering_status,
+            Topic::platform_wrench,
+            Topic::steering_ref,
         ])
     }
     fn outputs(&self) -> TopicSet {
@@ -59,42 +226,74 @@ impl Node for WheelNode {
         let Some(state) = bus.platform_state else {
             return;
         };
+        let cmd_timeout = self.command_timeout_ticks;
+        let velocity_fresh = bus
+            .velocity_cmd
+            .is_some_and(|v| self.fresh(ctx, &v.header, cmd_timeout));
+        let wrench_fresh = bus
+            .platform_wrench
+            .is_some_and(|w| self.fresh(ctx, &w.header, cmd_timeout));
+        let mode = select_mode(
+            self.switching,
+            self.preferred,
+            self.mode,
+            velocity_fresh,
+            wrench_fresh,
+        );
+        if mode != self.mode {
+            self.counts[counter::MODE_SWITCHES] += 1;
+            // Start the new mode's command at what the drives measure now.
+            let measured = match mode {
+                DriveMode::Torque => state.wheel_torque,
+                DriveMode::Velocity => state.wheel_speed,
+            };
+            self.transfer.start(ctx.tick, &measured);
+            self.mode = mode;
+        }
+
         let mut cmd = WheelCmd::zeroed();
-        cmd.mode = drive_mode::VELOCITY;
         cmd.header.flags = flags::VALID;
-        let fresh = |h: &etna_contracts::Header| {
-            h.is_valid() && ctx.tick.saturating_sub(h.tick) <= self.timeout_ticks
+        cmd.mode = match self.mode {
+            DriveMode::Velocity => drive_mode::VELOCITY,
+            DriveMode::Torque => drive_mode::TORQUE,
         };
-        match (
-            bus.velocity_cmd.filter(|v| fresh(&v.header)),
-            bus.steering_status.filter(|s| fresh(&s.header)),
-        ) {
-            (Some(v), Some(status)) => {
-                // Consistency against the steering measured now, not the status' one-tick-old view.
-                let mut max_error = 0.0f64;
-                for i in 0..N_WHEELS {
-                    max_error = max_error.max((state.steering_angle[i] - status.setpoint[i]).abs());
-                }
-                let steering = SteeringOutput {
-                    setpoint: status.setpoint,
-                    direction: status.direction,
-                    max_error,
-                    consistent: max_error <= self.tolerance,
-                    holding: status.holding != 0,
-                    held: [false; N_WHEELS],
+        let state_timeout = self.state_timeout_ticks;
+        let status = bus
+            .steering_status
+            .filter(|s| self.fresh(ctx, &s.header, state_timeout));
+        let target = match status {
+            Some(status) if self.fresh(ctx, &state.header, state_timeout) => {
+                let steering = self.steering(&state, &status);
+                let target = match self.mode {
+                    DriveMode::Velocity => self.velocity_target(ctx, bus, &steering),
+                    DriveMode::Torque => self.torque_target(ctx, bus, &state, &steering),
                 };
-                let r = self.core.step(&v.velocity, &steering);
-                if r.gated {
-                    self.gated += 1;
+                if target.is_none() {
+                    self.counts[counter::STALE_COMMAND] += 1;
+                    cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE;
                 }
-                cmd.speed = r.wheel_speed;
+                target
             }
             _ => {
-                self.stale += 1;
-                cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE;
+                self.counts[counter::STALE_STATE] += 1;
+                cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE | flags::FAULT;
+                None
             }
+        };
+        // A safe zero is never ramped: only a live command is blended in.
+        let mut value = match target {
+            Some(Command::Live(t)) => self.transfer.apply(ctx.tick, &t),
+            Some(Command::Zero) | None => [0.0; N_WHEELS],
+        };
+        if value.iter().any(|v| !v.is_finite()) {
+            self.counts[counter::INVALID_INPUT] += 1;
+            value = [0.0; N_WHEELS];
         }
-        cmd.faults = self.stale.min(u64::from(u32::MAX)) as u32;
+        match self.mode {
+            DriveMode::Velocity => cmd.speed = value,
+            DriveMode::Torque => cmd.torque = value,
+        }
+        cmd.faults = self.faults().min(u64::from(u32::MAX)) as u32;
         out.wheel_cmd = Some(cmd);
     }
 
@@ -104,21 +303,16 @@ impl Node for WheelNode {
         out.wheel_cmd = Some(cmd);
     }
 
+    /// Stale commands, stale steering state, invalid inputs and solver fallbacks.
     fn faults(&self) -> u64 {
-        self.stale
+        self.counts[counter::STALE_COMMAND]
+            + self.counts[counter::STALE_STATE]
+            + self.counts[counter::INVALID_INPUT]
+            + self.counts[counter::SOLVER_FALLBACKS]
     }
 
-    /// 0: stale-command ticks, 1: ticks gated by inconsistent steering (Remark 1), 2: velocity clips.
+    /// See [`counter`] for the slots.
     fn counters(&self) -> [u64; 8] {
-        [
-            self.stale,
-            self.gated,
-            self.core.clip_count(),
-            0,
-            0,
-            0,
-            0,
-            0,
-        ]
+        self.counts
     }
 }

@@ -21,6 +21,7 @@ pub mod box_qp;
 pub mod config;
 pub mod cost;
 pub mod fallback;
+pub mod mode_switch;
 pub mod qp;
 pub mod reduced;
 pub mod simplified;
@@ -29,6 +30,7 @@ pub mod weights;
 pub use box_qp::{BoxQp, BoxQpSolution};
 pub use config::{AllocationConfig, BodyForm, ForceWeighting, PassiveTarget, SolverSettings};
 pub use cost::QuadraticCost;
+pub use mode_switch::{select_mode, BumplessTransfer, DriveMode, ModeSwitching};
 
 use crate::parameter::InvalidParameter;
 use etna_model::platform::constraints::{constraint_matrix, velocity_basis};
