@@ -121,10 +121,11 @@ fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> [f64; N] {
         if a[k][k].abs() < 1e-300 {
             continue;
         }
+        let pivot = a[k];
         for i in k + 1..N {
-            let f = a[i][k] / a[k][k];
-            for j in k..N {
-                a[i][j] -= f * a[k][j];
+            let f = a[i][k] / pivot[k];
+            for (aij, pj) in a[i][k..].iter_mut().zip(&pivot[k..]) {
+                *aij -= f * pj;
             }
             b[i] -= f * b[k];
         }
@@ -254,7 +255,7 @@ pub fn from_recording(recording: &Recording, settle_s: f64) -> Result<Option<Sli
             .map(|s| s.slip[0] * s.slip[0] + s.slip[1] * s.slip[1]),
     ))
     .sqrt();
-    if all.is_empty() || !(slip_rms_all > 1e-4) {
+    if all.is_empty() || slip_rms_all.is_nan() || slip_rms_all <= 1e-4 {
         return Ok(None);
     }
     let flat: Vec<&SlipSample> = all
@@ -266,9 +267,9 @@ pub fn from_recording(recording: &Recording, settle_s: f64) -> Result<Option<Sli
     let flat_slip = mean(flat.iter().map(|s| s.slip[0]));
     let flat_p2 = mean(flat.iter().map(|s| TABLE_4_1[1] * s.nu));
     let lat = mean(slope.iter().map(|s| s.slip[1]));
-    let lat_pred = mean(slope.iter().map(|s| predicted(*s)[1]));
+    let lat_pred = mean(slope.iter().map(|s| predicted(s)[1]));
     let lon = mean(slope.iter().map(|s| s.slip[0]));
-    let lon_pred = mean(slope.iter().map(|s| predicted(*s)[0]));
+    let lon_pred = mean(slope.iter().map(|s| predicted(s)[0]));
     // v_y⃗,slip = v̄_y − v_y: the body moves against the slip sign.
     let downhill = mean(slope.iter().map(|s| -s.slip[1] * s.downhill_y));
 

@@ -79,8 +79,8 @@ fn passivity_unactuated_frictionless_wmm_energy_within_0_1_percent_over_10_s() {
         let p = sim.horizontal_momentum();
         worst_momentum = worst_momentum.max((p[0] - p0[0]).hypot(p[1] - p0[1]));
         let s = sim.state();
-        for k in 0..6 {
-            max_joint_excursion = max_joint_excursion.max((s.arm_q[k] - start_q[k]).abs());
+        for (q, q0) in s.arm_q.iter().zip(start_q) {
+            max_joint_excursion = max_joint_excursion.max((q - q0).abs());
         }
         max_platform_shift = max_platform_shift
             .max((s.position[0] - start.position[0]).hypot(s.position[1] - start.position[1]));
@@ -131,8 +131,8 @@ fn brakes_hold_the_joints_and_joint_friction_dissipates() {
         held.step(&hold, DT);
     }
     let s = held.state();
-    for k in 0..6 {
-        assert!((s.arm_q[k] - START_Q[k]).abs() < 1e-12 && s.arm_qd[k] == 0.0);
+    for (k, q0) in START_Q.iter().enumerate() {
+        assert!((s.arm_q[k] - q0).abs() < 1e-12 && s.arm_qd[k] == 0.0);
     }
     let mut damped_params = PhysicsParams::default();
     damped_params.contact.frictionless = true;
