@@ -89,6 +89,8 @@ fn run_cyclictest(args: &Args, duration_s: u64) -> Result<CyclictestResult, Stri
         duration_s,
         histogram_max_us: 20_000,
     };
+    let log = std::env::temp_dir().join(format!("etna_perf_cyclictest_{}.log", std::process::id()));
+    let out_file = std::fs::File::create(&log).map_err(|e| format!("{}: {e}", log.display()))?;
     let mut child = Command::new(binary)
         .args(["-m", "-q", "-t", "1", "-a"])
         .arg(args.cpu.to_string())
@@ -100,9 +102,13 @@ fn run_cyclictest(args: &Args, duration_s: u64) -> Result<CyclictestResult, Stri
         .arg(duration_s.to_string())
         .arg("-h")
         .arg(settings.histogram_max_us.to_string())
+        // To a file, not a pipe: the histogram is 20 000 lines, more than a
+        // pipe buffer, and cyclictest would block writing it.
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stdout(Stdio::from(
+            out_file.try_clone().map_err(|e| e.to_string())?,
+        ))
+        .stderr(Stdio::from(out_file))
         .spawn()
         .map_err(|e| format!("cannot start cyclictest: {e}"))?;
     let deadline = Instant::now() + Duration::from_secs(duration_s + 10);
@@ -117,13 +123,15 @@ fn run_cyclictest(args: &Args, duration_s: u64) -> Result<CyclictestResult, Stri
             }
         }
     }
-    let out = child.wait_with_output().map_err(|e| e.to_string())?;
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let _ = std::fs::remove_file(&log);
     cyclictest::parse(&text, settings).map_err(|e| {
-        format!(
-            "cyclictest gave no result ({e}): {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        )
+        let last = text
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or("(no output)");
+        format!("cyclictest gave no result ({e}): {last}")
     })
 }
 
