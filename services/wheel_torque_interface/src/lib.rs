@@ -22,6 +22,7 @@ use etna_control::allocation::{
     select_mode, AllocationStatus, BumplessTransfer, DriveMode, ModeSwitching, WheelForceAllocator,
     WrenchDemand,
 };
+use etna_control::drive_friction::DriveFrictionConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
@@ -60,6 +61,8 @@ enum Command {
 pub struct WheelNode {
     velocity: WheelVelocityInterface,
     allocator: WheelForceAllocator,
+    drive_friction: DriveFrictionConfig,
+    torque_limit: f64,
     tolerance: f64,
     command_timeout_ticks: u64,
     state_timeout_ticks: u64,
@@ -81,9 +84,12 @@ impl WheelNode {
         let w = &s.wheels;
         let allocator = WheelForceAllocator::new(&s.platform, &w.allocation)
             .map_err(|e| format!("[wheels.allocation] {e}"))?;
+        let torque_limit = allocator.model().force_limit() * s.platform.wheel_radius;
         Ok(Self {
             velocity: WheelVelocityInterface::new(&s.platform),
             allocator,
+            drive_friction: w.drive_friction,
+            torque_limit,
             tolerance: s.steering.consistency_tolerance_deg.to_radians(),
             command_timeout_ticks: ticks(w.command_timeout_s),
             state_timeout_ticks: ticks(w.state_timeout_s),
@@ -192,7 +198,10 @@ impl WheelNode {
         if out.at_limit.iter().any(|a| *a) {
             self.counts[counter::FORCE_LIMITED] += 1;
         }
-        Some(Command::Live(out.torque))
+        let mut torque = out.torque;
+        self.drive_friction
+            .apply(&mut torque, &state.wheel_speed, self.torque_limit);
+        Some(Command::Live(torque))
     }
 }
 

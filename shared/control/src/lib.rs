@@ -7,6 +7,7 @@
 
 pub mod allocation;
 pub mod arm_pd;
+pub mod drive_friction;
 pub mod nlc;
 pub mod parameter;
 pub mod platform_impedance;

@@ -2,6 +2,7 @@
 //! `[wheels.allocation]` table (the allocation QP of §3.1.1).
 
 use etna_control::allocation::{AllocationConfig, DriveMode, ModeSwitching};
+use etna_control::drive_friction::DriveFrictionConfig;
 use serde::Deserialize;
 
 /// `[wheels]`: the wheel interface.
@@ -26,6 +27,9 @@ pub struct WheelSection {
     pub transfer_s: f64,
     /// `[wheels.allocation]`: the wheel-force allocation.
     pub allocation: AllocationConfig,
+    /// `[wheels.drive_friction]`: nominal drive friction added to the
+    /// torque-mode commands. Default: none.
+    pub drive_friction: DriveFrictionConfig,
 }
 
 impl Default for WheelSection {
@@ -37,6 +41,7 @@ impl Default for WheelSection {
             switching: ModeSwitching::default(),
             transfer_s: 0.2,
             allocation: AllocationConfig::default(),
+            drive_friction: DriveFrictionConfig::default(),
         }
     }
 }
@@ -52,6 +57,7 @@ struct WheelSectionFile {
     switching: ModeSwitching,
     transfer_s: f64,
     allocation: AllocationConfig,
+    drive_friction: DriveFrictionConfig,
 }
 
 impl Default for WheelSectionFile {
@@ -64,6 +70,7 @@ impl Default for WheelSectionFile {
             switching: d.switching,
             transfer_s: d.transfer_s,
             allocation: d.allocation,
+            drive_friction: d.drive_friction,
         }
     }
 }
@@ -92,6 +99,9 @@ impl TryFrom<WheelSectionFile> for WheelSection {
         f.allocation
             .validate(f64::INFINITY)
             .map_err(|e| format!("[wheels.allocation] {e}"))?;
+        f.drive_friction
+            .validate()
+            .map_err(|e| format!("[wheels.drive_friction] {e}"))?;
         Ok(Self {
             command_timeout_s: f.command_timeout_s,
             state_timeout_s: f.state_timeout_s,
@@ -99,6 +109,7 @@ impl TryFrom<WheelSectionFile> for WheelSection {
             switching: f.switching,
             transfer_s: f.transfer_s,
             allocation: f.allocation,
+            drive_friction: f.drive_friction,
         })
     }
 }
