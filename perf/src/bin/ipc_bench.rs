@@ -170,7 +170,7 @@ fn spin(deadline: u64, what: &str, i: u64, mut poll: impl FnMut() -> Result<bool
             return Ok(());
         }
         n = n.wrapping_add(1);
-        if n % 256 == 0 && monotonic_ns() > deadline {
+        if n.is_multiple_of(256) && monotonic_ns() > deadline {
             return Err(timed_out(what, i));
         }
         std::hint::spin_loop();
@@ -363,7 +363,7 @@ impl EtnaStatePorts {
                 w.wait(deadline);
             } else {
                 n = n.wrapping_add(1);
-                if n % 256 == 0 && monotonic_ns() > deadline {
+                if n.is_multiple_of(256) && monotonic_ns() > deadline {
                     return Err(timed_out(what, i));
                 }
                 std::hint::spin_loop();
@@ -452,7 +452,7 @@ impl EtnaGenericPorts {
                 w.wait(deadline);
             } else {
                 n = n.wrapping_add(1);
-                if n % 256 == 0 && monotonic_ns() > deadline {
+                if n.is_multiple_of(256) && monotonic_ns() > deadline {
                     return Err(timed_out(what, i));
                 }
                 std::hint::spin_loop();

@@ -67,20 +67,15 @@ mod tests {
                 (b.y - a.y) / (2.0 * h),
                 (b.theta - a.theta) / (2.0 * h),
             ];
-            for i in 0..3 {
-                assert!((m.velocity[i] - fd[i]).abs() < 1e-6, "v[{i}] at t = {t}");
+            for (i, (v, f)) in m.velocity.iter().zip(fd).enumerate() {
+                assert!((v - f).abs() < 1e-6, "v[{i}] at t = {t}");
             }
             let fdd = [
                 (b.x - 2.0 * r.x + a.x) / (h * h),
                 (b.y - 2.0 * r.y + a.y) / (h * h),
             ];
-            for i in 0..2 {
-                assert!(
-                    (m.acceleration[i] - fdd[i]).abs() < 1e-4,
-                    "a[{i}] at t = {t}: {} vs {}",
-                    m.acceleration[i],
-                    fdd[i]
-                );
+            for (i, (a, f)) in m.acceleration.iter().zip(fdd).enumerate() {
+                assert!((a - f).abs() < 1e-4, "a[{i}] at t = {t}: {a} vs {f}");
             }
         }
     }
