@@ -359,6 +359,9 @@ fn names(ids: &[u32]) -> String {
         .join(", ")
 }
 
+/// Poll interval of the HAL for the commands of its tick (realtime), ns.
+const COMMAND_POLL_NS: u64 = 20_000;
+
 /// Runs the HAL node as the clock master until its duration, a signal or a stall.
 pub fn run_hal(node: &mut dyn Node, args: &CommonArgs, opts: &HalOptions) -> Exit {
     match run_hal_inner(node, args, opts) {
@@ -505,12 +508,17 @@ fn run_hal_inner(
                     pending = pending.with(t);
                 }
             }
-            loop {
+            // Poll with short absolute sleeps instead of a timed wait on the
+            // event: the listener's timeout overshoots to the kernel tick
+            // (measured: 4 ms late wake-ups when a command does not come),
+            // which made the next release late. clock_nanosleep is precise.
+            while !pending.is_empty() {
                 let now = monotonic_ns();
                 if now + 20_000 >= next {
                     break;
                 }
-                wait_event(&ack_listener, Duration::from_nanos(next - now - 20_000));
+                sleep_until_ns((now + COMMAND_POLL_NS).min(next - 20_000));
+                let _ = ack_listener.try_wait(|_| {});
                 let updated = c.inputs.drain(&mut bus, Visibility::Newest);
                 let arrival = monotonic_ns();
                 let mut all = !pending.is_empty();
