@@ -192,3 +192,20 @@ fn exp_3_6_through_the_lockstep_process_graph_equals_the_in_process_run() {
     assert!(num(&m, "/max_abs_world_y_m") <= 0.02, "y: {m}");
     assert_eq!(m, in_process, "graph and in-process Exp. 3.6 differ");
 }
+
+#[test]
+fn exp_3_6_velocity_interface_variant_tracks_the_sinusoid() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = run_in_process(
+        "deploy/scenarios/exp3_6_sinusoid_velocity.toml",
+        &dir.path().join("exp3_6_velocity"),
+        None,
+    );
+    println!("{m}");
+    // (3.56): ξ̃ decays with Ω = 0.1 1/s; what remains is the slip the
+    // velocity loops do not see, ≈ v_slip / Ω (a few cm on loose gravel).
+    assert!(num(&m, "/samples") > 4000.0);
+    assert!(num(&m, "/max_translation_error_m") <= 0.04, "{m}");
+    // No torque-mode command: the wheels ran in velocity mode.
+    assert!(m.get("allocation").is_none(), "{m}");
+}
