@@ -245,7 +245,7 @@ fn main() -> std::process::ExitCode {
         budgets.push(json!({
             "what": format!("allocation {} p99 µs", r.name),
             "value": r.p99,
-            "budget": BUDGET_P99_US,
+            "budget": format!("≤ {BUDGET_P99_US}"),
             "met": r.p99 <= BUDGET_P99_US,
         }));
         forms_json.insert(

@@ -11,6 +11,11 @@
 //! `black_box`); the table gives median and p99 of the per-call time.
 
 use clap::Parser;
+use etna_control::allocation::{AllocationConfig, WheelForceAllocator, WrenchDemand};
+use etna_control::platform_impedance::{PlatformImpedance, PlatformImpedanceConfig};
+use etna_control::platform_tracking::{
+    PassivityTrackingConfig, PlatformPassivityController, ReferenceMotion, TrackingFeedback,
+};
 use etna_control::{
     JointPd, JointPdConfig, KanayamaNlc, NlcConfig, Reference, SteeringCommand, SteeringLoopConfig,
     SteeringPositionLoop, WheelVelocityInterface, JACO2_JOINTS,
@@ -137,6 +142,17 @@ fn main() -> std::process::ExitCode {
     let nlc = KanayamaNlc::new(&NlcConfig::default()).expect("default NLC config is valid");
     let mut pose = OdometryPoseEstimator::new(&model, &OdometryPoseConfig::default(), [0.0; 3])
         .expect("LRU geometry is not degenerate");
+    let mut passivity =
+        PlatformPassivityController::new(&model, &PassivityTrackingConfig::default())
+            .expect("Exp. 3.6 gains are valid");
+    let impedance = PlatformImpedance::new(&PlatformImpedanceConfig::default())
+        .expect("default impedance gains are valid");
+    let mut allocator = WheelForceAllocator::new(&model, &AllocationConfig::default())
+        .expect("default allocation config is valid");
+    let motions: Vec<ReferenceMotion> = inputs
+        .iter()
+        .map(|i| ReferenceMotion::from_unicycle(&i.reference, 0.01, 0.0))
+        .collect();
     let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/robots/j2n6s300.urdf");
     let arm_model = match ArmModel::from_urdf_file(&urdf, Some("ee")) {
         Ok(m) => m,
@@ -208,6 +224,58 @@ fn main() -> std::process::ExitCode {
             }),
         ),
         (
+            "platform_passivity",
+            "platform passivity-based tracking step, Eq. (3.35) with (3.83)-(3.85) (RTC, WBC)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                let k = (i.reference.x.to_bits() % 256) as usize;
+                passivity
+                    .step(
+                        &TrackingFeedback {
+                            pose: i.pose,
+                            body_velocity: i.body,
+                        },
+                        &motions[k],
+                    )
+                    .tau
+            }),
+        ),
+        (
+            "platform_passivity_reduced_allocation",
+            "passivity step + reduced wheel-force allocation QP (3.12)-(3.14): the platform WBC cycle",
+            "one whole-body control step (incl. QP) p99 ≤ 150 µs",
+            time_calls(samples, batch, &inputs, |i| {
+                let k = (i.reference.x.to_bits() % 256) as usize;
+                let o = passivity.step(
+                    &TrackingFeedback {
+                        pose: i.pose,
+                        body_velocity: i.body,
+                    },
+                    &motions[k],
+                );
+                let r = o.reference;
+                allocator
+                    .solve(
+                        &WrenchDemand::Reduced {
+                            tau: o.tau,
+                            beta: r.beta,
+                            kappa: r.kappa,
+                        },
+                        &i.steering,
+                        &i.wheel_speed,
+                    )
+                    .torque[0]
+            }),
+        ),
+        (
+            "platform_impedance",
+            "platform impedance step, Eq. (3.15) without feed-forward (RTC, WBC)",
+            rtc,
+            time_calls(samples, batch, &inputs, |i| {
+                impedance.wrench(&i.pose, &i.body, &i.reference)[0]
+            }),
+        ),
+        (
             "odometry_pose",
             "pose estimator step (odometry + gyro, v1 of the EKF service)",
             "– (100 Hz service)",
@@ -232,8 +300,9 @@ fn main() -> std::process::ExitCode {
         json_rows.push(json!({"step": key, "label": label, "median_ns": t.median_ns, "p99_ns": t.p99_ns, "budget": budget}));
     }
     md.push_str(
-        "\nNot measured because not built yet: allocation QP (see its own bench when present), whole-body control step \
-         (budget p99 ≤ 150 µs), LB-MPC cycle with DNN (p99 ≤ 1 ms), DNN inference (median ≤ 20 µs), EKF with VO updates.\n",
+        "\nThe allocation QP alone, per form, is in `allocation_bench`. Not measured because not built yet: the whole-body \
+         step with the arm (budget p99 ≤ 150 µs), LB-MPC cycle with DNN (p99 ≤ 1 ms), DNN inference (median ≤ 20 µs), \
+         EKF with VO updates.\n",
     );
     let ok = rows
         .iter()

@@ -219,8 +219,8 @@ fn main() {
             "hal_rtf_over_budget": hal_rtf / BUDGET_RTF,
             "markdown": markdown,
             "budgets": [
-                {"what": "physics core RTF (full WMM)", "value": core_rtf, "budget": BUDGET_RTF, "met": core_rtf >= BUDGET_RTF},
-                {"what": "HAL lockstep tick RTF", "value": hal_rtf, "budget": BUDGET_RTF, "met": hal_rtf >= BUDGET_RTF},
+                {"what": "physics core RTF (full WMM)", "value": core_rtf, "budget": format!("≥ {BUDGET_RTF}"), "met": core_rtf >= BUDGET_RTF},
+                {"what": "HAL lockstep tick RTF", "value": hal_rtf, "budget": format!("≥ {BUDGET_RTF}"), "met": hal_rtf >= BUDGET_RTF},
             ],
         }));
     }
