@@ -1,12 +1,7 @@
 //! Heap use of one wheel-force allocation (dhat; one test function, since
-//! dhat allows a single profiler per process).
-//!
-//! Our side (cost condensation, fallback) never allocates. clarabel 0.11
-//! allocates exactly one block per `solve` (≈ 400 B): its internal timer
-//! tree (`Timers`, a HashMap of sub-timers) is reset and rebuilt on every
-//! solve and cannot be switched off from the API. The block is freed on
-//! the next solve, so there is no growth; the test pins both facts, so a
-//! clarabel update that changes them shows up here.
+//! dhat allows a single profiler per process): none, neither in the cost
+//! condensation and the fallback nor in the active-set box QP, whatever
+//! the number of working-set changes.
 
 use etna_control::allocation::fallback::clipped_minimiser;
 use etna_control::allocation::{
@@ -62,30 +57,19 @@ fn allocation_heap_use_per_solve() {
         "cost condensation or fallback allocated"
     );
 
-    // The whole solve including clarabel.
-    let before = dhat::HeapStats::get();
-    let solves = 300u64;
-    for k in 0..solves as usize {
+    // The whole solve, warm-started (the demands alternate between
+    // unsaturated and saturated wheels, so the working set keeps changing).
+    let before = dhat::HeapStats::get().total_blocks;
+    let mut changes = 0;
+    for k in 0..300 {
         let d = &demands[k % 3];
-        std::hint::black_box(simplified.solve(d, &steering, &speeds));
-        std::hint::black_box(full.solve(d, &steering, &speeds));
+        changes += std::hint::black_box(simplified.solve(d, &steering, &speeds)).iterations;
+        changes += std::hint::black_box(full.solve(d, &steering, &speeds)).iterations;
     }
-    let after = dhat::HeapStats::get();
-    let blocks = after.total_blocks - before.total_blocks;
-    let per_solve = blocks as f64 / (2 * solves) as f64;
-    eprintln!(
-        "clarabel solve: {per_solve:.2} heap blocks per solve, {} bytes in total over {} solves, live after: {} blocks",
-        after.total_bytes - before.total_bytes,
-        2 * solves,
-        after.curr_blocks
-    );
-    assert!(
-        per_solve <= 1.0,
-        "more than clarabel's one timer block per solve: {per_solve}"
-    );
-    // No growth: at most the block of each solver's last solve is live.
-    assert!(
-        after.curr_blocks <= before.curr_blocks + 2,
-        "solve leaks heap blocks"
+    assert!(changes > 0, "the working set must change");
+    assert_eq!(
+        dhat::HeapStats::get().total_blocks,
+        before,
+        "the allocation solve allocated"
     );
 }

@@ -41,23 +41,30 @@ pub enum PassiveTarget {
     Projected,
 }
 
-/// Interior-point solver settings (clarabel).
+/// Settings of the active-set box-QP solver ([`super::BoxQp`]).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
-    /// Iteration limit; beyond it the fallback is used. Default 50 (the
-    /// 4-variable box QP converges in about 10).
+    /// Working-set changes (a bound added or released) allowed per solve;
+    /// beyond it the fallback is used. Default 81 = 3⁴, the number of
+    /// working sets of four bounded wheels (the method reaches the
+    /// minimiser of each at most once). Random, unrelated problems need at
+    /// most 11 (perf `allocation_bench`); from the previous 1 kHz cycle's
+    /// set almost always 0.
     pub max_iter: u32,
-    /// Absolute and relative duality-gap and feasibility tolerance of the
-    /// normalised problem (forces in units of the force limit). Default 1e-8.
+    /// Relative round-off margin of the multiplier sign test: an active
+    /// bound is kept while its multiplier λ_i ≥ −tolerance · (|q_i| +
+    /// Σ_j |P_ij f_j|). Default 1e-9: far above the 1e-16 of one gradient
+    /// component, so a degenerate bound (λ_i = 0) is not released on
+    /// noise, and far below any multiplier that moves a wheel.
     pub tolerance: f64,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
         Self {
-            max_iter: 50,
-            tolerance: 1e-8,
+            max_iter: 81,
+            tolerance: 1e-9,
         }
     }
 }

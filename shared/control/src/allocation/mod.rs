@@ -3,7 +3,8 @@
 //! reduced wrench within the wheel-force limits.
 //!
 //! Three forms, all condensed to one box-constrained QP in f_w
-//! ([`box_qp`]) and solved by clarabel, built once:
+//! ([`box_qp`]) and solved exactly by an active-set method warm-started
+//! from the previous cycle's saturated wheels:
 //! - full, Eq. (3.4)–(3.7) ([`qp`]): acting and passive wrench weighted apart;
 //! - simplified, Eq. (3.8)–(3.10) ([`simplified`]): one error weight Q_e;
 //! - reduced, Eq. (3.12)–(3.14) ([`reduced`]): the scalar τ^r = Σᵀ B f_w.
@@ -13,9 +14,8 @@
 //! ([`fallback`]); the output is always finite and within the limits.
 //!
 //! Model/Data split: [`AllocationModel`] is immutable (geometry, limits,
-//! weights); [`WheelForceAllocator`] adds the solver workspace. Nothing on
-//! our side allocates in [`WheelForceAllocator::solve`]; clarabel's own
-//! per-solve heap use is measured in `tests/allocation_heap.rs`.
+//! weights); [`WheelForceAllocator`] adds the solver's warm-start state.
+//! [`WheelForceAllocator::solve`] never allocates (`tests/allocation_heap.rs`).
 
 pub mod box_qp;
 pub mod config;
@@ -27,7 +27,7 @@ pub mod reduced;
 pub mod simplified;
 pub mod weights;
 
-pub use box_qp::{BoxQp, BoxQpSolution};
+pub use box_qp::{ActiveBound, BoxQp, BoxQpSolution, BoxQpStatus};
 pub use config::{AllocationConfig, BodyForm, ForceWeighting, PassiveTarget, SolverSettings};
 pub use cost::QuadraticCost;
 pub use mode_switch::{select_mode, BumplessTransfer, DriveMode, ModeSwitching};
@@ -72,7 +72,8 @@ pub enum AllocationForm {
 pub enum AllocationStatus {
     /// The QP solution.
     Optimal,
-    /// The solver failed or returned non-finite values: clipped weighted
+    /// The solver failed (iteration limit, P not positive definite) or
+    /// returned non-finite values: clipped weighted
     /// pseudo-inverse solution (counted in [`WheelForceAllocator::fallback_count`]).
     Fallback,
     /// Non-finite demand, steering or (power weighting) wheel speed: zero
@@ -103,7 +104,9 @@ pub struct AllocationOutput {
     pub form: AllocationForm,
     /// How the forces were obtained.
     pub status: AllocationStatus,
-    /// Interior-point iterations (0 for invalid input).
+    /// Working-set changes of the box-QP solve (0 when the previous
+    /// cycle's set of saturated wheels was still optimal, and for invalid
+    /// input).
     pub iterations: u32,
 }
 
@@ -226,7 +229,7 @@ impl AllocationModel {
     }
 }
 
-/// Wheel-force allocator: the model, the clarabel workspace and counters.
+/// Wheel-force allocator: the model, the box-QP solver and counters.
 #[derive(Debug)]
 pub struct WheelForceAllocator {
     model: AllocationModel,
@@ -313,10 +316,7 @@ impl WheelForceAllocator {
         let (lower, upper) = (*self.qp.lower(), *self.qp.upper());
         if sol.usable() {
             out.status = AllocationStatus::Optimal;
-            // Interior-point iterates lie inside the box up to the tolerance; clamp the rest.
-            for i in 0..N_WHEELS {
-                out.force[i] = sol.force[i].clamp(lower[i], upper[i]);
-            }
+            out.force = sol.force;
         } else {
             self.fallbacks += 1;
             out.status = AllocationStatus::Fallback;

@@ -275,11 +275,11 @@ fn active_limits_respect_bounds_and_satisfy_kkt() {
             );
         }
         saw_active += out.at_limit.iter().any(|a| *a) as u32;
-        // And the interior-point result is the global optimum.
+        // And the active-set result is the global optimum.
         let (_, cost) = alloc.model().cost(&WrenchDemand::Body(tau), &phi, &speeds);
         let best = brute_force_box_qp(&cost, -f_max, f_max);
         assert!(
-            (f - best).amax() < 1e-4 * f_max,
+            (f - best).amax() < 1e-9 * f_max,
             "QP {f} vs enumeration {best}"
         );
     }
@@ -454,24 +454,36 @@ fn solver_failure_falls_back_to_the_clipped_pseudo_inverse_and_counts() {
     let m = lru();
     let mut cfg = config(BodyForm::Simplified, ForceWeighting::Force);
     cfg.q_e = [10.0; 3];
-    cfg.solver.max_iter = 1; // the interior-point method cannot converge in one step
+    // One working-set change: too few for wrenches that saturate several
+    // wheels (the start alone clamps them one change each).
+    cfg.solver.max_iter = 1;
     let mut alloc = WheelForceAllocator::new(&m, &cfg).unwrap();
     let phi = [0.1, -0.2, 0.3, 0.0];
-    for (k, tau) in [[50.0, 10.0, 3.0], [4000.0, -3000.0, 500.0]]
+    let f_max = alloc.model().force_limit();
+    let q_f = Vector4::repeat(1.0);
+    for (k, tau) in [[4000.0, -3000.0, 500.0], [-5000.0, 2000.0, -900.0]]
         .into_iter()
         .enumerate()
     {
         let out = alloc.solve(&WrenchDemand::Body(tau), &phi, &[0.0; 4]);
         assert_eq!(out.status, AllocationStatus::Fallback);
+        assert!(out.iterations > 1, "stopped past the limit: {out:?}");
         assert_eq!(alloc.fallback_count(), k as u64 + 1);
-        let q_f = Vector4::repeat(1.0);
         let (mm, y) = weighted_rows(&wheel_force_matrix(&m, &phi), &cfg.q_e, &Vector3::from(tau));
         let unclipped = push_through(&q_f, &mm, &y);
-        let f_max = alloc.model().force_limit();
         for i in 0..4 {
             assert!((out.force[i] - unclipped[i].clamp(-f_max, f_max)).abs() < 1e-9);
         }
     }
+    // The limit counts changes, not solves: a wrench within the limits is
+    // the unconstrained minimiser, found with none.
+    let tau = [50.0, 10.0, 3.0];
+    let out = alloc.solve(&WrenchDemand::Body(tau), &phi, &[0.0; 4]);
+    assert_eq!((out.status, out.iterations), (AllocationStatus::Optimal, 0));
+    assert_eq!(alloc.fallback_count(), 2);
+    let (mm, y) = weighted_rows(&wheel_force_matrix(&m, &phi), &cfg.q_e, &Vector3::from(tau));
+    let expected = push_through(&q_f, &mm, &y);
+    assert!((Vector4::from(out.force) - expected).amax() < 1e-9 * f_max);
 }
 
 #[test]
