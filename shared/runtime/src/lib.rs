@@ -16,4 +16,4 @@ pub use bus::{Bus, Outbox, Producer, SampleVisitor, Sequences, Stamp, Topic, Top
 pub use cli::CommonArgs;
 pub use clock::{monotonic_ns, ClockMode};
 pub use node::{is_due, Node, Side, StepContext};
-pub use shell::{exit_code, run_hal, run_node, Exit, HalOptions};
+pub use shell::{exit_code, run_hal, run_node, run_nodes, Exit, HalOptions};

@@ -48,11 +48,29 @@ struct Common {
     shutdown: ShutdownFlag,
 }
 
-impl Common {
-    fn new(node: &dyn Node, args: &CommonArgs, extra_inputs: TopicSet) -> Result<Self, String> {
+/// What a process sets up once, whatever number of nodes it hosts.
+struct ProcessSetup {
+    rt: RtGranted,
+    shutdown: ShutdownFlag,
+}
+
+impl ProcessSetup {
+    fn new(process: &str, args: &CommonArgs) -> Result<Self, String> {
         let shutdown =
             ShutdownFlag::install().map_err(|e| format!("cannot install signal handlers: {e}"))?;
-        let rt = realtime_setup::apply(node.name(), &args.rt_request());
+        let rt = realtime_setup::apply(process, &args.rt_request());
+        Ok(Self { rt, shutdown })
+    }
+}
+
+impl Common {
+    fn new(
+        node: &dyn Node,
+        extra_inputs: TopicSet,
+        process: &ProcessSetup,
+    ) -> Result<Self, String> {
+        let rt = process.rt;
+        let shutdown = process.shutdown.clone();
         let iox = ipc::create_node(node.name())?;
         let mut input_topics = node.inputs();
         for t in extra_inputs.iter() {
@@ -136,153 +154,251 @@ fn wait_event(listener: &IpcListener, timeout: Duration) -> bool {
 
 /// Runs a non-HAL node until SIGINT/SIGTERM, the node finishes, or the HAL is lost.
 pub fn run_node(node: &mut dyn Node, args: &CommonArgs) -> Exit {
-    match run_node_inner(node, args) {
+    run_nodes(&mut [node], args)
+}
+
+/// Runs several RTC nodes in one process, on one thread, woken once per HAL
+/// tick: each node keeps its own ports, diagnostics (`etna/diag/<name>`) and
+/// lockstep participation, and they step in the given order.
+///
+/// Why: on a 2-core machine every extra RTC process costs one more wake-up
+/// per tick, and the wake-ups run one after another. Hosting the steering,
+/// wheel and arm loops together replaces three wake-ups by one, as
+/// ros2_control's controller manager does. The nodes' semantics do not
+/// change: within a tick none sees another's outputs (those are visible from
+/// the next tick), exactly as in separate processes. `nodes` must be RTC
+/// nodes unless there is only one.
+pub fn run_nodes(nodes: &mut [&mut dyn Node], args: &CommonArgs) -> Exit {
+    match run_nodes_inner(nodes, args) {
         Ok(exit) => exit,
         Err(e) => Exit::Failed(e),
     }
 }
 
-fn run_node_inner(node: &mut dyn Node, args: &CommonArgs) -> Result<Exit, String> {
-    // Every node sees the platform state: it carries the tick.
-    let mut c = Common::new(node, args, TopicSet::of(&[Topic::platform_state]))?;
-    let tick_listener = ipc::listener(&c.node, HAL_TICK_EVENT)?;
-    let period = node.period_ticks().max(1);
+/// One hosted node with its ports, statistics and loop state.
+struct Member<'a> {
+    node: &'a mut dyn Node,
+    c: Common,
+    period: u64,
+    bus: Bus,
+    out: Outbox,
+    last_tick: Option<u64>,
+    last_progress: u64,
+    hello_sent_ns: u64,
+    next_release: u64,
+}
+
+impl<'a> Member<'a> {
+    fn new(node: &'a mut dyn Node, process: &ProcessSetup) -> Result<Self, String> {
+        // Every node sees the platform state: it carries the tick.
+        let c = Common::new(&*node, TopicSet::of(&[Topic::platform_state]), process)?;
+        let period = node.period_ticks().max(1);
+        Ok(Self {
+            node,
+            c,
+            period,
+            bus: Bus::default(),
+            out: Outbox::default(),
+            last_tick: None,
+            last_progress: monotonic_ns(),
+            hello_sent_ns: 0,
+            next_release: monotonic_ns(),
+        })
+    }
+
+    /// Lockstep: steps the node's next due tick if the HAL has published it.
+    /// Returns whether it stepped.
+    fn lockstep_turn(&mut self, now: u64) -> Result<bool, String> {
+        let period = self.period;
+        if self.last_tick.is_none() && now.saturating_sub(self.hello_sent_ns) > 100_000_000 {
+            // Repeated until the first tick: the HAL may subscribe after us.
+            self.c.send_ack(HELLO, period)?;
+            self.hello_sent_ns = now;
+        }
+        let due = match self.last_tick {
+            None => 0,
+            Some(t) => (t / period + 1) * period,
+        };
+        self.c
+            .inputs
+            .drain(&mut self.bus, Visibility::Lockstep(due));
+        if self.bus.platform_state.map(|s| s.header.tick) != Some(due) {
+            return Ok(false);
+        }
+        let ctx = StepContext {
+            tick: due,
+            now_ns: due * TICK_NS,
+            clock: ClockMode::Lockstep,
+        };
+        let t0 = monotonic_ns();
+        self.node.step(&ctx, &self.bus, &mut self.out);
+        let compute = monotonic_ns() - t0;
+        let stamp = Stamp::lockstep(due, self.c.source, &self.bus);
+        self.c.publish_step(&mut self.out, &stamp)?;
+        self.c.send_ack(due, period)?;
+        self.c.stats.record_cycle(None, compute, period * TICK_NS);
+        self.last_tick = Some(due);
+        self.last_progress = monotonic_ns();
+        self.c.maybe_publish_diag(&*self.node, due, false);
+        Ok(true)
+    }
+
+    /// Realtime RTC, after the HAL's tick event: steps on a new platform state.
+    fn realtime_rtc_turn(&mut self) -> Result<(), String> {
+        let wake = monotonic_ns();
+        let updated = self.c.inputs.drain(&mut self.bus, Visibility::Newest);
+        let Some(state) = self.bus.platform_state else {
+            return Ok(());
+        };
+        if !updated.contains(Topic::platform_state) || Some(state.header.tick) == self.last_tick {
+            return Ok(());
+        }
+        let tick = state.header.tick;
+        if !is_due(tick, self.period) {
+            self.last_tick = Some(tick);
+            return Ok(());
+        }
+        // No event back to the HAL: it reads the commands at its next
+        // release and times them by their stamps (`commands_latency`).
+        let lateness = wake.saturating_sub(state.header.stamp_ns);
+        self.step_realtime(tick, wake, lateness, TICK_NS)?;
+        self.last_tick = Some(tick);
+        self.last_progress = monotonic_ns();
+        Ok(())
+    }
+
+    /// One realtime cycle: step, publish, record, diagnostics.
+    fn step_realtime(
+        &mut self,
+        tick: u64,
+        wake: u64,
+        lateness: u64,
+        deadline_ns: u64,
+    ) -> Result<(), String> {
+        let ctx = StepContext {
+            tick,
+            now_ns: wake,
+            clock: ClockMode::Realtime,
+        };
+        let t0 = monotonic_ns();
+        self.node.step(&ctx, &self.bus, &mut self.out);
+        let compute = monotonic_ns() - t0;
+        let stamp = realtime_stamp(tick, self.c.source, &self.bus);
+        self.c.publish_step(&mut self.out, &stamp)?;
+        self.c
+            .stats
+            .record_cycle(Some(lateness), compute, deadline_ns);
+        self.c.maybe_publish_diag(&*self.node, tick, false);
+        Ok(())
+    }
+
+    /// Realtime OBC: sleeps to the node's own next release and steps.
+    fn realtime_obc_turn(&mut self) -> Result<(), String> {
+        let period = self.period;
+        sleep_until_ns(
+            self.next_release
+                .min(monotonic_ns() + WAIT_SLICE.as_nanos() as u64),
+        );
+        let wake = monotonic_ns();
+        if wake < self.next_release {
+            return Ok(());
+        }
+        let lateness = wake - self.next_release;
+        self.next_release += period * TICK_NS;
+        if self.next_release < wake {
+            // Fell behind by more than a period: skip, don't burst.
+            self.next_release = wake + period * TICK_NS;
+        }
+        self.c.inputs.drain(&mut self.bus, Visibility::Newest);
+        let tick = self.bus.platform_state.map(|s| s.header.tick).unwrap_or(0);
+        if self.bus.platform_state.is_some() {
+            self.last_progress = wake;
+            self.last_tick = Some(tick);
+        }
+        self.step_realtime(tick, wake, lateness, period * TICK_NS)
+    }
+
+    /// Safe outputs once (zero torque / hold), stamped after the last tick.
+    fn finish(&mut self, clock: ClockMode) {
+        let tick = self.last_tick.map(|t| t + 1).unwrap_or(0);
+        let ctx = StepContext {
+            tick,
+            now_ns: tick * TICK_NS,
+            clock,
+        };
+        self.node.safe_outputs(&ctx, &self.bus, &mut self.out);
+        let stamp = match clock {
+            ClockMode::Lockstep => Stamp::lockstep(tick, self.c.source, &self.bus),
+            ClockMode::Realtime => realtime_stamp(tick, self.c.source, &self.bus),
+        };
+        let _ = self.c.publish_step(&mut self.out, &stamp);
+        self.c.maybe_publish_diag(&*self.node, tick, true);
+    }
+}
+
+fn run_nodes_inner(nodes: &mut [&mut dyn Node], args: &CommonArgs) -> Result<Exit, String> {
+    let Some(first) = nodes.first() else {
+        return Err("no node to run".to_string());
+    };
+    let side = first.side();
+    if nodes.len() > 1 {
+        if let Some(n) = nodes.iter().find(|n| n.side() != Side::Rtc) {
+            return Err(format!(
+                "only RTC nodes share a process; `{}` is {:?}",
+                n.name(),
+                n.side()
+            ));
+        }
+    }
+    let process_name = nodes.iter().map(|n| n.name()).collect::<Vec<_>>().join("+");
+    let process = ProcessSetup::new(&process_name, args)?;
+    let mut members = Vec::with_capacity(nodes.len());
+    for node in nodes.iter_mut() {
+        members.push(Member::new(&mut **node, &process)?);
+    }
+    let tick_listener = ipc::listener(&members[0].c.node, HAL_TICK_EVENT)?;
     let stall_ns = (args.stall_timeout_s * 1e9) as u64;
-    let mut bus = Bus::default();
-    let mut out = Outbox::default();
-    let mut last_tick: Option<u64> = None;
-    let mut last_progress = monotonic_ns();
-    let mut hello_sent_ns = 0u64;
-    let mut next_release = monotonic_ns();
 
     let exit = loop {
-        if c.shutdown.requested() || node.finished() {
+        if process.shutdown.requested() || members.iter().any(|m| m.node.finished()) {
             break Exit::Clean;
         }
         let now = monotonic_ns();
-        if now.saturating_sub(last_progress) > stall_ns {
+        if let Some(m) = members
+            .iter()
+            .find(|m| now.saturating_sub(m.last_progress) > stall_ns)
+        {
             break Exit::Failed(format!(
-                "no HAL tick for {:.0} s (last tick {last_tick:?}): is the HAL running?",
-                args.stall_timeout_s
+                "no HAL tick for {:.0} s (last tick {:?}): is the HAL running?",
+                args.stall_timeout_s, m.last_tick
             ));
         }
-        match (args.clock, node.side()) {
+        match (args.clock, side) {
             (ClockMode::Lockstep, _) => {
-                if last_tick.is_none() && now.saturating_sub(hello_sent_ns) > 100_000_000 {
-                    // Repeated until the first tick: the HAL may subscribe after us.
-                    c.send_ack(HELLO, period)?;
-                    hello_sent_ns = now;
+                let mut stepped = false;
+                for m in &mut members {
+                    stepped |= m.lockstep_turn(now)?;
                 }
-                let due = match last_tick {
-                    None => 0,
-                    Some(t) => (t / period + 1) * period,
-                };
-                c.inputs.drain(&mut bus, Visibility::Lockstep(due));
-                let seen = bus.platform_state.map(|s| s.header.tick);
-                if seen != Some(due) {
+                // Wait only when no member had work: the tick event was
+                // consumed once for all of them.
+                if !stepped {
                     wait_event(&tick_listener, WAIT_SLICE);
-                    continue;
                 }
-                let ctx = StepContext {
-                    tick: due,
-                    now_ns: due * TICK_NS,
-                    clock: ClockMode::Lockstep,
-                };
-                let t0 = monotonic_ns();
-                node.step(&ctx, &bus, &mut out);
-                let compute = monotonic_ns() - t0;
-                let stamp = Stamp::lockstep(due, c.source, &bus);
-                c.publish_step(&mut out, &stamp)?;
-                c.send_ack(due, period)?;
-                c.stats.record_cycle(None, compute, period * TICK_NS);
-                last_tick = Some(due);
-                last_progress = monotonic_ns();
-                c.maybe_publish_diag(node, due, false);
             }
             (ClockMode::Realtime, Side::Rtc) | (ClockMode::Realtime, Side::Hal) => {
                 if !wait_event(&tick_listener, WAIT_SLICE) {
                     continue;
                 }
-                let wake = monotonic_ns();
-                let updated = c.inputs.drain(&mut bus, Visibility::Newest);
-                let Some(state) = bus.platform_state else {
-                    continue;
-                };
-                if !updated.contains(Topic::platform_state) || Some(state.header.tick) == last_tick
-                {
-                    continue;
+                for m in &mut members {
+                    m.realtime_rtc_turn()?;
                 }
-                let tick = state.header.tick;
-                if !is_due(tick, period) {
-                    last_tick = Some(tick);
-                    continue;
-                }
-                let ctx = StepContext {
-                    tick,
-                    now_ns: wake,
-                    clock: ClockMode::Realtime,
-                };
-                let t0 = monotonic_ns();
-                node.step(&ctx, &bus, &mut out);
-                let compute = monotonic_ns() - t0;
-                let stamp = realtime_stamp(tick, c.source, &bus);
-                c.publish_step(&mut out, &stamp)?;
-                // Wakes the HAL so it measures command arrival, not its next tick.
-                let _ = c.ack_event.notify();
-                let lateness = wake.saturating_sub(state.header.stamp_ns);
-                c.stats.record_cycle(Some(lateness), compute, TICK_NS);
-                last_tick = Some(tick);
-                last_progress = monotonic_ns();
-                c.maybe_publish_diag(node, tick, false);
             }
-            (ClockMode::Realtime, Side::Obc) => {
-                sleep_until_ns(next_release.min(monotonic_ns() + WAIT_SLICE.as_nanos() as u64));
-                let wake = monotonic_ns();
-                if wake < next_release {
-                    continue;
-                }
-                let lateness = wake - next_release;
-                next_release += period * TICK_NS;
-                if next_release < wake {
-                    // Fell behind by more than a period: skip, don't burst.
-                    next_release = wake + period * TICK_NS;
-                }
-                c.inputs.drain(&mut bus, Visibility::Newest);
-                let tick = bus.platform_state.map(|s| s.header.tick).unwrap_or(0);
-                if bus.platform_state.is_some() {
-                    last_progress = wake;
-                    last_tick = Some(tick);
-                }
-                let ctx = StepContext {
-                    tick,
-                    now_ns: wake,
-                    clock: ClockMode::Realtime,
-                };
-                let t0 = monotonic_ns();
-                node.step(&ctx, &bus, &mut out);
-                let compute = monotonic_ns() - t0;
-                let stamp = realtime_stamp(tick, c.source, &bus);
-                c.publish_step(&mut out, &stamp)?;
-                c.stats
-                    .record_cycle(Some(lateness), compute, period * TICK_NS);
-                c.maybe_publish_diag(node, tick, false);
-            }
+            (ClockMode::Realtime, Side::Obc) => members[0].realtime_obc_turn()?,
         }
     };
-    // Safe outputs once (zero torque / hold), stamped after the last tick.
-    let tick = last_tick.map(|t| t + 1).unwrap_or(0);
-    let ctx = StepContext {
-        tick,
-        now_ns: tick * TICK_NS,
-        clock: args.clock,
-    };
-    node.safe_outputs(&ctx, &bus, &mut out);
-    let stamp = match args.clock {
-        ClockMode::Lockstep => Stamp::lockstep(tick, c.source, &bus),
-        ClockMode::Realtime => realtime_stamp(tick, c.source, &bus),
-    };
-    let _ = c.publish_step(&mut out, &stamp);
-    c.maybe_publish_diag(node, tick, true);
+    for m in &mut members {
+        m.finish(args.clock);
+    }
     Ok(exit)
 }
 
@@ -359,8 +475,32 @@ fn names(ids: &[u32]) -> String {
         .join(", ")
 }
 
-/// Poll interval of the HAL for the commands of its tick (realtime), ns.
-const COMMAND_POLL_NS: u64 = 20_000;
+/// End-to-end latency of one HAL cycle (realtime): from the stamp of the state
+/// the HAL published to the publication of the last RTC command computed from
+/// it, as seen at the next release, when the HAL applies the commands.
+///
+/// `None` when a command the HAL has seen before did not answer that state in
+/// time (it missed the cycle), or when no command came at all. The HAL does not
+/// wake up to watch the commands arrive: an earlier version polled every 20 µs
+/// at FIFO 80 and thereby preempted the very RTC loops it was timing (p50 296
+/// µs), and a timed wait on the event overshot to the kernel tick (4 ms). The
+/// commands' own publication stamps (CLOCK_MONOTONIC, shared by all processes)
+/// give the same instant without disturbing the loops; the shared-memory hop
+/// after publication is the one-way half of `perf/` IPC (a), about 1.5 µs.
+fn commands_latency(bus: &Bus, commands: TopicSet, state_stamp_ns: u64) -> Option<u64> {
+    let mut latest: Option<u64> = None;
+    for topic in commands.iter() {
+        let Some(header) = bus.header(topic) else {
+            continue;
+        };
+        if header.input_stamp_ns != state_stamp_ns {
+            return None;
+        }
+        let published = header.stamp_ns.saturating_sub(state_stamp_ns);
+        latest = Some(latest.map_or(published, |l| l.max(published)));
+    }
+    latest
+}
 
 /// Runs the HAL node as the clock master until its duration, a signal or a stall.
 pub fn run_hal(node: &mut dyn Node, args: &CommonArgs, opts: &HalOptions) -> Exit {
@@ -375,7 +515,8 @@ fn run_hal_inner(
     args: &CommonArgs,
     opts: &HalOptions,
 ) -> Result<Exit, String> {
-    let mut c = Common::new(node, args, TopicSet::EMPTY)?;
+    let process = ProcessSetup::new(node.name(), args)?;
+    let mut c = Common::new(node, TopicSet::EMPTY, &process)?;
     let tick_notifier = ipc::notifier(&c.node, HAL_TICK_EVENT)?;
     let ack_listener = ipc::listener(&c.node, LOCKSTEP_ACK_EVENT)?;
     let ack_sub = ipc::subscriber::<LockstepAck>(&c.node, LOCKSTEP_ACK)?;
@@ -419,6 +560,7 @@ fn run_hal_inner(
 
     let start = monotonic_ns();
     let mut exit = Exit::Clean;
+    let mut previous_state_stamp: Option<u64> = None;
     for tick in 0..=opts.ticks {
         if c.shutdown.requested() {
             break;
@@ -467,6 +609,11 @@ fn run_hal_inner(
                 sleep_until_ns(release);
                 let wake = monotonic_ns();
                 c.inputs.drain(&mut bus, Visibility::Newest);
+                if let Some(previous) = previous_state_stamp {
+                    if let Some(latency) = commands_latency(&bus, command_topics, previous) {
+                        c.stats.e2e.record(latency);
+                    }
+                }
                 (
                     StepContext {
                         tick,
@@ -496,47 +643,8 @@ fn run_hal_inner(
         c.publish_step(&mut out, &stamp)?;
         let _ = tick_notifier.notify();
         c.stats.record_cycle(lateness, compute, TICK_NS);
+        previous_state_stamp = Some(stamp.stamp_ns);
 
-        if args.clock == ClockMode::Realtime {
-            // Until the next release, collect the commands computed from this
-            // state and measure state stamp → command arrival.
-            let next = release + TICK_NS;
-            let mut pending = TopicSet::EMPTY;
-            let mut seen_any = false;
-            for t in command_topics.iter() {
-                if bus.header(t).is_some() {
-                    pending = pending.with(t);
-                }
-            }
-            // Poll with short absolute sleeps instead of a timed wait on the
-            // event: the listener's timeout overshoots to the kernel tick
-            // (measured: 4 ms late wake-ups when a command does not come),
-            // which made the next release late. clock_nanosleep is precise.
-            while !pending.is_empty() {
-                let now = monotonic_ns();
-                if now + 20_000 >= next {
-                    break;
-                }
-                sleep_until_ns((now + COMMAND_POLL_NS).min(next - 20_000));
-                let _ = ack_listener.try_wait(|_| {});
-                let updated = c.inputs.drain(&mut bus, Visibility::Newest);
-                let arrival = monotonic_ns();
-                let mut all = !pending.is_empty();
-                for t in pending.iter() {
-                    let answered = updated.contains(t)
-                        && bus.header(t).map(|h| h.input_stamp_ns) == Some(stamp.stamp_ns);
-                    seen_any |= answered;
-                    if !answered && bus.header(t).map(|h| h.input_stamp_ns) != Some(stamp.stamp_ns)
-                    {
-                        all = false;
-                    }
-                }
-                if all && seen_any {
-                    c.stats.e2e.record(arrival - stamp.stamp_ns);
-                    break;
-                }
-            }
-        }
         c.maybe_publish_diag(node, tick, false);
         if node.finished() {
             break;
@@ -569,5 +677,55 @@ pub fn exit_code(process: &str, exit: Exit) -> std::process::ExitCode {
             eprintln!("{process}: error: {reason}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_contracts::{ArmCmd, SteeringCmd, WheelCmd};
+
+    fn answered<T: Sample>(input_stamp_ns: u64, stamp_ns: u64) -> Option<T> {
+        let mut s = T::zeroed();
+        s.header_mut().input_stamp_ns = input_stamp_ns;
+        s.header_mut().stamp_ns = stamp_ns;
+        Some(s)
+    }
+
+    const COMMANDS: [Topic; 3] = [Topic::steering_cmd, Topic::wheel_cmd, Topic::arm_cmd];
+
+    #[test]
+    fn the_cycle_latency_is_the_last_command_published_from_that_state() {
+        let bus = Bus {
+            steering_cmd: answered::<SteeringCmd>(1_000, 1_080),
+            wheel_cmd: answered::<WheelCmd>(1_000, 1_250),
+            arm_cmd: answered::<ArmCmd>(1_000, 1_170),
+            ..Default::default()
+        };
+        assert_eq!(
+            commands_latency(&bus, TopicSet::of(&COMMANDS), 1_000),
+            Some(250)
+        );
+    }
+
+    #[test]
+    fn a_command_from_an_older_state_means_the_cycle_was_missed() {
+        let bus = Bus {
+            steering_cmd: answered::<SteeringCmd>(1_000, 1_080),
+            wheel_cmd: answered::<WheelCmd>(0, 300),
+            ..Default::default()
+        };
+        assert_eq!(commands_latency(&bus, TopicSet::of(&COMMANDS), 1_000), None);
+    }
+
+    #[test]
+    fn commands_never_seen_are_not_waited_for() {
+        let mut bus = Bus::default();
+        assert_eq!(commands_latency(&bus, TopicSet::of(&COMMANDS), 1_000), None);
+        bus.steering_cmd = answered::<SteeringCmd>(1_000, 1_040);
+        assert_eq!(
+            commands_latency(&bus, TopicSet::of(&COMMANDS), 1_000),
+            Some(40)
+        );
     }
 }
