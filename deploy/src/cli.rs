@@ -289,8 +289,12 @@ fn print_plan(graph: &Graph, trajectory: Option<&Path>, with_commands: bool) {
                 r.timeout.as_secs_f64()
             )
         });
+        let hosts = p
+            .hosts
+            .as_ref()
+            .map_or(String::new(), |h| format!(", hosts {}", h.join(", ")));
         println!(
-            "  {:>2}. {} [{}]{after}{ready}",
+            "  {:>2}. {} [{}]{hosts}{after}{ready}",
             i + 1,
             p.name,
             p.side.as_str()

@@ -21,7 +21,12 @@ pub struct DiagWatch {
 impl DiagWatch {
     /// A watch for every process of `graph` (subscribes lazily, as services appear).
     pub fn new(graph: &Graph) -> Self {
-        let names = graph.processes.iter().map(|p| p.name.clone()).collect();
+        let names = graph
+            .processes
+            .iter()
+            .flat_map(|p| p.nodes())
+            .map(str::to_string)
+            .collect();
         Self {
             node: ipc::create_node("etna_deploy").ok(),
             names,

@@ -274,32 +274,103 @@ fn second_hal_and_bad_readiness_are_refused() {
 }
 
 #[test]
-fn shipped_sim_graph_is_valid_and_starts_the_recorder_then_the_hal() {
-    let f = Fixture::new();
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("graphs/sim.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    for line in text.lines() {
-        if let Some(v) = line.strip_prefix("binary = ") {
-            f.executable(v.trim_matches('"'));
+fn shipped_sim_graphs_are_valid_and_start_the_recorder_then_the_hal() {
+    for (file, processes) in [("sim.toml", 6), ("sim_rtc_processes.toml", 8)] {
+        let f = Fixture::new();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("graphs")
+            .join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        for line in text.lines() {
+            if let Some(v) = line.strip_prefix("binary = ") {
+                f.executable(v.trim_matches('"'));
+            }
         }
-    }
-    let g = graph::parse(&path, &text, &f.options()).unwrap();
-    let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
-    assert_eq!(names.len(), 8);
-    assert_eq!(&names[..2], ["recorder", "hal_sim"]);
-    for p in &g.processes {
-        for d in &p.depends_on {
-            let pos = |n: &str| names.iter().position(|&x| x == n).unwrap();
-            assert!(
-                pos(d) < pos(&p.name),
-                "{} starts before its dependency {d}",
-                p.name
+        let g = graph::parse(&path, &text, &f.options()).unwrap();
+        let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names.len(), processes, "{file}");
+        assert_eq!(&names[..2], ["recorder", "hal_sim"]);
+        for p in &g.processes {
+            for d in &p.depends_on {
+                let pos = |n: &str| names.iter().position(|&x| x == n).unwrap();
+                assert!(
+                    pos(d) < pos(&p.name),
+                    "{file}: {} starts before its dependency {d}",
+                    p.name
+                );
+            }
+            // Ready once the last node it hosts publishes its diagnostics.
+            assert_eq!(
+                p.readiness.as_ref().map(|r| r.service.clone()),
+                Some(format!("etna/diag/{}", p.nodes().last().unwrap())),
+                "{file}"
             );
         }
+        assert_eq!(g.hal().unwrap().name, "hal_sim");
+        // Both layouts run the same nodes: same lockstep participants.
+        let mut nodes: Vec<&str> = g.processes.iter().flat_map(|p| p.nodes()).collect();
+        nodes.sort_unstable();
         assert_eq!(
-            p.readiness.as_ref().map(|r| r.service.clone()),
-            Some(format!("etna/diag/{}", p.name))
+            nodes,
+            [
+                "arm_torque_loop",
+                "ekf",
+                "hal_sim",
+                "lbmpc",
+                "planner",
+                "recorder",
+                "steering_position_loop",
+                "wheel_torque_interface"
+            ],
+            "{file}"
         );
     }
-    assert_eq!(g.hal().unwrap().name, "hal_sim");
+}
+
+#[test]
+fn a_process_hosting_several_nodes_passes_them_and_counts_each_as_a_participant() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"hal\"\nbinary = \"svc\"\nside = \"hal\"\n\
+         args = [\"--participants\", \"{{participants}}\"]\n\
+         [[process]]\nname = \"loops\"\nbinary = \"svc\"\nside = \"rtc\"\n\
+         hosts = [\"a\", \"b\", \"c\"]\nargs = [\"--id\", \"{{participant}}\"]\n\
+         [[process]]\nname = \"d\"\nbinary = \"svc\"\nside = \"obc\"\n\
+         args = [\"--id\", \"{{participant}}\"]\n"
+    );
+    let g = f.load(&text).unwrap();
+    let hal = g.process("hal").unwrap();
+    let loops = g.process("loops").unwrap();
+    let d = g.process("d").unwrap();
+    assert_eq!(loops.nodes(), ["a", "b", "c"]);
+    assert_eq!(d.nodes(), ["d"]);
+    let cmd = |p| etna_deploy::supervisor::command_line(&g, p, None);
+    assert_eq!(cmd(hal)[..2], ["--participants", "4"]);
+    assert_eq!(cmd(loops)[..4], ["--id", "0", "--hosts", "a,b,c"]);
+    assert_eq!(cmd(d)[..2], ["--id", "3"]);
+    assert!(!cmd(d).contains(&"--hosts".to_string()));
+}
+
+#[test]
+fn bad_hosts_are_refused_at_their_line() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}[[process]]\nname = \"e\"\nbinary = \"svc\"\nside = \"rtc\"\nhosts = []\n\
+         [[process]]\nname = \"o\"\nbinary = \"svc\"\nside = \"obc\"\nhosts = [\"x\", \"y\"]\n\
+         [[process]]\nname = \"r\"\nbinary = \"svc\"\nside = \"rtc\"\nhosts = [\"z\", \"z\"]\n\
+         [[process]]\nname = \"s\"\nbinary = \"svc\"\nside = \"rtc\"\nhosts = [\"x\", \"w\"]\n"
+    );
+    let errors = f.refuse(&text);
+    assert_error(&errors, 9, "`hosts` is empty");
+    assert_error(
+        &errors,
+        14,
+        "only side = \"rtc\" processes host several nodes",
+    );
+    assert_error(&errors, 19, "`z` is listed twice in `hosts`");
+    assert_error(
+        &errors,
+        24,
+        "node `x` of process `s` is also a node of process `o`",
+    );
 }

@@ -138,3 +138,28 @@ fn trajectory_with_non_monotonic_time_is_refused_before_start() {
 fn trajectory_with_a_jump_beyond_the_velocity_limits_is_refused_before_start() {
     refused_trajectory("t,x,y,theta\n0,0,0,0\n1,0.1,0,0\n2,5.0,0,0\n", 4, "speed");
 }
+
+/// `rtc_loops` refuses loops it cannot host, and a loop listed twice, before
+/// it creates any iceoryx2 resource.
+#[test]
+fn rtc_loops_refuses_unknown_and_repeated_loops() {
+    for (hosts, reason) in [
+        (
+            "steering_position_loop,wheel_loop",
+            "unknown RTC loop `wheel_loop` (expected one of steering_position_loop, wheel_torque_interface, arm_torque_loop)",
+        ),
+        (
+            "arm_torque_loop,arm_torque_loop",
+            "`arm_torque_loop` is listed twice",
+        ),
+    ] {
+        let out = Command::new(bin("rtc_loops"))
+            .args(["--hosts", hosts, "--clock", "lockstep"])
+            .current_dir(workspace())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--hosts {hosts}: {stderr}");
+        assert!(stderr.contains(reason), "--hosts {hosts}: {stderr}");
+    }
+}

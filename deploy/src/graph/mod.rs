@@ -60,6 +60,20 @@ pub struct ProcessSpec {
     pub restart: RestartPolicy,
     /// Time between SIGTERM and SIGKILL when stopping.
     pub stop_timeout: Duration,
+    /// `hosts`: the nodes this process runs (`rtc_loops` runs several RTC
+    /// loops); `None`: the process is one node of its own name.
+    pub hosts: Option<Vec<String>>,
+}
+
+impl ProcessSpec {
+    /// The nodes this process runs: each takes part in the lockstep
+    /// handshake and publishes `etna/diag/<node>`.
+    pub fn nodes(&self) -> Vec<&str> {
+        match &self.hosts {
+            Some(h) => h.iter().map(String::as_str).collect(),
+            None => vec![self.name.as_str()],
+        }
+    }
 }
 
 /// Readiness probe: the process is ready once `service` exists in iceoryx2.

@@ -112,6 +112,8 @@ pub(crate) struct ProcessEntry {
     pub restart: Option<Spanned<RestartName>>,
     pub max_restarts: Option<Spanned<i64>>,
     pub stop_timeout_s: Option<Spanned<f64>>,
+    /// The nodes this process hosts (several RTC loops in one process).
+    pub hosts: Option<Spanned<Vec<String>>>,
 }
 
 /// `readiness = { service = "etna/…", timeout_s = 5.0 }`.

@@ -166,6 +166,29 @@ pub(super) fn validate(
         specs.push(validate_process(&mut errors, entry, path, options));
     }
 
+    // Every node name (a process, or a node a process hosts) is one lockstep
+    // participant and one diagnostics service: it must be unique.
+    let mut node_owner: HashMap<String, &str> = HashMap::new();
+    for (entry, spec) in file.processes.iter().zip(&specs) {
+        for node in spec.nodes() {
+            let owner = entry.name.get_ref().as_str();
+            match node_owner.get(node) {
+                Some(&other) if other != owner => errors.at(
+                    entry
+                        .hosts
+                        .as_ref()
+                        .map_or_else(|| entry.name.span(), |h| h.span()),
+                    format!(
+                        "node `{node}` of process `{owner}` is also a node of process `{other}`"
+                    ),
+                ),
+                _ => {
+                    node_owner.insert(node.to_string(), owner);
+                }
+            }
+        }
+    }
+
     // Dependencies: names must exist; the relation must be acyclic.
     let index_of: HashMap<&str, usize> = file
         .processes
@@ -347,6 +370,30 @@ fn validate_process(
         })
         .unwrap_or(DEFAULT_STOP_TIMEOUT_S);
 
+    let hosts = entry.hosts.as_ref().map(|h| {
+        let names = h.get_ref();
+        if names.is_empty() {
+            errors.at(
+                h.span(),
+                format!("process `{pname}`: `hosts` is empty (list the nodes it runs, or drop the key)"),
+            );
+        }
+        if names.len() > 1 && *entry.side.get_ref() != Side::Rtc {
+            errors.at(
+                h.span(),
+                format!("process `{pname}`: only side = \"rtc\" processes host several nodes (one wake-up per HAL tick)"),
+            );
+        }
+        for (i, n) in names.iter().enumerate() {
+            if !is_safe_name(n) {
+                errors.at(h.span(), format!("process `{pname}`: hosted node name {n:?} must use only letters, digits, `_`, `-`, `.`"));
+            } else if names[..i].contains(n) {
+                errors.at(h.span(), format!("process `{pname}`: `{n}` is listed twice in `hosts`"));
+            }
+        }
+        names.clone()
+    });
+
     ProcessSpec {
         name: pname.clone(),
         binary,
@@ -362,5 +409,6 @@ fn validate_process(
         readiness,
         restart,
         stop_timeout: Duration::from_secs_f64(stop_timeout_s),
+        hosts,
     }
 }

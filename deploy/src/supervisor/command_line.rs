@@ -11,6 +11,7 @@ use std::path::Path;
 ///    `{duration_s}`, `{participant}` (0-based index among the RTC and OBC
 ///    processes in start order; empty for others) and `{participants}`
 ///    (their count) substituted;
+///    then `--hosts A,B,…` when the graph sets `hosts`;
 /// 2. `--clock CLOCK` for every process except tools;
 /// 3. `--duration S` for the HAL;
 /// 4. `--cpu N` and `--priority P` when the graph sets them (the child's
@@ -20,13 +21,14 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     let participants: Vec<&str> = graph
         .processes
         .iter()
-        // Every process but the HAL takes part in the lockstep handshake.
+        // Every node but the HAL takes part in the lockstep handshake.
         .filter(|p| p.side != Side::Hal)
-        .map(|p| p.name.as_str())
+        .flat_map(|p| p.nodes())
         .collect();
+    let first_node = spec.nodes().first().copied().unwrap_or(spec.name.as_str());
     let participant = participants
         .iter()
-        .position(|&n| n == spec.name)
+        .position(|&n| n == first_node)
         .map_or(String::new(), |i| i.to_string());
     let out_dir = graph.out_dir.display().to_string();
     let duration = graph.duration_s.to_string();
@@ -40,6 +42,9 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
             .replace("{participant}", &participant)
     };
     let mut args: Vec<String> = spec.args.iter().map(|a| substitute(a)).collect();
+    if let Some(hosts) = &spec.hosts {
+        args.extend(["--hosts".to_string(), hosts.join(",")]);
+    }
     if spec.side != Side::Tool {
         args.extend(["--clock".to_string(), graph.clock.as_str().to_string()]);
     }

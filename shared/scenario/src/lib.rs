@@ -415,6 +415,19 @@ pub struct ServiceArgs {
     pub trajectory: Option<PathBuf>,
 }
 
+/// The scenario a service process runs with: `--scenario` (or the default)
+/// with `--trajectory` applied. Bad input is printed with the process name
+/// and gives exit code 2.
+pub fn service_scenario(
+    process: &str,
+    args: &ServiceArgs,
+) -> Result<Scenario, std::process::ExitCode> {
+    load_or_default(args.common.scenario.as_deref(), args.trajectory.as_deref()).map_err(|e| {
+        eprintln!("{process}: {e}");
+        std::process::ExitCode::from(2)
+    })
+}
+
 /// The `main` of a service process: parse the command line, load the
 /// scenario, build the node with `build` and run it in its IPC shell.
 /// Bad input (scenario, trajectory, configuration) exits with 2.
@@ -424,14 +437,10 @@ pub fn service_main<N: etna_runtime::Node>(
 ) -> std::process::ExitCode {
     use clap::Parser;
     let args = ServiceArgs::parse();
-    let scenario =
-        match load_or_default(args.common.scenario.as_deref(), args.trajectory.as_deref()) {
-            Ok(s) => s,
-            Err(e) => {
-                eprintln!("{process}: {e}");
-                return std::process::ExitCode::from(2);
-            }
-        };
+    let scenario = match service_scenario(process, &args) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
     let mut node = match build(&scenario) {
         Ok(n) => n,
         Err(e) => {
