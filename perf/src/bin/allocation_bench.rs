@@ -1,4 +1,4 @@
-//! Solve time of the wheel-force allocation QP (§3.1.1) on clarabel, per
+//! Solve time of the wheel-force allocation QP (§3.1.1), exact active set, per
 //! form: full (3.4)–(3.7), simplified (3.8)–(3.10), reduced (3.12)–(3.14).
 //!
 //! ```text
@@ -8,8 +8,10 @@
 //! constraint-consistent from random (β, κ), the rest arbitrary), measured
 //! wheel speeds (power weighting) and a wrench, about a third of them large
 //! enough to hit the ±25 N m wheel limits. Every call is timed on its own:
-//! `WheelForceAllocator::solve`, i.e. cost condensation, the clarabel solve
-//! and the active-set polish. `--json` prints one JSON line last (the
+//! `WheelForceAllocator::solve`, i.e. cost condensation and the active-set
+//! solve of the box QP (warm-started from the previous, unrelated case, so
+//! the changes counted here are more than at 1 kHz, where the active set
+//! rarely changes). `--json` prints one JSON line last (the
 //! protocol of `perf_report`). Budget (issue #5): p99 ≤ 50 µs per solve.
 
 use etna_control::allocation::{
@@ -151,7 +153,7 @@ fn run_form(
             WrenchDemand::Body(c.body)
         }
     };
-    // Warm-up: caches, branch predictors, clarabel's first-solve work.
+    // Warm-up: caches and branch predictors.
     for c in cases.iter().take(200) {
         black_box(alloc.solve(&demand(c), &c.steering, &c.wheel_speed));
     }
@@ -220,9 +222,9 @@ fn main() -> std::process::ExitCode {
     }
 
     let mut md = format!(
-        "Wheel-force allocation QP on clarabel 0.11 (4 forces, box limits ±{:.0} N = 25 N m / r_w), \
+        "Wheel-force allocation QP, exact primal active set (`shared/control/src/allocation/box_qp.rs`; 4 forces, box limits ±{:.0} N = 25 N m / r_w), \
          power weighting, {} randomised cases per form, each solve timed alone.\n\n\
-         | form | Eq. | p50 µs | p99 µs | max µs | iterations mean / max | at a limit | fallbacks |\n\
+         | form | Eq. | p50 µs | p99 µs | max µs | working-set changes mean / max | at a limit | fallbacks |\n\
          |---|---|---|---|---|---|---|---|\n",
         model.limits.wheel_torque / model.wheel_radius,
         cases.len()
@@ -259,7 +261,7 @@ fn main() -> std::process::ExitCode {
     }
     md.push_str(&format!("\nBudget: p99 ≤ {BUDGET_P99_US} µs per solve.\n"));
     let notes = vec![Value::from(
-        "clarabel 0.11 allocates one heap block per solve (its timer tree); see shared/control/tests/allocation_heap.rs",
+        "The solve allocates nothing (shared/control/tests/allocation_heap.rs). Before it, clarabel 0.11 (interior point, 6-12 iterations) took p99 78.9 / 49.7 / 72.3 µs (full / simplified / reduced) on the same cases: perf/baseline/2026-12-12.md at d5469af.",
     )];
     if args.json {
         let v = json!({

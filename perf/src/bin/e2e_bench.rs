@@ -11,6 +11,8 @@
 //!           [--place PROCESS=CPU]... [--cyclictest]
 //! ```
 //! `--place` overrides a process' CPU: placement experiments without editing the graph.
+//! `--compare FILE` runs another graph for the same time afterwards and puts
+//! its HAL → commands latency beside the default's (process layouts).
 
 use clap::Parser;
 use etna_contracts::Diag;
@@ -56,6 +58,11 @@ struct Args {
     /// Run cyclictest beside the graph, as `etna-deploy run` does (it competes with the HAL).
     #[arg(long)]
     cyclictest: bool,
+    /// Also run this graph for the same time and compare its HAL → commands
+    /// latency (repeatable). Default without `--graph` and `--smoke`: the RTC
+    /// loops as separate processes, `deploy/graphs/sim_rtc_processes.toml`.
+    #[arg(long)]
+    compare: Vec<PathBuf>,
 }
 
 fn parse_place(s: &str) -> Result<(String, usize), String> {
@@ -113,10 +120,9 @@ fn command_latencies(recording: &Path) -> Result<Vec<(String, LatencySummary)>, 
     Ok(out)
 }
 
-fn load_graph(args: &Args, root: &Path) -> Result<Graph, String> {
-    let path = args
-        .graph
-        .clone()
+fn load_graph(args: &Args, root: &Path, path: Option<&Path>) -> Result<Graph, String> {
+    let path = path
+        .map(Path::to_path_buf)
         .unwrap_or_else(|| root.join("deploy/graphs/sim.toml"));
     let options = LoadOptions::for_this_machine().map_err(|e| e.to_string())?;
     let mut g = graph::load(&path, &options).map_err(|e| e.to_string())?;
@@ -176,36 +182,10 @@ fn run(args: &Args) -> Result<Value, String> {
     let root = root.canonicalize().unwrap_or(root);
     let prefix = iox_files::unique_prefix("e2e");
     std::env::set_var(etna_runtime::ipc::PREFIX_ENV, &prefix);
-    let graph = load_graph(args, &root)?;
+    let graph = load_graph(args, &root, args.graph.as_deref())?;
     let scenario = etna_scenario::load_or_default(graph.scenario.as_deref(), None)
         .map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&graph.out_dir)
-        .map_err(|e| format!("{}: {e}", graph.out_dir.display()))?;
-    let options = RunOptions {
-        cyclictest: if args.cyclictest {
-            CyclictestMode::IfInstalled {
-                priority: None,
-                histogram_max_us: 1000,
-            }
-        } else {
-            CyclictestMode::Off
-        },
-        progress: ProgressMode::Off,
-        ..RunOptions::default()
-    };
-    options
-        .stop
-        .install_handlers()
-        .map_err(|e| format!("signal handlers: {e}"))?;
-    let mut obs = Observer {
-        watch: DiagWatch::new(&graph),
-        procs: ProcTracker::default(),
-        me: std::process::id() as i32,
-    };
-    let outcome = supervisor::run(&graph, &options, &mut obs);
-    obs.watch.poll();
-    let diags: Vec<Diag> = obs.watch.summaries();
-    obs.watch.close();
+    let (outcome, diags, obs) = run_supervised(&graph, args.cyclictest)?;
     iox_files::remove_prefixed(&prefix);
     eprintln!("{outcome}");
     let title = format!(
@@ -226,6 +206,105 @@ fn run(args: &Args) -> Result<Value, String> {
     if diags.is_empty() {
         return Err("no diagnostics received from the graph".into());
     }
+    let compare: Vec<PathBuf> = if !args.compare.is_empty() {
+        args.compare.clone()
+    } else if args.graph.is_none() && !args.smoke {
+        vec![root.join("deploy/graphs/sim_rtc_processes.toml")]
+    } else {
+        Vec::new()
+    };
+    let mut layouts = vec![layout_row(&graph, &diags)];
+    for path in &compare {
+        let mut other = load_graph(args, &root, Some(path))?;
+        other.out_dir = graph.out_dir.with_file_name(format!("e2e_{}", other.name));
+        let (o, d, _) = run_supervised(&other, false)?;
+        iox_files::remove_prefixed(&prefix);
+        if !o.success() {
+            return Err(format!(
+                "compared graph `{}` did not run to its end: {o}",
+                other.name
+            ));
+        }
+        layouts.push(layout_row(&other, &d));
+    }
+    finish(args, &graph, diags, obs, results, layouts)
+}
+
+/// HAL → commands of one graph, for the layout comparison.
+fn layout_row(graph: &Graph, diags: &[Diag]) -> Value {
+    let hal = diags.iter().find(|d| d.e2e_count > 0);
+    let layout: Vec<String> = graph
+        .processes
+        .iter()
+        .filter(|p| p.side == etna_deploy::graph::Side::Rtc)
+        .map(|p| match &p.hosts {
+            Some(h) => format!(
+                "{} ({}) cpu {}",
+                p.name,
+                h.join(" + "),
+                p.cpu.map_or("any".into(), |c| c.to_string())
+            ),
+            None => format!(
+                "{} cpu {}",
+                p.name,
+                p.cpu.map_or("any".into(), |c| c.to_string())
+            ),
+        })
+        .collect();
+    json!({
+        "graph": graph.name,
+        "file": graph.source,
+        "rtc_layout": layout.join(", "),
+        "hal_e2e_us": hal.map(|h| [us(h.e2e_ns[0]), us(h.e2e_ns[1]), us(h.e2e_ns[2]), us(h.e2e_ns[3])]),
+        "samples": hal.map(|h| h.e2e_count),
+        "hal_cycles": hal.map(|h| h.cycles),
+    })
+}
+
+/// Runs `graph` under etna-deploy's supervisor with the diagnostics watch
+/// and `/proc` sampling.
+fn run_supervised(
+    graph: &Graph,
+    cyclictest: bool,
+) -> Result<(supervisor::RunOutcome, Vec<Diag>, Observer), String> {
+    std::fs::create_dir_all(&graph.out_dir)
+        .map_err(|e| format!("{}: {e}", graph.out_dir.display()))?;
+    let options = RunOptions {
+        cyclictest: if cyclictest {
+            CyclictestMode::IfInstalled {
+                priority: None,
+                histogram_max_us: 1000,
+            }
+        } else {
+            CyclictestMode::Off
+        },
+        progress: ProgressMode::Off,
+        ..RunOptions::default()
+    };
+    options
+        .stop
+        .install_handlers()
+        .map_err(|e| format!("signal handlers: {e}"))?;
+    let mut obs = Observer {
+        watch: DiagWatch::new(graph),
+        procs: ProcTracker::default(),
+        me: std::process::id() as i32,
+    };
+    let outcome = supervisor::run(graph, &options, &mut obs);
+    obs.watch.poll();
+    let diags: Vec<Diag> = obs.watch.summaries();
+    obs.watch.close();
+    Ok((outcome, diags, obs))
+}
+
+fn finish(
+    args: &Args,
+    graph: &Graph,
+    diags: Vec<Diag>,
+    obs: Observer,
+    results: Option<etna_deploy::results::ScenarioResults>,
+    layouts: Vec<Value>,
+) -> Result<Value, String> {
     let recording = graph.out_dir.join("recording.mcap");
     let per_topic = command_latencies(&recording).unwrap_or_default();
     let losses = recorder_losses(&recording).unwrap_or_default();
@@ -270,15 +349,38 @@ fn run(args: &Args) -> Result<Value, String> {
     if let Some(h) = hal {
         let p99 = us(h.e2e_ns[1]);
         md.push_str(&format!(
-            "**HAL state → all RTC commands back at the HAL** ({} samples): p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs — budget p99 ≤ 300 µs: **{}**.\n\n",
+            "**HAL state → all RTC commands back at the HAL** ({} samples): p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs — budget p99 ≤ 300 µs: **{}**. \
+             Measured by the HAL at its next release, from the state's stamp to the publication stamp of the last command computed from it; \
+             {} of {} HAL cycles are without this sample (a command missed the next release, or the RTC loops had not started yet).\n\n",
             h.e2e_count,
             us(h.e2e_ns[0]),
             p99,
             us(h.e2e_ns[2]),
             us(h.e2e_ns[3]),
-            if p99 <= 300.0 { "met" } else { "MISSED" }
+            if p99 <= 300.0 { "met" } else { "MISSED" },
+            h.cycles.saturating_sub(h.e2e_count),
+            h.cycles
         ));
         budgets.push(json!({"what": "HAL state → commands p99 µs", "value": p99, "budget": "≤ 300", "met": p99 <= 300.0}));
+    }
+    if layouts.len() > 1 {
+        md.push_str("Process layouts of the RTC loops, run one after the other for the same time (HAL → all RTC commands, µs):\n\n\
+                     | graph | RTC processes | samples | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n");
+        for l in &layouts {
+            let e = &l["hal_e2e_us"];
+            let f = |i: usize| e[i].as_f64().map_or("–".into(), |v| format!("{v:.0}"));
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} |\n",
+                l["graph"].as_str().unwrap_or(""),
+                l["rtc_layout"].as_str().unwrap_or(""),
+                l["samples"].as_u64().unwrap_or(0),
+                f(0),
+                f(1),
+                f(2),
+                f(3)
+            ));
+        }
+        md.push('\n');
     }
     md.push_str("HAL state stamp → command stamped by each RTC service (from the recording; excludes the hop back to the HAL), µs:\n\n| command | samples | p50 | p90 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n");
     for (topic, s) in &per_topic {
@@ -298,7 +400,18 @@ fn run(args: &Args) -> Result<Value, String> {
     let mut procs = Vec::new();
     for d in &diags {
         let name = d.process.as_str().to_string();
-        let u = usage_of(&name);
+        // A node hosted with others (rtc_loops) shares its process' CPU and memory.
+        let host = graph
+            .processes
+            .iter()
+            .find(|p| p.nodes().contains(&name.as_str()))
+            .map_or(name.clone(), |p| p.name.clone());
+        let u = usage_of(&host);
+        let shared = if host != name {
+            format!(" (all of {host})")
+        } else {
+            String::new()
+        };
         md.push_str(&format!(
             "| {name} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {:.1} | {:.1} | {:.1} | {} | {} |\n",
             if d.cpu >= 0 { d.cpu.to_string() } else { "any".into() },
@@ -312,11 +425,11 @@ fn run(args: &Args) -> Result<Value, String> {
             us(d.compute_ns[0]),
             us(d.compute_ns[1]),
             us(d.compute_ns[3]),
-            u.as_ref().map_or("–".into(), |u| format!("{:.1} %", 100.0 * u.1)),
-            u.as_ref().map_or("–".into(), |u| format!("{:.1}", u.2 as f64 / 1024.0)),
+            u.as_ref().map_or("–".into(), |u| format!("{:.1} %{shared}", 100.0 * u.1)),
+            u.as_ref().map_or("–".into(), |u| format!("{:.1}{shared}", u.2 as f64 / 1024.0)),
         ));
         procs.push(json!({
-            "process": name, "cpu": d.cpu, "fifo_priority": if d.sched_policy == 1 { Some(d.priority) } else { None },
+            "process": name, "host_process": host, "cpu": d.cpu, "fifo_priority": if d.sched_policy == 1 { Some(d.priority) } else { None },
             "cycles": d.cycles, "overruns": d.overruns, "faults": d.faults,
             "lateness_us": [us(d.lateness_ns[0]), us(d.lateness_ns[1]), us(d.lateness_ns[2]), us(d.lateness_ns[3])],
             "compute_us": [us(d.compute_ns[0]), us(d.compute_ns[1]), us(d.compute_ns[2]), us(d.compute_ns[3])],
@@ -359,6 +472,7 @@ fn run(args: &Args) -> Result<Value, String> {
         "hal_e2e_samples": hal.map(|h| h.e2e_count),
         "per_command": per_topic.iter().map(|(t, s)| json!({"topic": t, "summary": s})).collect::<Vec<_>>(),
         "processes": procs,
+        "layouts": layouts,
         "recorder": {"messages": total, "lost": lost, "channels": losses.len()},
         "budgets": budgets,
         "markdown": md,

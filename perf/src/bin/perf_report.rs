@@ -77,7 +77,7 @@ fn time_limit(name: &str, args: &Args) -> Duration {
         ("jitter", _, true) => 120,
         ("jitter", _, false) => 320,
         ("e2e", _, true) => 120,
-        ("e2e", _, false) => 200,
+        ("e2e", _, false) => 320,
         _ => 900,
     })
 }
