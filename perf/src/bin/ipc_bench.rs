@@ -433,10 +433,11 @@ impl EtnaGenericPorts {
             loop {
                 match self.rx.receive() {
                     Ok(Some(s)) => {
-                        let b = *s.payload();
+                        // As `InputPorts`: validated in place, copied once.
+                        let b: &Blob4k = s.payload();
                         b.validate()
                             .map_err(|e| format!("{what}: refused sample: {e}"))?;
-                        got = Some(b);
+                        got = Some(*b);
                     }
                     Ok(None) => break,
                     Err(e) => return Err(format!("{what}: receive: {e:?}")),

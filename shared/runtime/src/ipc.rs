@@ -225,8 +225,8 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
             }
         }
         loop {
-            let sample = match self.sub.receive() {
-                Ok(Some(s)) => *s.payload(),
+            let received = match self.sub.receive() {
+                Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(e) => {
                     self.faults += 1;
@@ -234,6 +234,9 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
                     break;
                 }
             };
+            // Validated where it lies: the sample is borrowed (no publisher
+            // may reuse it meanwhile), and only a good one is copied, once.
+            let sample: &T = received.payload();
             if let Err(e) = sample.validate() {
                 // A bad sample never reaches the core; the newest good one stays.
                 self.faults += 1;
@@ -241,12 +244,12 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
                 continue;
             }
             if vis.admits(producer, sample.header().tick) {
-                if newer(&sample, slot) {
-                    *slot = Some(sample);
+                if newer(sample, slot) {
+                    *slot = Some(*sample);
                     changed = true;
                 }
             } else if let Some(free) = self.pending.iter_mut().find(|p| p.is_none()) {
-                *free = Some(sample);
+                *free = Some(*sample);
             } else {
                 self.faults += 1;
                 self.last_error = Some("held-back queue full (a producer ran ahead)".into());
