@@ -10,15 +10,14 @@
 //! reduced wrench τ^r_plf (passivity) or the body wrench (impedance) for
 //! the wheel interface.
 
-use etna_contracts::{flags, wrench_kind, PlatformWrench, Sample, SteeringRef, Trajectory};
+use etna_contracts::{flags, wrench_kind, PlatformWrench, Sample, SteeringRef};
 use etna_control::platform_impedance::PlatformImpedance;
 use etna_control::platform_tracking::{
     PassivityTorqueOutput, PlatformPassivityController, ReferenceMotion, TrackingFeedback,
 };
-use etna_control::trajectory::{interpolate_window, Reference, WindowRef};
 use etna_estimation::PoseBetweenFixes;
 use etna_runtime::{Bus, Outbox, StepContext};
-use etna_scenario::{ControllerKind, PoseSource, Scenario};
+use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
 
 /// Counters of the platform tracking stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -47,24 +46,6 @@ pub struct PlatformTrackingStage {
     timeout_ticks: u64,
     counters: PlatformTrackingCounters,
     last: Option<PassivityTorqueOutput>,
-}
-
-/// The reference at `t` from the planner's window.
-fn window_reference(w: &Trajectory, t: f64) -> Option<Reference> {
-    let n = w.n_points as usize;
-    interpolate_window(
-        w.t0,
-        w.dt,
-        n,
-        &WindowRef {
-            x: &w.x[..n],
-            y: &w.y[..n],
-            theta: &w.theta[..n],
-            v: &w.v[..n],
-            omega: &w.omega[..n],
-        },
-        t,
-    )
 }
 
 impl PlatformTrackingStage {

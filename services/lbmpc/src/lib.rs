@@ -10,9 +10,8 @@
 use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
-use etna_control::trajectory::{interpolate_window, WindowRef};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::{ControllerKind, PoseSource, Scenario};
+use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
 
 /// The tracking controller node.
 pub struct LbmpcNode {
@@ -89,24 +88,7 @@ impl Node for LbmpcNode {
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID;
         let window = bus.trajectory;
-        let sample = |t: f64| {
-            window.as_ref().and_then(|w| {
-                let n = w.n_points as usize;
-                interpolate_window(
-                    w.t0,
-                    w.dt,
-                    n,
-                    &WindowRef {
-                        x: &w.x[..n],
-                        y: &w.y[..n],
-                        theta: &w.theta[..n],
-                        v: &w.v[..n],
-                        omega: &w.omega[..n],
-                    },
-                    t,
-                )
-            })
-        };
+        let sample = |t: f64| window.as_ref().and_then(|w| window_reference(w, t));
         let reference = sample(t);
         let feedback = self.feedback(ctx.tick, bus);
         match (reference, feedback) {

@@ -17,7 +17,9 @@ use etna_model::PlatformModel;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod trajectory_window;
 mod wheels;
+pub use trajectory_window::window_reference;
 pub use wheels::WheelSection;
 
 /// `[scenario]`: what the run is.
