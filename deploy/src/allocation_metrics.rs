@@ -299,19 +299,7 @@ pub fn write(
     let m = s.metrics();
     s.plot(out_dir)?;
     let value = serde_json::to_value(m).map_err(|e| e.to_string())?;
-    let text = serde_json::to_string_pretty(&value).map_err(|e| e.to_string())?;
-    std::fs::write(out_dir.join("allocation_metrics.json"), text + "\n")
-        .map_err(|e| format!("cannot write allocation_metrics.json: {e}"))?;
-    let metrics_path = out_dir.join("metrics.json");
-    if let Ok(existing) = std::fs::read_to_string(&metrics_path) {
-        if let Ok(serde_json::Value::Object(mut map)) = serde_json::from_str(&existing) {
-            map.insert("allocation".into(), value);
-            let text = serde_json::to_string_pretty(&serde_json::Value::Object(map))
-                .map_err(|e| e.to_string())?;
-            std::fs::write(&metrics_path, text + "\n")
-                .map_err(|e| format!("cannot write metrics.json: {e}"))?;
-        }
-    }
+    crate::results::write_metrics_block(out_dir, "allocation", &value)?;
     Ok(Some(m))
 }
 

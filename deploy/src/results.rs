@@ -131,3 +131,28 @@ pub fn evaluate(
         allocation,
     })
 }
+
+/// Writes `value` as `<key>_metrics.json` in `out_dir` and adds it as `key`
+/// to the run's `metrics.json` there, when that exists (a block of metrics
+/// beside the tracking ones: `allocation`, `slip`).
+pub fn write_metrics_block(
+    out_dir: &Path,
+    key: &str,
+    value: &serde_json::Value,
+) -> Result<(), String> {
+    let file = format!("{key}_metrics.json");
+    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    std::fs::write(out_dir.join(&file), text + "\n")
+        .map_err(|e| format!("cannot write {file}: {e}"))?;
+    let metrics_path = out_dir.join("metrics.json");
+    if let Ok(existing) = std::fs::read_to_string(&metrics_path) {
+        if let Ok(serde_json::Value::Object(mut map)) = serde_json::from_str(&existing) {
+            map.insert(key.into(), value.clone());
+            let text = serde_json::to_string_pretty(&serde_json::Value::Object(map))
+                .map_err(|e| e.to_string())?;
+            std::fs::write(&metrics_path, text + "\n")
+                .map_err(|e| format!("cannot write metrics.json: {e}"))?;
+        }
+    }
+    Ok(())
+}
