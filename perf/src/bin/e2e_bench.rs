@@ -345,21 +345,35 @@ fn finish(
         placement.join(", "),
         graph.out_dir.join("report.md").display()
     ));
+    // Cycles every RTC loop ran: the ones the HAL could time.
+    let rtc_nodes: Vec<&str> = graph
+        .processes
+        .iter()
+        .filter(|p| p.side == etna_deploy::graph::Side::Rtc)
+        .flat_map(|p| p.nodes())
+        .collect();
+    let rtc_cycles = diags
+        .iter()
+        .filter(|d| rtc_nodes.contains(&d.process.as_str()))
+        .map(|d| d.cycles)
+        .min()
+        .unwrap_or(0);
     let mut budgets = Vec::new();
     if let Some(h) = hal {
         let p99 = us(h.e2e_ns[1]);
         md.push_str(&format!(
             "**HAL state → all RTC commands back at the HAL** ({} samples): p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs — budget p99 ≤ 300 µs: **{}**. \
              Measured by the HAL at its next release, from the state's stamp to the publication stamp of the last command computed from it; \
-             {} of {} HAL cycles are without this sample (a command missed the next release, or the RTC loops had not started yet).\n\n",
+             Of the {} cycles the RTC loops ran (the HAL ran {}; the rest is their start-up), {} had a command miss the next release.\n\n",
             h.e2e_count,
             us(h.e2e_ns[0]),
             p99,
             us(h.e2e_ns[2]),
             us(h.e2e_ns[3]),
             if p99 <= 300.0 { "met" } else { "MISSED" },
-            h.cycles.saturating_sub(h.e2e_count),
-            h.cycles
+            rtc_cycles,
+            h.cycles,
+            rtc_cycles.saturating_sub(h.e2e_count)
         ));
         budgets.push(json!({"what": "HAL state → commands p99 µs", "value": p99, "budget": "≤ 300", "met": p99 <= 300.0}));
     }
@@ -470,6 +484,7 @@ fn finish(
         "placement": placement,
         "hal_e2e_us": hal.map(|h| [us(h.e2e_ns[0]), us(h.e2e_ns[1]), us(h.e2e_ns[2]), us(h.e2e_ns[3])]),
         "hal_e2e_samples": hal.map(|h| h.e2e_count),
+        "rtc_cycles": rtc_cycles,
         "per_command": per_topic.iter().map(|(t, s)| json!({"topic": t, "summary": s})).collect::<Vec<_>>(),
         "processes": procs,
         "layouts": layouts,
