@@ -3,10 +3,13 @@
 //! that machine noise hits each of them alike:
 //!
 //! - (a) raw iceoryx2 publish-subscribe, iceoryx2's default QoS, busy polling;
+//!   both ends copy the sample out of shared memory (the pong to echo it);
+//! - (a′) the same raw ports on services with etna's contract QoS: (a′)/(a)
+//!   is the cost of that QoS, (b)/(a′) the cost of etna's port logic;
 //! - (b) etna's ports (`etna_runtime::ipc`: contract QoS, `Outbox::stamp`
 //!   headers, `InputPorts::drain` validation and newest-sample rule), busy polling;
 //! - (c) (b) woken by an iceoryx2 event (`Listener::timed_wait`), as the RTC
-//!   services wait for the HAL tick and the HAL for their commands;
+//!   services wait for the HAL tick;
 //! - (d) a Unix domain stream socket, blocking reads;
 //! - (e) UDP on loopback, blocking reads.
 //!
@@ -94,6 +97,7 @@ struct Args {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Transport {
     RawIox,
+    RawIoxEtnaQos,
     EtnaPoll,
     EtnaEvent,
     Uds,
@@ -101,8 +105,9 @@ enum Transport {
 }
 
 impl Transport {
-    const ALL: [Transport; 5] = [
+    const ALL: [Transport; 6] = [
         Transport::RawIox,
+        Transport::RawIoxEtnaQos,
         Transport::EtnaPoll,
         Transport::EtnaEvent,
         Transport::Uds,
@@ -111,6 +116,7 @@ impl Transport {
     fn key(self) -> &'static str {
         match self {
             Transport::RawIox => "a",
+            Transport::RawIoxEtnaQos => "a_qos",
             Transport::EtnaPoll => "b",
             Transport::EtnaEvent => "c",
             Transport::Uds => "d",
@@ -120,6 +126,7 @@ impl Transport {
     fn label(self) -> &'static str {
         match self {
             Transport::RawIox => "(a) raw iceoryx2, busy poll",
+            Transport::RawIoxEtnaQos => "(a′) raw iceoryx2 with etna's QoS, busy poll",
             Transport::EtnaPoll => "(b) etna ports, busy poll",
             Transport::EtnaEvent => "(c) etna ports + event wake-up",
             Transport::Uds => "(d) Unix domain socket",
@@ -177,15 +184,21 @@ fn spin(deadline: u64, what: &str, i: u64, mut poll: impl FnMut() -> Result<bool
     }
 }
 
-/// (a): plain iceoryx2 ports with iceoryx2's default QoS.
+/// (a): plain iceoryx2 ports with iceoryx2's default QoS; (a′): the same
+/// ports on services with the contract's QoS (`ipc::open_pubsub`: 512-deep
+/// subscriber queues so that the recorder absorbs bursts, 16 subscribers),
+/// which separates the cost of that QoS from the cost of etna's port logic.
 struct RawPorts<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
     tx: Pub<T>,
     rx: Sub<T>,
 }
 
 impl<T: Sample + ZeroCopySend> RawPorts<T> {
-    fn new(node: &IpcNode, base: &str, role: Role) -> Result<Self> {
+    fn new(node: &IpcNode, base: &str, role: Role, contract_qos: bool) -> Result<Self> {
         let open = |dir: &str| {
+            if contract_qos {
+                return ipc::open_pubsub::<T>(node, &format!("{base}/{dir}"));
+            }
             let name: ServiceName = format!("{base}/{dir}")
                 .as_str()
                 .try_into()
@@ -219,7 +232,11 @@ impl<T: Sample + ZeroCopySend> RawPorts<T> {
             .map_err(|e| format!("raw send: {e:?}"))?;
         let rx = &self.rx;
         spin(deadline, "raw iceoryx2", i, || match rx.receive() {
-            Ok(Some(s)) => Ok(s.payload().header().tick == i),
+            // The answer is copied out of shared memory, as the pong copies
+            // what it echoes and as every consumer takes its sample: without
+            // it (a) would time the header's cache line only, and (b)/(a)
+            // the cost of reading 4 KiB across cores rather than etna's ports.
+            Ok(Some(s)) => Ok(std::hint::black_box(*s.payload()).header().tick == i),
             Ok(None) => Ok(false),
             Err(e) => Err(format!("raw receive: {e:?}")),
         })
@@ -538,6 +555,8 @@ impl Sockets {
 struct Endpoints {
     raw_state: RawPorts<PlatformState>,
     raw_blob: RawPorts<Blob4k>,
+    raw_qos_state: RawPorts<PlatformState>,
+    raw_qos_blob: RawPorts<Blob4k>,
     poll_state: EtnaStatePorts,
     event_state: EtnaStatePorts,
     poll_blob: EtnaGenericPorts,
@@ -552,8 +571,10 @@ impl Endpoints {
         let node = ipc::create_node("perf_ipc")?;
         let ev = |base: &str| Wakeup::new(&node, base, role).map(Some);
         Ok(Self {
-            raw_state: RawPorts::new(&node, "perf/raw/state", role)?,
-            raw_blob: RawPorts::new(&node, "perf/raw/blob", role)?,
+            raw_state: RawPorts::new(&node, "perf/raw/state", role, false)?,
+            raw_blob: RawPorts::new(&node, "perf/raw/blob", role, false)?,
+            raw_qos_state: RawPorts::new(&node, "perf/raw_qos/state", role, true)?,
+            raw_qos_blob: RawPorts::new(&node, "perf/raw_qos/blob", role, true)?,
             poll_state: EtnaStatePorts::new(prefix, "b", role, None)?,
             event_state: EtnaStatePorts::new(prefix, "c", role, ev("perf/event/state")?)?,
             poll_blob: EtnaGenericPorts::new(&node, "perf/etna/blob_poll", role, None)?,
@@ -587,6 +608,18 @@ impl Endpoints {
                 self.raw_blob.ping(&mut self.blob, i, deadline)
             }
             (Transport::RawIox, Payload::Blob, Role::Pong) => self.raw_blob.pong(i, deadline),
+            (Transport::RawIoxEtnaQos, Payload::State, Role::Ping) => {
+                self.raw_qos_state.ping(&mut self.state, i, deadline)
+            }
+            (Transport::RawIoxEtnaQos, Payload::State, Role::Pong) => {
+                self.raw_qos_state.pong(i, deadline)
+            }
+            (Transport::RawIoxEtnaQos, Payload::Blob, Role::Ping) => {
+                self.raw_qos_blob.ping(&mut self.blob, i, deadline)
+            }
+            (Transport::RawIoxEtnaQos, Payload::Blob, Role::Pong) => {
+                self.raw_qos_blob.pong(i, deadline)
+            }
             (Transport::EtnaPoll, Payload::State, Role::Ping) => {
                 self.poll_state.ping(&mut self.state, i, deadline)
             }
@@ -916,6 +949,18 @@ fn results(
                 Transport::EtnaPoll,
                 Transport::RawIox,
                 Some(("≤", 1.2)),
+            ),
+            (
+                "(a′)/(a)",
+                Transport::RawIoxEtnaQos,
+                Transport::RawIox,
+                None,
+            ),
+            (
+                "(b)/(a′)",
+                Transport::EtnaPoll,
+                Transport::RawIoxEtnaQos,
+                None,
             ),
             ("(c)/(a)", Transport::EtnaEvent, Transport::RawIox, None),
             (

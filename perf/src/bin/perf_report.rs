@@ -338,17 +338,26 @@ fn closing_notes(results: &[Outcome]) -> Vec<String> {
         }
     }
     if let Some(i) = get("ipc") {
-        for r in i["ratios"].as_array().into_iter().flatten() {
+        let ratios: Vec<&Value> = i["ratios"].as_array().into_iter().flatten().collect();
+        let ratio_of = |name: &str, payload: &str| {
+            ratios
+                .iter()
+                .find(|r| r["ratio"] == name && r["payload"] == payload)
+                .and_then(|r| r["p50"].as_f64())
+        };
+        for r in &ratios {
             let (name, p50) = (r["ratio"].as_str().unwrap_or(""), r["p50"].as_f64());
+            let payload = r["payload"].as_str().unwrap_or("");
             match (name, p50) {
                 ("(b)/(a)", Some(x)) if x > 1.2 => notes.push(format!(
-                    "IPC (b)/(a) p50 = {x:.2} for {}: the etna ports add header stamping, validation of every float and the newest-sample \
-                     bookkeeping to each receive; at sub-µs round trips that is visible.",
-                    r["payload"].as_str().unwrap_or("")
+                    "IPC (b)/(a) p50 = {x:.2} for {payload}, split in the same run: the contract's QoS (512-deep subscriber queues for \
+                     the recorder, 16 subscribers) alone gives (a′)/(a) = {}, and etna's port logic on top of it (header stamping, \
+                     validation of every float, newest-sample bookkeeping) (b)/(a′) = {}.",
+                    ratio_of("(a′)/(a)", payload).map_or("–".into(), |v| format!("{v:.2}")),
+                    ratio_of("(b)/(a′)", payload).map_or("–".into(), |v| format!("{v:.2}")),
                 )),
                 ("(d)/(b)", Some(x)) if x < 10.0 => notes.push(format!(
-                    "IPC (d)/(b) p50 = {x:.2} for {}: a Unix socket round trip on this VM is only that much slower than shared memory.",
-                    r["payload"].as_str().unwrap_or("")
+                    "IPC (d)/(b) p50 = {x:.2} for {payload}: a Unix socket round trip on this VM is only that much slower than shared memory."
                 )),
                 _ => {}
             }
