@@ -2,13 +2,17 @@
 //! `etna_runtime::run_hal`, absolute `clock_nanosleep` releases, its
 //! `LoopStats` wake-up lateness, event notification and diagnostics each
 //! cycle) driving an empty node, against `cyclictest` with the same
-//! SCHED_FIFO priority, CPU, interval and duration run right before and
-//! right after it.
+//! SCHED_FIFO priority, CPU, interval and total duration.
 //!
 //! ```text
-//! jitter_bench [--json] [--smoke] [--quick] [--duration S] [--cpu N] [--priority P]
+//! jitter_bench [--json] [--smoke] [--quick] [--duration S] [--rounds R] [--cpu N] [--priority P]
 //! ```
-//! The executor's numbers come from its own final diagnostics sample
+//! The two alternate in R rounds, cyclictest right before and right after
+//! every executor round (R + 1 cyclictest runs of duration / R): this VM's
+//! host drifts by several times over a minute, and one 60 s run of each
+//! compared a different machine to another. Each round's executor is
+//! divided by the mean of its two neighbours; the budget reads the median
+//! round. The executor's numbers come from its own final diagnostics sample
 //! (`etna/diag/perf_executor`), exactly what a graph process reports.
 
 use clap::Parser;
@@ -39,9 +43,13 @@ struct Args {
     /// 10 s each instead of 60 s.
     #[arg(long)]
     quick: bool,
-    /// Seconds of each run (overrides --quick/--smoke).
+    /// Seconds of executor in all (as many of cyclictest, plus one round);
+    /// overrides --quick/--smoke.
     #[arg(long)]
     duration: Option<u64>,
+    /// Rounds the duration is split into (default 6; --quick 2; --smoke 1).
+    #[arg(long)]
+    rounds: Option<u64>,
     /// CPU of the measuring thread (the graph's RTC CPU).
     #[arg(long, default_value_t = 1)]
     cpu: usize,
@@ -209,125 +217,204 @@ fn ct_curve(name: &str, r: &CyclictestResult) -> Value {
     json!({"name": name, "points": points})
 }
 
+/// Percentiles of one loop run, µs: p50, p99, p99.9, max.
+fn ct_percentiles(r: &CyclictestResult) -> [f64; 4] {
+    [r.p50_us, r.p99_us, r.p99_9_us, r.max_us].map(|v| v as f64)
+}
+
+fn diag_percentiles(d: &Diag) -> [f64; 4] {
+    let us = |ns: u64| ns as f64 / 1000.0;
+    [
+        us(d.lateness_ns[0]),
+        us(d.lateness_ns[1]),
+        us(d.lateness_ns[2]),
+        us(d.lateness_ns[3]),
+    ]
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    let duration_s = args.duration.unwrap_or(if args.smoke {
+    let total_s = args.duration.unwrap_or(if args.smoke {
         1
     } else if args.quick {
         10
     } else {
         60
     });
+    let rounds = args
+        .rounds
+        .unwrap_or(if args.smoke {
+            1
+        } else if args.quick {
+            2
+        } else {
+            6
+        })
+        .clamp(1, total_s.max(1));
+    let chunk_s = (total_s / rounds).max(1);
     let prefix = iox_files::unique_prefix("jitter");
     std::env::set_var(ipc::PREFIX_ENV, &prefix);
 
-    let before = run_cyclictest(&args, duration_s);
-    let etna = run_executor(&args, duration_s);
-    let after = run_cyclictest(&args, duration_s);
+    // ct[0], etna[0], ct[1], etna[1], …, etna[R-1], ct[R].
+    let mut floors = vec![run_cyclictest(&args, chunk_s)];
+    let mut runs = Vec::new();
+    for _ in 0..rounds {
+        match run_executor(&args, chunk_s) {
+            Ok(d) => runs.push(d),
+            Err(e) => {
+                iox_files::remove_prefixed(&prefix);
+                eprintln!("jitter_bench: {e}");
+                return std::process::ExitCode::FAILURE;
+            }
+        }
+        floors.push(run_cyclictest(&args, chunk_s));
+    }
     iox_files::remove_prefixed(&prefix);
 
-    let diag = match etna {
-        Ok(d) => d,
-        Err(e) => {
-            eprintln!("jitter_bench: {e}");
-            return std::process::ExitCode::FAILURE;
-        }
-    };
-    let us = |ns: u64| ns as f64 / 1000.0;
-    let e = [
-        us(diag.lateness_ns[0]),
-        us(diag.lateness_ns[1]),
-        us(diag.lateness_ns[2]),
-        us(diag.lateness_ns[3]),
-    ];
-    let sched = if diag.sched_policy == 1 {
-        format!("SCHED_FIFO {}", diag.priority)
+    let first = &runs[0];
+    let sched = if first.sched_policy == 1 {
+        format!("SCHED_FIFO {}", first.priority)
     } else {
         "SCHED_OTHER (SCHED_FIFO refused)".to_string()
     };
     let mut md = format!(
-        "1 kHz loop, {duration_s} s each, CPU {}, {sched}, memory {}. Wake-up lateness (actual wake − planned release) in µs; \
-         cyclictest `-m -t 1 -a {} -p {} -i 1000 -D {duration_s}` right before and right after.\n\n\
-         | loop | samples | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|\n",
+        "1 kHz loop, CPU {}, {sched}, memory {}; {rounds} rounds of {chunk_s} s, cyclictest \
+         `-m -t 1 -a {} -p {} -i 1000 -D {chunk_s}` right before and right after each executor round. \
+         Wake-up lateness (actual wake − planned release) in µs; ratio = executor / mean of its two cyclictest neighbours \
+         (floor values below 1 µs taken as 1 µs).\n\n\
+         | run | samples | p50 | p99 | p99.9 | max | ratio p50 | ratio p99 | ratio p99.9 |\n|---|---|---|---|---|---|---|---|---|\n",
         args.cpu,
-        if diag.mlocked == 1 { "locked" } else { "not locked" },
+        if first.mlocked == 1 { "locked" } else { "not locked" },
         args.cpu,
         args.priority
     );
-    md.push_str(&format!(
-        "| etna executor (run_hal, idle node) | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
-        diag.cycles, e[0], e[1], e[2], e[3]
-    ));
-    let mut floor_rows = Vec::new();
-    for (name, r) in [("cyclictest before", &before), ("cyclictest after", &after)] {
-        match r {
-            Ok(r) => {
-                md.push_str(&format!(
-                    "| {name} | {} | {} | {} | {} | {} |\n",
-                    r.samples, r.p50_us, r.p99_us, r.p99_9_us, r.max_us
-                ));
-                floor_rows.push(r.clone());
+    let fmt = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.2}"));
+    let ct_row = |md: &mut String, k: usize, r: &Result<CyclictestResult, String>| match r {
+        Ok(r) => md.push_str(&format!(
+            "| cyclictest {k} | {} | {} | {} | {} | {} | | | |\n",
+            r.samples, r.p50_us, r.p99_us, r.p99_9_us, r.max_us
+        )),
+        Err(err) => md.push_str(&format!(
+            "| cyclictest {k} | – | – | – | – | – ({err}) | | | |\n"
+        )),
+    };
+    let mut round_ratios: Vec<[Option<f64>; 3]> = Vec::new();
+    ct_row(&mut md, 0, &floors[0]);
+    for (k, d) in runs.iter().enumerate() {
+        let e = diag_percentiles(d);
+        let neighbours: Vec<[f64; 4]> = [&floors[k], &floors[k + 1]]
+            .iter()
+            .filter_map(|r| r.as_ref().ok().map(ct_percentiles))
+            .collect();
+        let r: [Option<f64>; 3] = std::array::from_fn(|i| {
+            if neighbours.is_empty() {
+                return None;
             }
-            Err(err) => md.push_str(&format!("| {name} | – | – | – | – | – ({err}) |\n")),
-        }
-    }
-    let mut ratios = json!(null);
-    let mut budgets = Vec::new();
-    if !floor_rows.is_empty() {
-        let mean = |f: fn(&CyclictestResult) -> u64| {
-            floor_rows.iter().map(|r| f(r) as f64).sum::<f64>() / floor_rows.len() as f64
-        };
-        let floor = [mean(|r| r.p50_us), mean(|r| r.p99_us), mean(|r| r.p99_9_us)];
-        // cyclictest counts whole µs: a floor of 0 µs would make any ratio infinite.
-        let r: Vec<Option<f64>> = (0..3).map(|i| ratio(e[i], floor[i].max(1.0))).collect();
-        let f = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.2}"));
+            let floor = neighbours.iter().map(|n| n[i]).sum::<f64>() / neighbours.len() as f64;
+            ratio(e[i], floor.max(1.0))
+        });
         md.push_str(&format!(
-            "\nRatio etna / cyclictest (mean of before and after; floor values below 1 µs taken as 1 µs): \
-             p50 {}, p99 {}, p99.9 {} (budget p99 ≤ 1.5: {}).\n",
-            f(r[0]),
-            f(r[1]),
-            f(r[2]),
-            match r[1] {
-                Some(x) if x <= 1.5 => "met",
-                Some(_) => "MISSED",
-                None => "–",
-            }
+            "| **etna executor {}** (run_hal, idle node) | {} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {} | {} |\n",
+            k + 1,
+            d.cycles,
+            e[0],
+            e[1],
+            e[2],
+            e[3],
+            fmt(r[0]),
+            fmt(r[1]),
+            fmt(r[2])
         ));
-        if let Some(x) = r[1] {
-            budgets.push(json!({"what": "RTC loop lateness p99 etna/cyclictest", "value": x, "budget": "≤ 1.5", "met": x <= 1.5}));
+        round_ratios.push(r);
+        ct_row(&mut md, k + 1, &floors[k + 1]);
+    }
+    let med: [Option<f64>; 3] =
+        std::array::from_fn(|i| median(round_ratios.iter().filter_map(|r| r[i]).collect()));
+    let mut budgets = Vec::new();
+    md.push_str(&format!(
+        "\nRatio etna / cyclictest, median of the {rounds} rounds: p50 {}, p99 {}, p99.9 {} (budget p99 ≤ 1.5: {}).\n",
+        fmt(med[0]),
+        fmt(med[1]),
+        fmt(med[2]),
+        match med[1] {
+            Some(x) if x <= 1.5 => "met",
+            Some(_) => "MISSED",
+            None => "– (no cyclictest)",
         }
-        ratios = json!({"p50": r[0], "p99": r[1], "p999": r[2]});
+    ));
+    if let Some(x) = med[1] {
+        budgets.push(json!({"what": "RTC loop lateness p99 etna/cyclictest", "value": x, "budget": "≤ 1.5", "met": x <= 1.5}));
     }
+    // The round whose p99 ratio is the median one, with its neighbours.
+    let shown = round_ratios
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| r[1].map(|x| (k, x)))
+        .min_by(|a, b| {
+            let m = med[1].unwrap_or(0.0);
+            (a.1 - m).abs().total_cmp(&(b.1 - m).abs())
+        })
+        .map_or(0, |(k, _)| k);
+    let e = diag_percentiles(&runs[shown]);
     let mut series = vec![
-        json!({"name": "etna executor", "points": [[nines(0.5), e[0].max(0.5)], [nines(0.99), e[1].max(0.5)], [nines(0.999), e[2].max(0.5)], [4.0, e[3].max(0.5)]]}),
+        json!({"name": format!("etna executor {}", shown + 1), "points": [[nines(0.5), e[0].max(0.5)], [nines(0.99), e[1].max(0.5)], [nines(0.999), e[2].max(0.5)], [4.0, e[3].max(0.5)]]}),
     ];
-    if let Ok(r) = &before {
-        series.push(ct_curve("cyclictest before", r));
+    for k in [shown, shown + 1] {
+        if let Ok(r) = &floors[k] {
+            series.push(ct_curve(&format!("cyclictest {k}"), r));
+        }
     }
-    if let Ok(r) = &after {
-        series.push(ct_curve("cyclictest after", r));
+    let mut hist = runs[0].lateness_hist;
+    for d in &runs[1..] {
+        for (h, v) in hist.iter_mut().zip(d.lateness_hist.iter()) {
+            *h += v;
+        }
     }
-    let bars: Vec<[f64; 3]> = etna_telemetry::report::diag_histogram_bars(&diag.lateness_hist)
+    let bars: Vec<[f64; 3]> = etna_telemetry::report::diag_histogram_bars(&hist)
         .iter()
         .filter(|b| b.count > 0)
         .map(|b| [b.lower, b.upper, b.count as f64])
+        .collect();
+    let cycles: u64 = runs.iter().map(|d| d.cycles).sum();
+    let per_round: Vec<Value> = runs
+        .iter()
+        .zip(&round_ratios)
+        .map(|(d, r)| {
+            let e = diag_percentiles(d);
+            json!({"cycles": d.cycles, "overruns": d.overruns, "p50_us": e[0], "p99_us": e[1], "p999_us": e[2], "max_us": e[3],
+                   "ratio": {"p50": r[0], "p99": r[1], "p999": r[2]}})
+        })
         .collect();
     let v = json!({
         "bench": "jitter",
         "title": "Cyclic jitter at 1 kHz: etna executor vs cyclictest",
         "smoke": args.smoke,
-        "duration_s": duration_s,
+        "duration_s": total_s,
+        "rounds": rounds,
+        "round_s": chunk_s,
         "cpu": args.cpu,
         "priority": args.priority,
         "sched": sched,
-        "etna": {"cycles": diag.cycles, "overruns": diag.overruns, "p50_us": e[0], "p99_us": e[1], "p999_us": e[2], "max_us": e[3]},
-        "cyclictest_before": ct_json(&before),
-        "cyclictest_after": ct_json(&after),
-        "ratio_etna_over_cyclictest": ratios,
+        "etna_rounds": per_round,
+        "cyclictest": floors.iter().map(ct_json).collect::<Vec<_>>(),
+        "ratio_etna_over_cyclictest": {"p50": med[0], "p99": med[1], "p999": med[2]},
         "budgets": budgets,
         "markdown": md,
-        "percentile_plots": [{"file": "jitter.png", "title": format!("Wake-up lateness at 1 kHz, {duration_s} s each"), "y_label": "lateness [µs] (log)", "series": series}],
-        "histograms": [{"file": "jitter_etna_hist.png", "title": format!("etna executor wake-up lateness ({} cycles)", diag.cycles), "x_label": "lateness [µs] (log)", "bars": bars}],
+        "percentile_plots": [{"file": "jitter.png", "title": format!("Wake-up lateness at 1 kHz: executor round {} of {rounds} and its cyclictest neighbours, {chunk_s} s each", shown + 1), "y_label": "lateness [µs] (log)", "series": series}],
+        "histograms": [{"file": "jitter_etna_hist.png", "title": format!("etna executor wake-up lateness, all rounds ({cycles} cycles)"), "x_label": "lateness [µs] (log)", "bars": bars}],
     });
     if args.json {
         print_result(&v);

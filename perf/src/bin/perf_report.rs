@@ -75,7 +75,7 @@ fn time_limit(name: &str, args: &Args) -> Duration {
     Duration::from_secs(match (name, args.smoke, args.quick) {
         (_, true, _) => 90,
         ("jitter", _, true) => 120,
-        ("jitter", _, false) => 320,
+        ("jitter", _, false) => 400,
         ("e2e", _, true) => 120,
         ("e2e", _, false) => 320,
         _ => 900,
@@ -299,13 +299,14 @@ fn closing_notes(results: &[Outcome]) -> Vec<String> {
             .and_then(|o| o.result.as_ref().ok())
     };
     let mut notes = Vec::new();
+    // The machine's worst cyclictest p99 of the jitter rounds.
     let floor_p99 = get("jitter").and_then(|j| {
-        let b = j["cyclictest_before"]["p99_us"].as_f64();
-        let a = j["cyclictest_after"]["p99_us"].as_f64();
-        match (b, a) {
-            (Some(b), Some(a)) => Some(b.max(a)),
-            (x, y) => x.or(y),
-        }
+        j["cyclictest"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|c| c["p99_us"].as_f64())
+            .reduce(f64::max)
     });
     if let Some(e) = get("e2e") {
         if let Some(p99) = e["hal_e2e_us"][1].as_f64().filter(|&p| p > 300.0) {
@@ -330,10 +331,17 @@ fn closing_notes(results: &[Outcome]) -> Vec<String> {
             .as_f64()
             .filter(|&r| r > 1.5)
         {
+            let floors: Vec<String> = j["cyclictest"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter_map(|c| c["p99_us"].as_f64())
+                .map(|p| format!("{p:.0}"))
+                .collect();
             notes.push(format!(
-                "etna/cyclictest p99 = {r:.2} (> 1.5): cyclictest before and after differ by {} vs {} µs at p99, i.e. the machine's \
-                 floor moved during the run; the executor's own work per cycle is a few µs (compute p50 in its diagnostics).",
-                j["cyclictest_before"]["p99_us"], j["cyclictest_after"]["p99_us"]
+                "etna/cyclictest p99 = {r:.2} (> 1.5, median of the rounds): the cyclictest runs between the rounds gave p99 {} µs, \
+                 i.e. the machine's floor moved during the run; the executor's own work per cycle is a few µs (compute p50 in its diagnostics).",
+                floors.join(" / ")
             ));
         }
     }
