@@ -364,7 +364,7 @@ fn finish(
         md.push_str(&format!(
             "**HAL state → all RTC commands back at the HAL** ({} samples): p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs — budget p99 ≤ 300 µs: **{}**. \
              Measured by the HAL at its next release, from the state's stamp to the publication stamp of the last command computed from it; \
-             Of the {} cycles the RTC loops ran (the HAL ran {}; the rest is their start-up), {} had a command miss the next release.\n\n",
+             of the {} cycles the RTC loops ran (the HAL ran {}; the rest is their start-up), {} had a command miss the next release.\n\n",
             h.e2e_count,
             us(h.e2e_ns[0]),
             p99,
