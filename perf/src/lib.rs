@@ -6,6 +6,7 @@
 //! `perf/out/report.md`, `report.json` and the PNGs ([`bench_line`]).
 
 pub mod bench_line;
+pub mod bench_mode;
 pub mod iox_files;
 pub mod latency;
 pub mod percentile_plot;

@@ -31,18 +31,12 @@ use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
-    about = "The default graph in realtime: end-to-end latency, compute, CPU and memory per process"
+    about = "The default graph in realtime: end-to-end latency, compute, CPU and memory per process",
+    after_help = "Run length: 60 s (full), 15 s (--quick), 3 s (--smoke), per graph."
 )]
 struct Args {
-    /// Print the result as one JSON line (for perf_report).
-    #[arg(long)]
-    json: bool,
-    /// 3 s: checks that numbers come out.
-    #[arg(long)]
-    smoke: bool,
-    /// 15 s instead of 60 s.
-    #[arg(long)]
-    quick: bool,
+    #[command(flatten)]
+    mode: etna_perf::bench_mode::BenchMode,
     /// Run length, s (overrides --quick/--smoke).
     #[arg(long)]
     duration: Option<f64>,
@@ -127,13 +121,7 @@ fn load_graph(args: &Args, root: &Path, path: Option<&Path>) -> Result<Graph, St
     let options = LoadOptions::for_this_machine().map_err(|e| e.to_string())?;
     let mut g = graph::load(&path, &options).map_err(|e| e.to_string())?;
     g.clock = ClockName::Realtime;
-    g.duration_s = args.duration.unwrap_or(if args.smoke {
-        3.0
-    } else if args.quick {
-        15.0
-    } else {
-        60.0
-    });
+    g.duration_s = args.duration.unwrap_or(args.mode.pick(60.0, 15.0, 3.0));
     g.out_dir = args
         .out
         .clone()
@@ -163,7 +151,7 @@ fn main() -> std::process::ExitCode {
     let args = Args::parse();
     match run(&args) {
         Ok(v) => {
-            if args.json {
+            if args.mode.json {
                 print_result(&v);
             } else {
                 println!("{}", v["markdown"].as_str().unwrap_or(""));
@@ -208,7 +196,7 @@ fn run(args: &Args) -> Result<Value, String> {
     }
     let compare: Vec<PathBuf> = if !args.compare.is_empty() {
         args.compare.clone()
-    } else if args.graph.is_none() && !args.smoke {
+    } else if args.graph.is_none() && !args.mode.smoke {
         vec![root.join("deploy/graphs/sim_rtc_processes.toml")]
     } else {
         Vec::new()
@@ -479,7 +467,7 @@ fn finish(
     Ok(json!({
         "bench": "e2e",
         "title": "End to end: the default graph in realtime",
-        "smoke": args.smoke,
+        "smoke": args.mode.smoke,
         "duration_s": graph.duration_s,
         "placement": placement,
         "hal_e2e_us": hal.map(|h| [us(h.e2e_ns[0]), us(h.e2e_ns[1]), us(h.e2e_ns[2]), us(h.e2e_ns[3])]),

@@ -57,17 +57,13 @@ sample! {
 impl etna_contracts::sample::RangeCheck for Blob4k {}
 
 #[derive(Parser, Debug)]
-#[command(about = "IPC round-trip latency: raw iceoryx2, etna ports (poll, event), UDS, UDP")]
+#[command(
+    about = "IPC round-trip latency: raw iceoryx2, etna ports (poll, event), UDS, UDP",
+    after_help = "Round trips per configuration: 100 000 (full), 20 000 (--quick), 300 (--smoke)."
+)]
 struct Args {
-    /// Print the result as one JSON line (for perf_report).
-    #[arg(long)]
-    json: bool,
-    /// A few hundred round trips per configuration: checks that numbers come out.
-    #[arg(long)]
-    smoke: bool,
-    /// 20 000 round trips per configuration instead of 100 000.
-    #[arg(long)]
-    quick: bool,
+    #[command(flatten)]
+    mode: etna_perf::bench_mode::BenchMode,
     /// Round trips per configuration (overrides --quick/--smoke).
     #[arg(long)]
     round_trips: Option<u64>,
@@ -184,6 +180,28 @@ fn spin(deadline: u64, what: &str, i: u64, mut poll: impl FnMut() -> Result<bool
     }
 }
 
+/// One end of a shared-memory round trip: the ping sends `sample` and waits
+/// for its echo, the pong echoes what it receives.
+trait RoundTrip {
+    type Payload;
+    fn ping(&mut self, sample: &mut Self::Payload, i: u64, deadline: u64) -> Result<()>;
+    fn pong(&mut self, i: u64, deadline: u64) -> Result<()>;
+}
+
+/// This process' half of round trip `i` on `ports`.
+fn turn<P: RoundTrip>(
+    ports: &mut P,
+    sample: &mut P::Payload,
+    role: Role,
+    i: u64,
+    deadline: u64,
+) -> Result<()> {
+    match role {
+        Role::Ping => ports.ping(sample, i, deadline),
+        Role::Pong => ports.pong(i, deadline),
+    }
+}
+
 /// (a): plain iceoryx2 ports with iceoryx2's default QoS; (a′): the same
 /// ports on services with the contract's QoS (`ipc::open_pubsub`: 512-deep
 /// subscriber queues so that the recorder absorbs bursts, 16 subscribers),
@@ -224,6 +242,10 @@ impl<T: Sample + ZeroCopySend> RawPorts<T> {
                 .map_err(|e| format!("{e:?}"))?,
         })
     }
+}
+
+impl<T: Sample + ZeroCopySend> RoundTrip for RawPorts<T> {
+    type Payload = T;
 
     fn ping(&mut self, sample: &mut T, i: u64, deadline: u64) -> Result<()> {
         sample.header_mut().tick = i;
@@ -387,6 +409,10 @@ impl EtnaStatePorts {
             }
         }
     }
+}
+
+impl RoundTrip for EtnaStatePorts {
+    type Payload = PlatformState;
 
     fn ping(&mut self, state: &mut PlatformState, i: u64, deadline: u64) -> Result<()> {
         state.wheel_speed[0] = (i % 1000) as f64 * 1e-3;
@@ -477,6 +503,10 @@ impl EtnaGenericPorts {
             }
         }
     }
+}
+
+impl RoundTrip for EtnaGenericPorts {
+    type Payload = Blob4k;
 
     fn ping(&mut self, b: &mut Blob4k, i: u64, deadline: u64) -> Result<()> {
         b.data[0] = (i % 1000) as f64;
@@ -599,46 +629,31 @@ impl Endpoints {
         role: Role,
         deadline: u64,
     ) -> Result<()> {
-        match (t, p, role) {
-            (Transport::RawIox, Payload::State, Role::Ping) => {
-                self.raw_state.ping(&mut self.state, i, deadline)
+        let (state, blob) = (&mut self.state, &mut self.blob);
+        match (t, p) {
+            (Transport::RawIox, Payload::State) => {
+                turn(&mut self.raw_state, state, role, i, deadline)
             }
-            (Transport::RawIox, Payload::State, Role::Pong) => self.raw_state.pong(i, deadline),
-            (Transport::RawIox, Payload::Blob, Role::Ping) => {
-                self.raw_blob.ping(&mut self.blob, i, deadline)
+            (Transport::RawIox, Payload::Blob) => turn(&mut self.raw_blob, blob, role, i, deadline),
+            (Transport::RawIoxEtnaQos, Payload::State) => {
+                turn(&mut self.raw_qos_state, state, role, i, deadline)
             }
-            (Transport::RawIox, Payload::Blob, Role::Pong) => self.raw_blob.pong(i, deadline),
-            (Transport::RawIoxEtnaQos, Payload::State, Role::Ping) => {
-                self.raw_qos_state.ping(&mut self.state, i, deadline)
+            (Transport::RawIoxEtnaQos, Payload::Blob) => {
+                turn(&mut self.raw_qos_blob, blob, role, i, deadline)
             }
-            (Transport::RawIoxEtnaQos, Payload::State, Role::Pong) => {
-                self.raw_qos_state.pong(i, deadline)
+            (Transport::EtnaPoll, Payload::State) => {
+                turn(&mut self.poll_state, state, role, i, deadline)
             }
-            (Transport::RawIoxEtnaQos, Payload::Blob, Role::Ping) => {
-                self.raw_qos_blob.ping(&mut self.blob, i, deadline)
+            (Transport::EtnaPoll, Payload::Blob) => {
+                turn(&mut self.poll_blob, blob, role, i, deadline)
             }
-            (Transport::RawIoxEtnaQos, Payload::Blob, Role::Pong) => {
-                self.raw_qos_blob.pong(i, deadline)
+            (Transport::EtnaEvent, Payload::State) => {
+                turn(&mut self.event_state, state, role, i, deadline)
             }
-            (Transport::EtnaPoll, Payload::State, Role::Ping) => {
-                self.poll_state.ping(&mut self.state, i, deadline)
+            (Transport::EtnaEvent, Payload::Blob) => {
+                turn(&mut self.event_blob, blob, role, i, deadline)
             }
-            (Transport::EtnaPoll, Payload::State, Role::Pong) => self.poll_state.pong(i, deadline),
-            (Transport::EtnaEvent, Payload::State, Role::Ping) => {
-                self.event_state.ping(&mut self.state, i, deadline)
-            }
-            (Transport::EtnaEvent, Payload::State, Role::Pong) => {
-                self.event_state.pong(i, deadline)
-            }
-            (Transport::EtnaPoll, Payload::Blob, Role::Ping) => {
-                self.poll_blob.ping(&mut self.blob, i, deadline)
-            }
-            (Transport::EtnaPoll, Payload::Blob, Role::Pong) => self.poll_blob.pong(i, deadline),
-            (Transport::EtnaEvent, Payload::Blob, Role::Ping) => {
-                self.event_blob.ping(&mut self.blob, i, deadline)
-            }
-            (Transport::EtnaEvent, Payload::Blob, Role::Pong) => self.event_blob.pong(i, deadline),
-            (Transport::Uds | Transport::Udp, _, _) => sockets.round_trip(t, p.bytes(), i, role),
+            (Transport::Uds | Transport::Udp, _) => sockets.round_trip(t, p.bytes(), i, role),
         }
     }
 }
@@ -753,13 +768,9 @@ fn echo_main(args: &Args) -> Result<()> {
 }
 
 fn schedule(args: &Args) -> (u64, u64) {
-    let n = args.round_trips.unwrap_or(if args.smoke {
-        300
-    } else if args.quick {
-        20_000
-    } else {
-        100_000
-    });
+    let n = args
+        .round_trips
+        .unwrap_or(args.mode.pick(100_000, 20_000, 300));
     let block = args.block.clamp(1, n.max(1));
     (n.div_ceil(block), block)
 }
@@ -806,10 +817,10 @@ fn ping_main(args: &Args) -> Result<Value> {
     if let Some(n) = args.round_trips {
         cmd.arg("--round-trips").arg(n.to_string());
     }
-    if args.smoke {
+    if args.mode.smoke {
         cmd.arg("--smoke");
     }
-    if args.quick {
+    if args.mode.quick {
         cmd.arg("--quick");
     }
     let mut child = ChildGuard(Some(
@@ -1043,7 +1054,7 @@ fn results(
     json!({
         "bench": "ipc",
         "title": "IPC latency (round trip between two processes)",
-        "smoke": args.smoke,
+        "smoke": args.mode.smoke,
         "round_trips_per_config": n,
         "block": block,
         "wall_s": wall_s,
@@ -1069,7 +1080,7 @@ fn main() -> std::process::ExitCode {
     }
     match ping_main(&args) {
         Ok(v) => {
-            if args.json {
+            if args.mode.json {
                 print_result(&v);
             } else {
                 println!("{}", v["markdown"].as_str().unwrap_or(""));

@@ -32,17 +32,13 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
-#[command(about = "1 kHz wake-up lateness: etna's executor beside cyclictest")]
+#[command(
+    about = "1 kHz wake-up lateness: etna's executor beside cyclictest",
+    after_help = "Executor time in all: 60 s in 6 rounds (full), 10 s in 2 (--quick), 1 s in 1 (--smoke)."
+)]
 struct Args {
-    /// Print the result as one JSON line (for perf_report).
-    #[arg(long)]
-    json: bool,
-    /// 1 s each: checks that numbers come out.
-    #[arg(long)]
-    smoke: bool,
-    /// 10 s each instead of 60 s.
-    #[arg(long)]
-    quick: bool,
+    #[command(flatten)]
+    mode: etna_perf::bench_mode::BenchMode,
     /// Seconds of executor in all (as many of cyclictest, plus one round);
     /// overrides --quick/--smoke.
     #[arg(long)]
@@ -247,22 +243,10 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    let total_s = args.duration.unwrap_or(if args.smoke {
-        1
-    } else if args.quick {
-        10
-    } else {
-        60
-    });
+    let total_s = args.duration.unwrap_or(args.mode.pick(60, 10, 1));
     let rounds = args
         .rounds
-        .unwrap_or(if args.smoke {
-            1
-        } else if args.quick {
-            2
-        } else {
-            6
-        })
+        .unwrap_or(args.mode.pick(6, 2, 1))
         .clamp(1, total_s.max(1));
     let chunk_s = (total_s / rounds).max(1);
     let prefix = iox_files::unique_prefix("jitter");
@@ -401,7 +385,7 @@ fn main() -> std::process::ExitCode {
     let v = json!({
         "bench": "jitter",
         "title": "Cyclic jitter at 1 kHz: etna executor vs cyclictest",
-        "smoke": args.smoke,
+        "smoke": args.mode.smoke,
         "duration_s": total_s,
         "rounds": rounds,
         "round_s": chunk_s,
@@ -416,7 +400,7 @@ fn main() -> std::process::ExitCode {
         "percentile_plots": [{"file": "jitter.png", "title": format!("Wake-up lateness at 1 kHz: executor round {} of {rounds} and its cyclictest neighbours, {chunk_s} s each", shown + 1), "y_label": "lateness [µs] (log)", "series": series}],
         "histograms": [{"file": "jitter_etna_hist.png", "title": format!("etna executor wake-up lateness, all rounds ({cycles} cycles)"), "x_label": "lateness [µs] (log)", "bars": bars}],
     });
-    if args.json {
+    if args.mode.json {
         print_result(&v);
     } else {
         println!("{md}");
