@@ -1,13 +1,12 @@
 //! In-process runs: the same node cores as the process graph, composed in
-//! one process on lockstep time with exactly the graph's visibility rule
-//! (HAL samples of tick k visible at k, node samples from k + 1), as fast as
-//! the machine allows. Writes the same MCAP plus `metrics.json`.
+//! one process by [`etna_runtime::in_process`] (the graph's tick, visibility
+//! and subscription rules), as fast as the machine allows. Writes the same
+//! MCAP plus `metrics.json`.
 
 use crate::results::{evaluate, ScenarioResults};
-use etna_contracts::TICK_NS;
 use etna_hal_sim::node::HalNode;
 use etna_recorder::RecordingSink;
-use etna_runtime::{is_due, Bus, ClockMode, Node, Outbox, Sequences, Stamp, StepContext};
+use etna_runtime::{InProcessGraph, Node};
 use etna_scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -36,7 +35,8 @@ pub fn build_nodes(s: &Scenario) -> Result<Vec<Box<dyn Node>>, String> {
     ])
 }
 
-/// Runs `scenario` for `ticks` ticks, recording into `sink`.
+/// Runs `scenario` for `ticks` ticks, recording into `sink`, with the
+/// runtime's in-process runner (the graph's tick and visibility rules).
 pub fn run_lockstep(
     scenario: &Scenario,
     ticks: u64,
@@ -45,51 +45,14 @@ pub fn run_lockstep(
     let sim = etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator)?;
     let mut hal = HalNode::new(sim, &scenario.simulator, ticks);
     let mut nodes = build_nodes(scenario)?;
-    let mut hal_seq = Sequences::default();
-    let mut seqs: Vec<Sequences> = nodes.iter().map(|_| Sequences::default()).collect();
-    let mut outboxes: Vec<Outbox> = nodes.iter().map(|_| Outbox::default()).collect();
-    let mut hal_out = Outbox::default();
-    let mut bus = Bus::default();
-    for tick in 0..=ticks {
-        let ctx = StepContext {
-            tick,
-            now_ns: tick * TICK_NS,
-            clock: ClockMode::Lockstep,
-        };
-        hal.step(&ctx, &bus, &mut hal_out);
-        // The HAL shell stamps its outputs without an input stamp.
-        let stamp = Stamp {
-            input_stamp_ns: 0,
-            ..Stamp::lockstep(tick, hal.source(), &bus)
-        };
-        hal_out.stamp(&stamp, &mut hal_seq);
-        hal_out.visit(sink);
-        hal_out.merge_into(&mut bus);
-        for ((node, out), seq) in nodes
-            .iter_mut()
-            .zip(outboxes.iter_mut())
-            .zip(seqs.iter_mut())
-        {
-            if is_due(tick, node.period_ticks()) {
-                node.step(&ctx, &bus, out);
-                let stamp = Stamp::lockstep(tick, node.source(), &bus);
-                out.stamp(&stamp, seq);
-            }
-        }
-        // Node outputs of tick k become visible at k + 1, as in the graph.
-        for out in outboxes.iter_mut() {
-            out.visit(sink);
-            out.merge_into(&mut bus);
-        }
-        let (errors, err) = sink.take_write_error();
-        if let Some(e) = err {
-            return Err(format!("recording failed ({errors} errors): {e}"));
-        }
-        if hal.finished() {
-            break;
-        }
-    }
-    Ok(())
+    let nodes: Vec<&mut dyn Node> = nodes
+        .iter_mut()
+        .map(|n| &mut **n as &mut dyn Node)
+        .collect();
+    InProcessGraph::new(&mut hal, nodes).run(ticks, sink, |sink| match sink.take_write_error() {
+        (errors, Some(e)) => Err(format!("recording failed ({errors} errors): {e}")),
+        _ => Ok(()),
+    })
 }
 
 /// Runs a scenario in process and evaluates it.

@@ -209,8 +209,12 @@ impl Node for HalNode {
         }
     }
 
-    fn counters(&self) -> [u64; 8] {
-        self.counters
+    fn counters(&self) -> etna_runtime::NamedCounters {
+        etna_runtime::NamedCounters::EMPTY
+            .with("stale_steering", self.counters[counter::STALE_STEERING])
+            .with("stale_wheel", self.counters[counter::STALE_WHEEL])
+            .with("stale_arm", self.counters[counter::STALE_ARM])
+            .with("limit_violations", self.counters[counter::LIMIT_VIOLATIONS])
     }
 
     fn finished(&self) -> bool {

@@ -10,12 +10,30 @@ pub mod platform_tracking;
 
 use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
 use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{ControllerKind, PoseSource, Scenario};
 use platform_tracking::PlatformTrackingStage;
 
 /// Arm state older than this many ticks engages the brakes.
 pub const STATE_TIMEOUT_TICKS: u64 = 20;
+
+etna_runtime::named_counters! {
+    /// Counters of the whole-body controller node's diagnostics.
+    pub struct ArmCounters {
+        /// Ticks with stale arm state (brakes).
+        stale_arm_state,
+        /// Ticks with a saturated joint torque.
+        saturated_torque,
+        /// Platform tracking: ticks with a stale pose.
+        stale_pose,
+        /// Platform tracking: ticks without a reference.
+        no_reference,
+        /// Platform tracking: ticks with the steering held (Remark 1).
+        steering_held,
+        /// Platform tracking: ticks with ν_ref limited.
+        nu_limited,
+    }
+}
 
 /// The arm loop node.
 pub struct ArmNode {
@@ -51,6 +69,25 @@ impl ArmNode {
     /// The platform tracking stage, when it runs.
     pub fn platform_tracking(&self) -> Option<&PlatformTrackingStage> {
         self.platform.as_ref()
+    }
+}
+
+impl ArmNode {
+    /// The counters so far (platform tracking ones 0 without the platform stage).
+    pub fn counter_values(&self) -> ArmCounters {
+        let p = self
+            .platform
+            .as_ref()
+            .map(|p| p.counters())
+            .unwrap_or_default();
+        ArmCounters {
+            stale_arm_state: self.stale,
+            saturated_torque: self.saturated,
+            stale_pose: p.stale_pose,
+            no_reference: p.no_reference,
+            steering_held: p.holding,
+            nu_limited: p.saturated,
+        }
     }
 }
 
@@ -148,24 +185,7 @@ impl Node for ArmNode {
                 .map_or(0, |p| p.counters().stale_pose)
     }
 
-    /// 0: ticks with stale arm state, 1: ticks with a saturated joint
-    /// torque; platform tracking: 2: stale pose, 3: no reference, 4: steering
-    /// held, 5: ν_ref limited.
-    fn counters(&self) -> [u64; 8] {
-        let p = self
-            .platform
-            .as_ref()
-            .map(|p| p.counters())
-            .unwrap_or_default();
-        [
-            self.stale,
-            self.saturated,
-            p.stale_pose,
-            p.no_reference,
-            p.holding,
-            p.saturated,
-            0,
-            0,
-        ]
+    fn counters(&self) -> NamedCounters {
+        self.counter_values().named()
     }
 }

@@ -100,7 +100,7 @@ fn publishes_the_reduced_wrench_and_steering_reference_and_zero_on_stale_pose() 
         wrench.wrench[0]
     );
     assert!(wrench.wrench[0].is_finite() && steering.beta.abs() < 0.1);
-    let out_of_date = node.counters()[2];
+    let out_of_date = node.counter_values().stale_pose;
     assert_eq!(out_of_date, 0);
 
     // The ground truth stops: after the pose timeout the wrench is zero,
@@ -116,9 +116,9 @@ fn publishes_the_reduced_wrench_and_steering_reference_and_zero_on_stale_pose() 
     assert_eq!(w.wrench, [0.0; 3]);
     assert_ne!(w.header.flags & flags::SAFE_STATE, 0);
     assert!(
-        node.counters()[2] > 100,
+        node.counter_values().stale_pose > 100,
         "stale pose counted: {:?}",
-        node.counters()
+        node.counter_values()
     );
     assert!(node.faults() > 100);
 }

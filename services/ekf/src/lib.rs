@@ -4,7 +4,7 @@
 
 use etna_contracts::{flags, Pose, Sample, SourceId};
 use etna_estimation::odometry_pose::OdometryPoseEstimator;
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
 /// An IMU sample older than this many ticks is not used.
@@ -33,6 +33,23 @@ impl EkfNode {
             last_tick: None,
             gyro_steps: 0,
         })
+    }
+}
+
+etna_runtime::named_counters! {
+    /// Counters of the estimator's diagnostics.
+    pub struct EkfCounters {
+        /// Integration steps that used the gyro yaw rate.
+        gyro_steps,
+    }
+}
+
+impl EkfNode {
+    /// The counters so far.
+    pub fn counter_values(&self) -> EkfCounters {
+        EkfCounters {
+            gyro_steps: self.gyro_steps,
+        }
     }
 }
 
@@ -102,8 +119,7 @@ impl Node for EkfNode {
         }
     }
 
-    /// 0: integration steps that used the gyro yaw rate.
-    fn counters(&self) -> [u64; 8] {
-        [self.gyro_steps, 0, 0, 0, 0, 0, 0, 0]
+    fn counters(&self) -> NamedCounters {
+        self.counter_values().named()
     }
 }

@@ -10,8 +10,18 @@
 use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
+
+etna_runtime::named_counters! {
+    /// Counters of the tracking controller's diagnostics.
+    pub struct TrackingCounters {
+        /// Cycles with stale pose feedback (zero command).
+        stale_feedback,
+        /// Cycles without a reference (zero command).
+        no_reference,
+    }
+}
 
 /// The tracking controller node.
 pub struct LbmpcNode {
@@ -56,6 +66,16 @@ impl LbmpcNode {
                 .pose
                 .filter(|p| fresh(&p.header))
                 .map(|p| (p.pose, p.velocity)),
+        }
+    }
+}
+
+impl LbmpcNode {
+    /// The counters so far.
+    pub fn counter_values(&self) -> TrackingCounters {
+        TrackingCounters {
+            stale_feedback: self.stale,
+            no_reference: self.no_reference,
         }
     }
 }
@@ -147,8 +167,7 @@ impl Node for LbmpcNode {
         self.stale
     }
 
-    /// 0: cycles with stale pose feedback, 1: cycles without a reference.
-    fn counters(&self) -> [u64; 8] {
-        [self.stale, self.no_reference, 0, 0, 0, 0, 0, 0]
+    fn counters(&self) -> NamedCounters {
+        self.counter_values().named()
     }
 }

@@ -3,12 +3,14 @@
 //! it; after SIGINT/SIGTERM it drains what is queued and writes the footer.
 
 use clap::Parser;
-use etna_contracts::samples::diag::HELLO;
-use etna_contracts::services::{DIAG_PREFIX, HAL_TICK_EVENT, LOCKSTEP_ACK, LOCKSTEP_ACK_EVENT};
-use etna_contracts::{flags, Diag, LockstepAck, Sample, SourceId};
+use etna_contracts::services::{DIAG_PREFIX, HAL_TICK_EVENT};
+use etna_contracts::{Diag, Sample, SourceId};
 use etna_recorder::RecordingSink;
 use etna_runtime::clock::monotonic_ns;
+use etna_runtime::diagnostics::DiagPublisher;
 use etna_runtime::ipc::{self, RecordingPorts, Sub};
+use etna_runtime::lockstep::Acknowledger;
+use etna_runtime::loop_stats::LoopStats;
 use etna_runtime::shutdown::ShutdownFlag;
 use etna_runtime::{ClockMode, SampleVisitor, Topic};
 use iceoryx2::prelude::*;
@@ -42,6 +44,16 @@ struct Args {
     /// Seconds without any sample before giving up (0 = never).
     #[arg(long, default_value_t = 0.0)]
     stall_timeout_s: f64,
+}
+
+etna_runtime::named_counters! {
+    /// Counters of the recorder's diagnostics.
+    pub struct RecorderCounters {
+        /// Messages written to the MCAP file.
+        messages,
+        /// Samples lost (sequence gaps per channel).
+        lost,
+    }
 }
 
 /// Tracks the newest HAL tick seen while draining.
@@ -85,58 +97,35 @@ fn run(args: &Args) -> Result<(), String> {
         cpu: args.cpu,
         mlock: !args.no_mlock,
     };
-    etna_runtime::realtime_setup::apply("recorder", &rt);
+    let granted = etna_runtime::realtime_setup::apply("recorder", &rt);
     let node = ipc::create_node("recorder")?;
     let mut ports = RecordingPorts::new(&node)?;
     let tick_listener = ipc::listener(&node, HAL_TICK_EVENT)?;
-    let ack = ipc::publisher::<LockstepAck>(&node, LOCKSTEP_ACK)?;
-    let ack_event = ipc::notifier(&node, LOCKSTEP_ACK_EVENT)?;
-    let diag_pub =
-        ipc::publisher::<Diag>(&node, &etna_contracts::services::diag_service("recorder"))?;
+    // In lockstep a participant with period 1, so the HAL cannot outrun it.
+    let mut ack = Acknowledger::new(&node, SourceId::Recorder, 1)?;
+    let mut diag = DiagPublisher::new(&node, "recorder", SourceId::Recorder, granted)?;
+    let mut stats = LoopStats::default();
     let mut sink = RecordingSink::create(&args.out).map_err(|e| e.to_string())?;
     let mut diag_subs: BTreeMap<String, Sub<Diag>> = BTreeMap::new();
     eprintln!("recorder: writing {}", args.out.display());
 
-    let send_ack = |tick: u64| -> Result<(), String> {
-        let mut a = LockstepAck::zeroed();
-        a.header.flags = flags::VALID | flags::LOCKSTEP;
-        a.header.source_id = SourceId::Recorder as u32;
-        a.participant = SourceId::Recorder as u32;
-        a.period_ticks = 1;
-        a.completed_tick = tick;
-        ipc::send(&ack, a)?;
-        let _ = ack_event.notify();
-        Ok(())
-    };
-
     let mut last_discovery = 0u64;
-    let mut last_hello = 0u64;
-    let mut acked: Option<u64> = None;
     let mut last_sample = monotonic_ns();
-    let mut diag_seq = 0u64;
+    let mut last_tick = 0u64;
     loop {
         let stopping = shutdown.requested();
         let now = monotonic_ns();
         if now - last_discovery > 1_000_000_000 || stopping {
             discover_diag(&node, &mut diag_subs);
             last_discovery = now;
-            diag_seq += 1;
-            let mut d = Diag::zeroed();
-            d.header = etna_contracts::Header {
-                seq: diag_seq,
-                stamp_ns: now,
-                source_id: SourceId::Recorder as u32,
-                flags: flags::VALID,
-                ..Default::default()
+            let counters = RecorderCounters {
+                messages: sink.stats().values().map(|s| s.messages).sum(),
+                lost: sink.total_lost(),
             };
-            d.process = etna_contracts::FixedName::new("recorder");
-            d.counters[0] = sink.stats().values().map(|s| s.messages).sum();
-            d.counters[1] = sink.total_lost();
-            let _ = ipc::send(&diag_pub, d);
+            diag.maybe_publish(&stats, 0, &counters.named(), last_tick, true);
         }
-        if args.clock == ClockMode::Lockstep && acked.is_none() && now - last_hello > 100_000_000 {
-            send_ack(HELLO)?;
-            last_hello = now;
+        if args.clock == ClockMode::Lockstep {
+            ack.hello_if_due(now)?;
         }
         let mut watch = TickWatch {
             sink: &mut sink,
@@ -156,10 +145,10 @@ fn run(args: &Args) -> Result<(), String> {
         if n > 0 {
             last_sample = monotonic_ns();
         }
-        if args.clock == ClockMode::Lockstep {
-            if let Some(t) = newest {
-                send_ack(t)?;
-                acked = Some(t);
+        if let Some(t) = newest {
+            last_tick = t;
+            if args.clock == ClockMode::Lockstep {
+                ack.completed(t)?;
             }
         }
         let (errors, err) = sink.take_write_error();
@@ -167,6 +156,10 @@ fn run(args: &Args) -> Result<(), String> {
             eprintln!("recorder: {errors} write errors, last: {e}");
         }
         sink.poll(monotonic_ns()).map_err(|e| e.to_string())?;
+        if n > 0 {
+            // One cycle per wake-up with work: draining, writing, acknowledging.
+            stats.record_cycle(None, monotonic_ns() - now, u64::MAX);
+        }
         if stopping {
             break;
         }

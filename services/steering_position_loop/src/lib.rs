@@ -5,7 +5,7 @@
 use etna_contracts::{flags, Sample, SourceId, SteeringCmd, SteeringStatus};
 use etna_control::steering::{SteeringCommand, SteeringPositionLoop};
 use etna_model::platform::velocity_kinematics::SteeringParameters;
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
 /// Commands older than this many ticks are ignored (the wheels stop, the steering holds).
@@ -26,6 +26,23 @@ impl SteeringNode {
             core,
             stale_commands: 0,
         })
+    }
+}
+
+etna_runtime::named_counters! {
+    /// Counters of the steering loop's diagnostics.
+    pub struct SteeringCounters {
+        /// Ticks without a fresh steering reference or velocity command.
+        stale_command,
+    }
+}
+
+impl SteeringNode {
+    /// The counters so far.
+    pub fn counter_values(&self) -> SteeringCounters {
+        SteeringCounters {
+            stale_command: self.stale_commands,
+        }
     }
 }
 
@@ -96,7 +113,7 @@ impl Node for SteeringNode {
         out.steering_status = Some(status);
     }
 
-    fn counters(&self) -> [u64; 8] {
-        [self.stale_commands, 0, 0, 0, 0, 0, 0, 0]
+    fn counters(&self) -> NamedCounters {
+        self.counter_values().named()
     }
 }

@@ -25,27 +25,29 @@ use etna_control::allocation::{
 use etna_control::drive_friction::DriveFrictionConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
-/// Counter slots of [`WheelNode::counters`].
-pub mod counter {
-    /// Ticks without a fresh command for the active mode.
-    pub const STALE_COMMAND: usize = 0;
-    /// Ticks gated by inconsistent steering (Remark 1).
-    pub const GATED: usize = 1;
-    /// Velocity commands scaled down to the wheel speed limit.
-    pub const VELOCITY_CLIPS: usize = 2;
-    /// Allocations solved by the fallback (solver failure).
-    pub const SOLVER_FALLBACKS: usize = 3;
-    /// Non-finite wrench or allocation input (zero torque sent).
-    pub const INVALID_INPUT: usize = 4;
-    /// Ticks with the platform state or steering status older than the timeout.
-    pub const STALE_STATE: usize = 5;
-    /// Mode switches (velocity ↔ torque).
-    pub const MODE_SWITCHES: usize = 6;
-    /// Allocations with at least one wheel force at its limit.
-    pub const FORCE_LIMITED: usize = 7;
+etna_runtime::named_counters! {
+    /// Counters of the wheel interface's diagnostics.
+    pub struct WheelCounters {
+        /// Ticks without a fresh command for the active mode.
+        stale_command,
+        /// Ticks gated by inconsistent steering (Remark 1).
+        gated,
+        /// Velocity commands scaled down to the wheel speed limit.
+        velocity_clips,
+        /// Allocations solved by the fallback (solver failure).
+        solver_fallbacks,
+        /// Non-finite wrench or allocation input (zero torque sent).
+        invalid_input,
+        /// Ticks with the platform state or steering status older than the timeout.
+        stale_state,
+        /// Mode switches (velocity ↔ torque).
+        mode_switches,
+        /// Allocations with at least one wheel force at its limit.
+        force_limited,
+    }
 }
 
 /// What the active mode asks the drives for this cycle.
@@ -70,7 +72,7 @@ pub struct WheelNode {
     switching: ModeSwitching,
     mode: DriveMode,
     transfer: BumplessTransfer,
-    counts: [u64; 8],
+    counts: WheelCounters,
 }
 
 fn ticks(seconds: f64) -> u64 {
@@ -97,8 +99,13 @@ impl WheelNode {
             switching: w.switching,
             mode: w.mode,
             transfer: BumplessTransfer::new(ticks(w.transfer_s)),
-            counts: [0; 8],
+            counts: WheelCounters::default(),
         })
+    }
+
+    /// The counters so far.
+    pub fn counter_values(&self) -> WheelCounters {
+        self.counts
     }
 
     /// The drive mode of the last step.
@@ -143,9 +150,9 @@ impl WheelNode {
             .filter(|v| self.fresh(ctx, &v.header, self.command_timeout_ticks))?;
         let clips = self.velocity.clip_count();
         let r = self.velocity.step(&v.velocity, steering);
-        self.counts[counter::VELOCITY_CLIPS] += self.velocity.clip_count() - clips;
+        self.counts.velocity_clips += self.velocity.clip_count() - clips;
         if r.gated {
-            self.counts[counter::GATED] += 1;
+            self.counts.gated += 1;
             return Some(Command::Zero);
         }
         Some(Command::Live(r.wheel_speed))
@@ -176,12 +183,12 @@ impl WheelNode {
                 }
             }
             _ => {
-                self.counts[counter::INVALID_INPUT] += 1;
+                self.counts.invalid_input += 1;
                 return Some(Command::Zero);
             }
         };
         if !steering.consistent {
-            self.counts[counter::GATED] += 1;
+            self.counts.gated += 1;
             return Some(Command::Zero);
         }
         let out = self
@@ -189,14 +196,14 @@ impl WheelNode {
             .solve(&demand, &state.steering_angle, &state.wheel_speed);
         match out.status {
             AllocationStatus::InvalidInput => {
-                self.counts[counter::INVALID_INPUT] += 1;
+                self.counts.invalid_input += 1;
                 return Some(Command::Zero);
             }
-            AllocationStatus::Fallback => self.counts[counter::SOLVER_FALLBACKS] += 1,
+            AllocationStatus::Fallback => self.counts.solver_fallbacks += 1,
             AllocationStatus::Optimal => {}
         }
         if out.at_limit.iter().any(|a| *a) {
-            self.counts[counter::FORCE_LIMITED] += 1;
+            self.counts.force_limited += 1;
         }
         let mut torque = out.torque;
         self.drive_friction
@@ -250,7 +257,7 @@ impl Node for WheelNode {
             wrench_fresh,
         );
         if mode != self.mode {
-            self.counts[counter::MODE_SWITCHES] += 1;
+            self.counts.mode_switches += 1;
             // Start the new mode's command at what the drives measure now.
             let measured = match mode {
                 DriveMode::Torque => state.wheel_torque,
@@ -278,13 +285,13 @@ impl Node for WheelNode {
                     DriveMode::Torque => self.torque_target(ctx, bus, &state, &steering),
                 };
                 if target.is_none() {
-                    self.counts[counter::STALE_COMMAND] += 1;
+                    self.counts.stale_command += 1;
                     cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE;
                 }
                 target
             }
             _ => {
-                self.counts[counter::STALE_STATE] += 1;
+                self.counts.stale_state += 1;
                 cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE | flags::FAULT;
                 None
             }
@@ -295,7 +302,7 @@ impl Node for WheelNode {
             Some(Command::Zero) | None => [0.0; N_WHEELS],
         };
         if value.iter().any(|v| !v.is_finite()) {
-            self.counts[counter::INVALID_INPUT] += 1;
+            self.counts.invalid_input += 1;
             value = [0.0; N_WHEELS];
         }
         match self.mode {
@@ -314,14 +321,13 @@ impl Node for WheelNode {
 
     /// Stale commands, stale steering state, invalid inputs and solver fallbacks.
     fn faults(&self) -> u64 {
-        self.counts[counter::STALE_COMMAND]
-            + self.counts[counter::STALE_STATE]
-            + self.counts[counter::INVALID_INPUT]
-            + self.counts[counter::SOLVER_FALLBACKS]
+        self.counts.stale_command
+            + self.counts.stale_state
+            + self.counts.invalid_input
+            + self.counts.solver_fallbacks
     }
 
-    /// See [`counter`] for the slots.
-    fn counters(&self) -> [u64; 8] {
-        self.counts
+    fn counters(&self) -> NamedCounters {
+        self.counts.named()
     }
 }

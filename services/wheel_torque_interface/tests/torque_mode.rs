@@ -12,7 +12,7 @@ use etna_model::platform::wrench::wheel_force_matrix;
 use etna_model::PlatformModel;
 use etna_runtime::{Bus, ClockMode, Node, Outbox, StepContext};
 use etna_scenario::{Scenario, DEFAULT_SCENARIO};
-use etna_wheel_torque_interface::{counter, WheelNode};
+use etna_wheel_torque_interface::WheelNode;
 use nalgebra::Vector4;
 use std::path::Path;
 
@@ -123,7 +123,7 @@ fn reduced_wrench_uses_the_steering_reference() {
     // Without a steering reference the reduced wrench has no meaning.
     let cmd = step(&mut n, 5, &b);
     assert_eq!(cmd.torque, [0.0; 4]);
-    assert_eq!(n.counters()[counter::STALE_COMMAND], 1);
+    assert_eq!(n.counter_values().stale_command, 1);
     let mut r = SteeringRef::zeroed();
     r.beta = beta;
     r.kappa = kappa;
@@ -144,7 +144,7 @@ fn inconsistent_steering_gives_zero_torque() {
     b.platform_wrench = wrench(3, wrench_kind::BODY, [0.0, 100.0, 0.0]);
     let cmd = step(&mut n, 3, &b);
     assert_eq!((cmd.mode, cmd.torque), (drive_mode::TORQUE, [0.0; 4]));
-    assert_eq!(n.counters()[counter::GATED], 1);
+    assert_eq!(n.counter_values().gated, 1);
 }
 
 #[test]
@@ -163,18 +163,18 @@ fn non_finite_or_unknown_wrench_gives_zero_torque_and_a_fault() {
         b.platform_wrench = wrench(tick, wrench_kind::BODY, w);
         let cmd = step(&mut n, tick, &b);
         assert_eq!(cmd.torque, [0.0; 4]);
-        assert_eq!(n.counters()[counter::INVALID_INPUT], k as u64 + 1);
+        assert_eq!(n.counter_values().invalid_input, k as u64 + 1);
         assert_eq!(u64::from(cmd.faults), n.faults());
     }
     let mut b = bus(20, [0.0; 4], [1.0; 4], [0.0; 4]);
     b.platform_wrench = wrench(20, 7, [10.0, 0.0, 0.0]);
     assert_eq!(step(&mut n, 20, &b).torque, [0.0; 4]);
-    assert_eq!(n.counters()[counter::INVALID_INPUT], 4);
+    assert_eq!(n.counter_values().invalid_input, 4);
     // NaN in the measured wheel speeds (power weighting reads them).
     let mut b = bus(21, [0.0; 4], [f64::NAN, 1.0, 1.0, 1.0], [0.0; 4]);
     b.platform_wrench = wrench(21, wrench_kind::BODY, [10.0, 0.0, 0.0]);
     assert_eq!(step(&mut n, 21, &b).torque, [0.0; 4]);
-    assert_eq!(n.counters()[counter::INVALID_INPUT], 5);
+    assert_eq!(n.counter_values().invalid_input, 5);
     // And recovery with the next good sample.
     let mut b = bus(22, [0.0; 4], [1.0; 4], [0.0; 4]);
     b.platform_wrench = wrench(22, wrench_kind::BODY, [10.0, 0.0, 0.0]);
@@ -191,7 +191,7 @@ fn stale_steering_state_gives_zero_torque_and_a_fault() {
     let cmd = step(&mut n, 100, &b);
     assert_eq!(cmd.torque, [0.0; 4]);
     assert!(cmd.header.flags & flags::FAULT != 0 && cmd.header.flags & flags::SAFE_STATE != 0);
-    assert_eq!(n.counters()[counter::STALE_STATE], 1);
+    assert_eq!(n.counter_values().stale_state, 1);
     // Steering status stale (steering loop gone), state fresh.
     let mut b = bus(200, [0.0; 4], [1.0; 4], [0.0; 4]);
     b.steering_status.as_mut().unwrap().header.tick = 150;
@@ -200,7 +200,7 @@ fn stale_steering_state_gives_zero_torque_and_a_fault() {
     // No steering status at all.
     b.steering_status = None;
     assert_eq!(step(&mut n, 200, &b).torque, [0.0; 4]);
-    assert_eq!(n.counters()[counter::STALE_STATE], 3);
+    assert_eq!(n.counter_values().stale_state, 3);
     assert_eq!(n.faults(), 3);
     // Within the timeout it drives.
     let mut b = bus(300, [0.0; 4], [1.0; 4], [0.0; 4]);
@@ -217,8 +217,8 @@ fn huge_wrench_saturates_at_the_peak_torque_and_solver_failures_are_counted() {
     let cmd = step(&mut n, 1, &b);
     assert!(cmd.torque.iter().all(|t| t.is_finite() && t.abs() <= 25.0));
     assert!(cmd.torque.iter().any(|t| (t.abs() - 25.0).abs() < 1e-9));
-    assert_eq!(n.counters()[counter::SOLVER_FALLBACKS], 1);
-    assert_eq!(n.counters()[counter::FORCE_LIMITED], 1);
+    assert_eq!(n.counter_values().solver_fallbacks, 1);
+    assert_eq!(n.counter_values().force_limited, 1);
     assert_eq!(n.faults(), 1);
 }
 
@@ -263,7 +263,7 @@ fn switching_velocity_to_torque_starts_at_the_measured_torque() {
         }
         previous = cmd.torque;
     }
-    assert_eq!(n.counters()[counter::MODE_SWITCHES], 1);
+    assert_eq!(n.counter_values().mode_switches, 1);
 }
 
 #[test]
@@ -304,7 +304,7 @@ fn switching_torque_to_velocity_starts_at_the_measured_speed() {
         }
         previous = cmd.speed;
     }
-    assert_eq!(n.counters()[counter::MODE_SWITCHES], 1);
+    assert_eq!(n.counter_values().mode_switches, 1);
 }
 
 #[test]
@@ -317,7 +317,7 @@ fn fixed_mode_ignores_the_other_input_and_a_bad_config_is_refused() {
         (cmd.mode, cmd.torque, cmd.speed),
         (drive_mode::TORQUE, [0.0; 4], [0.0; 4])
     );
-    assert_eq!(n.counters()[counter::STALE_COMMAND], 1);
+    assert_eq!(n.counter_values().stale_command, 1);
     let e = WheelNode::from_scenario(&scenario("[wheels.allocation]\ntorque_limit_nm = 40.0"))
         .err()
         .unwrap();

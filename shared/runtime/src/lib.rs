@@ -1,19 +1,31 @@
-//! etna-runtime: the bus and node abstraction, the two clocks, the cyclic
-//! shells (one per process) with lockstep synchronisation, real-time setup,
-//! graceful shutdown and per-loop timing statistics.
+//! etna-runtime: the bus and node abstraction, the two clocks, the lockstep
+//! tick rules, the process hosts (node hosts and the HAL clock master) and
+//! the in-process runner that both apply them, real-time setup, graceful
+//! shutdown, per-loop timing statistics and named diagnostics counters.
 
 pub mod bus;
 pub mod cli;
 pub mod clock;
+pub mod counters;
+pub mod diagnostics;
+pub mod hal_host;
+pub mod in_process;
 pub mod ipc;
+pub mod lockstep;
 pub mod loop_stats;
 pub mod node;
+pub mod node_host;
+pub mod process;
 pub mod realtime_setup;
-pub mod shell;
 pub mod shutdown;
 
 pub use bus::{Bus, Outbox, Producer, SampleVisitor, Sequences, Stamp, Topic, TopicSet};
 pub use cli::CommonArgs;
 pub use clock::{monotonic_ns, ClockMode};
-pub use node::{is_due, Node, Side, StepContext};
-pub use shell::{exit_code, run_hal, run_node, run_nodes, Exit, HalOptions};
+pub use counters::{NamedCounters, MAX_COUNTERS};
+pub use hal_host::{run_hal, HalOptions};
+pub use in_process::InProcessGraph;
+pub use lockstep::is_due;
+pub use node::{Node, Side, StepContext};
+pub use node_host::{run_node, run_nodes};
+pub use process::{exit_code, Exit};

@@ -1,6 +1,7 @@
 //! Per-loop timing statistics: wake-up lateness, compute time, overruns and
 //! (HAL) end-to-end latency, summarised into an [`etna_contracts::Diag`].
 
+use crate::counters::NamedCounters;
 use crate::realtime_setup::RtGranted;
 use etna_contracts::samples::diag::{hist_bin, HIST_BINS};
 use etna_contracts::{flags, Diag, FixedName, Sample};
@@ -84,7 +85,13 @@ impl LoopStats {
     }
 
     /// The diagnostics sample for `process`.
-    pub fn to_diag(&self, process: &str, rt: &RtGranted, faults: u64, counters: [u64; 8]) -> Diag {
+    pub fn to_diag(
+        &self,
+        process: &str,
+        rt: &RtGranted,
+        faults: u64,
+        counters: &NamedCounters,
+    ) -> Diag {
         let mut d = Diag::zeroed();
         d.header.flags = flags::VALID;
         d.process = FixedName::new(process);
@@ -99,7 +106,7 @@ impl LoopStats {
         d.priority = rt.fifo_priority.map(i32::from).unwrap_or(0);
         d.cpu = rt.cpu.map(|c| c as i32).unwrap_or(-1);
         d.mlocked = u32::from(rt.mlocked);
-        d.counters = counters;
+        counters.write_into(&mut d);
         d.lateness_hist = *self.lateness.bins();
         d.compute_hist = *self.compute.bins();
         d.e2e_hist = *self.e2e.bins();
@@ -118,7 +125,7 @@ mod tests {
             s.record_cycle(Some(i * 900), 10_000, 1_000_000);
         }
         s.record_cycle(Some(2_000_000), 10_000, 1_000_000);
-        let d = s.to_diag("x", &RtGranted::default(), 3, [0; 8]);
+        let d = s.to_diag("x", &RtGranted::default(), 3, &NamedCounters::EMPTY);
         assert_eq!(d.cycles, 1001);
         assert_eq!(d.overruns, 1);
         // p50 of 0.9..900 µs is ~450 µs (HdrHistogram, 3 significant digits).

@@ -1,9 +1,11 @@
 //! The node abstraction: a functional core with declared inputs, outputs and
-//! rate. The same node runs inside its own process (see [`crate::shell`]) or
-//! composed with others in one process (the in-process runner of etna-deploy).
+//! rate. The same node runs inside its own process (see [`crate::node_host`],
+//! [`crate::hal_host`]) or composed with others in one process
+//! ([`crate::in_process`]); both deliver it only the inputs it declares.
 
 use crate::bus::{Bus, Outbox, TopicSet};
 use crate::clock::ClockMode;
+use crate::counters::NamedCounters;
 use etna_contracts::SourceId;
 
 /// Which side of the RTC/OBC split a node lives on (§2.1.2).
@@ -38,7 +40,8 @@ pub trait Node: Send {
     fn source(&self) -> SourceId;
     /// RTC, OBC or HAL.
     fn side(&self) -> Side;
-    /// Topics the node reads.
+    /// Topics the node reads. Only these (and `platform_state`, which
+    /// carries the tick) reach its bus, in a process and in process alike.
     fn inputs(&self) -> TopicSet;
     /// Topics the node writes.
     fn outputs(&self) -> TopicSet;
@@ -52,17 +55,13 @@ pub trait Node: Send {
     fn faults(&self) -> u64 {
         0
     }
-    /// Node-specific counters for the diagnostics (documented by the node).
-    fn counters(&self) -> [u64; 8] {
-        [0; 8]
+    /// Node-specific counters for the diagnostics, by name (a node declares
+    /// them as a struct with [`named_counters!`](crate::named_counters)).
+    fn counters(&self) -> NamedCounters {
+        NamedCounters::EMPTY
     }
     /// `true` once the node has finished its job (e.g. the HAL after its duration).
     fn finished(&self) -> bool {
         false
     }
-}
-
-/// `true` if a node with `period` steps at `tick` (phase 0).
-pub fn is_due(tick: u64, period: u64) -> bool {
-    period <= 1 || tick.is_multiple_of(period)
 }

@@ -33,7 +33,7 @@ pub fn hist_bin_lower_ns(i: usize) -> f64 {
 
 sample! {
     /// Timing summary of one cyclic process since its start, published every second.
-    pub struct Diag = "etna.Diag", size 1432 {
+    pub struct Diag = "etna.Diag", size 1688 {
         /// Process name.
         process: FixedName => "",
         /// Cycles executed.
@@ -58,7 +58,9 @@ sample! {
         cpu: i32 => "",
         /// 1 if mlockall succeeded.
         mlocked: u32 => "",
-        /// Process-specific counters (see the process' docs).
+        /// Names of the process-specific counters (empty: slot unused).
+        counter_names: [FixedName; 8] => "",
+        /// Values of the process-specific counters, beside their names.
         counters: [u64; 8] => "",
         /// Wake-up lateness histogram (logarithmic bins, see `hist_bin`).
         lateness_hist: [u64; HIST_BINS] => "",
