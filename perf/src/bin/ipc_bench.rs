@@ -6,8 +6,10 @@
 //!   both ends copy the sample out of shared memory (the pong to echo it);
 //! - (a′) the same raw ports on services with etna's contract QoS: (a′)/(a)
 //!   is the cost of that QoS, (b)/(a′) the cost of etna's port logic;
-//! - (b) etna's ports (`etna_runtime::ipc`: contract QoS, `Outbox::stamp`
-//!   headers, `InputPorts::drain` validation and newest-sample rule), busy polling;
+//! - (b) etna's ports as a realtime RTC node host uses them
+//!   (`etna_runtime::ipc`: contract QoS, `InputQueue::for_clock(Realtime)`
+//!   queues, `Outbox::stamp` headers, `InputPorts::drain` validation and
+//!   newest-sample rule), busy polling;
 //! - (c) (b) woken by an iceoryx2 event (`Listener::timed_wait`), as the RTC
 //!   services wait for the HAL tick;
 //! - (d) a Unix domain stream socket, blocking reads;
@@ -15,9 +17,10 @@
 //!
 //! Two payloads: the real `PlatformState` sample (256 B) and a 4 KiB sample.
 //! The 4 KiB sample is not a bus topic, so (b)/(c) carry it through the
-//! generic etna ports (`ipc::publisher`/`subscriber` with the contract QoS,
-//! header stamping, `Sample::validate`). Sockets carry the same number of
-//! bytes without serialisation (their best case).
+//! single-topic ports the bus ports are made of (`ipc::InputPort` and
+//! `ipc::OutputPort`, the same queue, validation and newest-sample rule, and
+//! `Stamp::apply`, what `Outbox::stamp` does per topic). Sockets carry the
+//! same number of bytes without serialisation (their best case).
 //!
 //! ```text
 //! ipc_bench [--json] [--smoke] [--quick] [--round-trips N] [--block K]
@@ -31,12 +34,14 @@ use etna_perf::bench_line::print_result;
 use etna_perf::iox_files;
 use etna_perf::latency::{log_bars_us, new_histogram, ratio, LatencySummary};
 use etna_perf::percentile_plot::nines;
-use etna_runtime::bus::{Bus, Outbox, Sequences, Stamp, Topic, TopicSet};
+use etna_runtime::bus::{Bus, Outbox, Producer, Sequences, Stamp, Topic, TopicSet};
 use etna_runtime::ipc::{
-    self, InputPorts, IpcListener, IpcNode, IpcNotifier, OutputPorts, Pub, Sub, Visibility,
+    self, InputPort, InputPorts, InputQueue, IpcListener, IpcNode, IpcNotifier, OutputPort,
+    OutputPorts, Pub, Sub, Visibility,
 };
 use etna_runtime::monotonic_ns;
 use etna_runtime::realtime_setup::{self, RtRequest};
+use etna_runtime::ClockMode;
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::*;
 use serde_json::{json, Value};
@@ -350,7 +355,8 @@ impl EtnaStatePorts {
             Role::Pong => (&pong, &ping),
         };
         let outputs = OutputPorts::new(tx, state)?;
-        let inputs = InputPorts::new(rx, state)?;
+        // The queue of a realtime RTC node host.
+        let inputs = InputPorts::with_queue(rx, state, InputQueue::for_clock(ClockMode::Realtime))?;
         Ok(Self {
             _nodes: [ping, pong],
             outputs,
@@ -362,8 +368,8 @@ impl EtnaStatePorts {
         })
     }
 
-    fn publish(&mut self, state: PlatformState, i: u64) -> Result<()> {
-        self.out.platform_state = Some(state);
+    /// Stamps and publishes what is in the outbox, as a node host does.
+    fn publish(&mut self, i: u64) -> Result<()> {
         let stamp = Stamp {
             tick: i,
             stamp_ns: monotonic_ns(),
@@ -381,7 +387,8 @@ impl EtnaStatePorts {
         Ok(())
     }
 
-    fn receive(&mut self, i: u64, deadline: u64) -> Result<PlatformState> {
+    /// Drains until the bus holds the state of round trip `i`.
+    fn receive(&mut self, i: u64, deadline: u64) -> Result<()> {
         let what = if self.wakeup.is_some() {
             "etna event"
         } else {
@@ -390,10 +397,10 @@ impl EtnaStatePorts {
         let mut n: u32 = 0;
         loop {
             let updated = self.inputs.drain(&mut self.bus, Visibility::Newest);
-            if updated.contains(Topic::platform_state) {
-                if let Some(s) = self.bus.platform_state.filter(|s| s.header.tick == i) {
-                    return Ok(s);
-                }
+            if updated.contains(Topic::platform_state)
+                && self.bus.platform_state.map(|s| s.header.tick) == Some(i)
+            {
+                return Ok(());
             }
             if let Some(w) = &self.wakeup {
                 if monotonic_ns() > deadline {
@@ -416,21 +423,28 @@ impl RoundTrip for EtnaStatePorts {
 
     fn ping(&mut self, state: &mut PlatformState, i: u64, deadline: u64) -> Result<()> {
         state.wheel_speed[0] = (i % 1000) as f64 * 1e-3;
-        self.publish(*state, i)?;
-        self.receive(i, deadline).map(|_| ())
+        self.out.platform_state = Some(*state);
+        self.publish(i)?;
+        self.receive(i, deadline)
     }
 
+    /// The echo is a node whose output is its input.
     fn pong(&mut self, i: u64, deadline: u64) -> Result<()> {
-        let s = self.receive(i, deadline)?;
-        self.publish(s, i)
+        self.receive(i, deadline)?;
+        self.out.platform_state = self.bus.platform_state;
+        self.publish(i)
     }
 }
 
-/// (b)/(c) with the 4 KiB sample: the generic etna ports (contract QoS),
-/// header stamping and validation as `InputPorts` does it.
+/// (b)/(c) with the 4 KiB sample: the single-topic ports `InputPorts` and
+/// `OutputPorts` are made of, with the realtime RTC queue, and the header
+/// stamped as `Outbox::stamp` stamps each topic.
 struct EtnaGenericPorts {
-    tx: Pub<Blob4k>,
-    rx: Sub<Blob4k>,
+    tx: OutputPort<Blob4k>,
+    rx: InputPort<Blob4k>,
+    /// The newest received sample (a bus slot) and the output.
+    slot: Option<Blob4k>,
+    out: Blob4k,
     seq: u64,
     wakeup: Option<Wakeup>,
 }
@@ -442,29 +456,40 @@ impl EtnaGenericPorts {
             Role::Pong => ("pong", "ping"),
         };
         Ok(Self {
-            tx: ipc::publisher::<Blob4k>(node, &format!("{base}/{tx}"))?,
-            rx: ipc::subscriber::<Blob4k>(node, &format!("{base}/{rx}"))?,
+            tx: OutputPort::new(node, &format!("{base}/{tx}"))?,
+            rx: InputPort::new(
+                node,
+                &format!("{base}/{rx}"),
+                InputQueue::for_clock(ClockMode::Realtime),
+            )?,
+            slot: None,
+            out: Blob4k::zeroed(),
             seq: 0,
             wakeup,
         })
     }
 
-    fn publish(&mut self, mut b: Blob4k, i: u64) -> Result<()> {
+    /// Stamps and publishes `sample` (the ping's own, or the echo's output).
+    fn publish(&mut self, sample: Option<&mut Blob4k>, i: u64) -> Result<()> {
         self.seq += 1;
-        let h = b.header_mut();
-        h.seq = self.seq;
-        h.tick = i;
-        h.stamp_ns = monotonic_ns();
-        h.source_id = SourceId::Hal as u32;
-        h.flags |= etna_contracts::flags::VALID;
-        ipc::send(&self.tx, b)?;
+        let stamp = Stamp {
+            tick: i,
+            stamp_ns: monotonic_ns(),
+            input_stamp_ns: 0,
+            source: SourceId::Hal,
+            extra_flags: etna_contracts::flags::VALID,
+        };
+        let sample = sample.unwrap_or(&mut self.out);
+        stamp.apply(sample.header_mut(), self.seq);
+        self.tx.publish(sample)?;
         if let Some(w) = &self.wakeup {
             w.notify()?;
         }
         Ok(())
     }
 
-    fn receive(&mut self, i: u64, deadline: u64) -> Result<Blob4k> {
+    /// Drains until the slot holds the sample of round trip `i`.
+    fn receive(&mut self, i: u64, deadline: u64) -> Result<()> {
         let what = if self.wakeup.is_some() {
             "etna event 4 KiB"
         } else {
@@ -472,22 +497,14 @@ impl EtnaGenericPorts {
         };
         let mut n: u32 = 0;
         loop {
-            let mut got = None;
-            loop {
-                match self.rx.receive() {
-                    Ok(Some(s)) => {
-                        // As `InputPorts`: validated in place, copied once.
-                        let b: &Blob4k = s.payload();
-                        b.validate()
-                            .map_err(|e| format!("{what}: refused sample: {e}"))?;
-                        got = Some(*b);
-                    }
-                    Ok(None) => break,
-                    Err(e) => return Err(format!("{what}: receive: {e:?}")),
-                }
+            let changed = self
+                .rx
+                .drain(Producer::Hal, Visibility::Newest, &mut self.slot);
+            if let Some(e) = self.rx.take_last_error() {
+                return Err(format!("{what}: refused sample: {e}"));
             }
-            if let Some(b) = got.filter(|b| b.header.tick == i) {
-                return Ok(b);
+            if changed && self.slot.map(|b| b.header.tick) == Some(i) {
+                return Ok(());
             }
             if let Some(w) = &self.wakeup {
                 if monotonic_ns() > deadline {
@@ -510,13 +527,17 @@ impl RoundTrip for EtnaGenericPorts {
 
     fn ping(&mut self, b: &mut Blob4k, i: u64, deadline: u64) -> Result<()> {
         b.data[0] = (i % 1000) as f64;
-        self.publish(*b, i)?;
-        self.receive(i, deadline).map(|_| ())
+        self.publish(Some(b), i)?;
+        self.receive(i, deadline)
     }
 
+    /// The echo is a node whose output is its input.
     fn pong(&mut self, i: u64, deadline: u64) -> Result<()> {
-        let b = self.receive(i, deadline)?;
-        self.publish(b, i)
+        self.receive(i, deadline)?;
+        if let Some(b) = &self.slot {
+            self.out = *b;
+        }
+        self.publish(None, i)
     }
 }
 

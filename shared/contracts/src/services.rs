@@ -50,6 +50,10 @@ pub fn diag_service(process: &str) -> String {
 pub mod qos {
     /// Subscriber queue depth: the recorder must absorb bursts of ≥ 0.5 s at 1 kHz.
     pub const SUBSCRIBER_BUFFER: usize = 512;
+    /// Subscriber queue depth of a realtime consumer that only uses the newest
+    /// sample (a newer sample replaces an unread one); lockstep consumers and
+    /// the recorder keep [`SUBSCRIBER_BUFFER`].
+    pub const NEWEST_ONLY_BUFFER: usize = 1;
     /// Subscribers per service (recorder, consumers, tests).
     pub const MAX_SUBSCRIBERS: usize = 16;
     /// Publishers per service (one producer; a second only while a replacement starts).

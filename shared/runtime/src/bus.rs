@@ -207,7 +207,9 @@ impl Stamp {
         }
     }
 
-    fn apply(&self, header: &mut etna_contracts::Header, seq: u64) {
+    /// Fills `header` as [`Outbox::stamp`] does for every output, with
+    /// publisher sequence number `seq` (for sample types outside the bus).
+    pub fn apply(&self, header: &mut etna_contracts::Header, seq: u64) {
         header.seq = seq;
         header.tick = self.tick;
         header.stamp_ns = self.stamp_ns;

@@ -3,6 +3,7 @@
 //! lockstep visibility rule.
 
 use crate::bus::{Bus, Outbox, Producer, SampleVisitor, Topic, TopicSet};
+use crate::clock::ClockMode;
 use etna_contracts::services::qos;
 use etna_contracts::{for_each_topic, Sample};
 use iceoryx2::port::listener::Listener;
@@ -177,85 +178,203 @@ impl Visibility {
     }
 }
 
+/// How deep a consumer's subscriber queue is, which decides how its port
+/// drains it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputQueue {
+    /// The contract's queue ([`qos::SUBSCRIBER_BUFFER`] samples), drained
+    /// until empty. Lockstep needs it: a producer may publish tick k + 1
+    /// before this consumer has read tick k, and the held-back rule keeps that
+    /// sample for tick k + 1 instead of losing it.
+    Deep,
+    /// [`qos::NEWEST_ONLY_BUFFER`] sample per publisher, a newer one
+    /// replacing an unread one (safe overflow). A realtime consumer only ever
+    /// uses the newest sample, so one `receive()` finds it, and no further
+    /// call is spent on learning that the queue is empty.
+    NewestOnly,
+}
+
+impl InputQueue {
+    /// The queue a consumer on `clock` needs: [`InputQueue::NewestOnly`] in
+    /// realtime, [`InputQueue::Deep`] in lockstep.
+    pub fn for_clock(clock: ClockMode) -> Self {
+        match clock {
+            ClockMode::Realtime => InputQueue::NewestOnly,
+            ClockMode::Lockstep => InputQueue::Deep,
+        }
+    }
+
+    fn buffer_size(self) -> usize {
+        match self {
+            InputQueue::Deep => qos::SUBSCRIBER_BUFFER,
+            InputQueue::NewestOnly => qos::NEWEST_ONLY_BUFFER,
+        }
+    }
+}
+
 /// Capacity of the held-back queue per input (at most one tick ahead per publisher).
 const PENDING: usize = 8;
 
-/// A subscriber with a small queue of samples not yet visible.
-struct InputPort<T: Sample + ZeroCopySend> {
+/// The input of one topic: a subscriber, the validation of every received
+/// sample, the newest-by-(tick, seq) rule and the lockstep held-back queue.
+/// [`InputPorts`] holds one per declared bus topic; it is public so that a
+/// sample type outside the bus takes the same path (the IPC benchmark).
+pub struct InputPort<T: Sample + ZeroCopySend> {
     sub: Sub<T>,
+    queue: InputQueue,
     pending: [Option<T>; PENDING],
+    /// Occupied entries of `pending`: the scan is skipped while it is 0,
+    /// which it always is in realtime.
+    held: usize,
     faults: u64,
     last_error: Option<String>,
 }
 
 impl<T: Sample + ZeroCopySend> InputPort<T> {
-    fn new(sub: Sub<T>) -> Self {
-        Self {
+    /// Subscribes to `service` with a queue of kind `queue`.
+    pub fn new(node: &IpcNode, service: &str, queue: InputQueue) -> Result<Self, String> {
+        let sub = open_pubsub::<T>(node, service)?
+            .subscriber_builder()
+            .buffer_size(queue.buffer_size())
+            .create()
+            .map_err(|e| format!("cannot create subscriber on `{service}`: {e:?}"))?;
+        Ok(Self {
             sub,
+            queue,
             pending: [None; PENDING],
+            held: 0,
             faults: 0,
             last_error: None,
-        }
+        })
     }
 
-    /// Moves every visible sample (pending first, then the queue) into `slot`,
-    /// keeping the newest by (tick, sequence) so that the result does not
-    /// depend on whether a sample waited in the held-back queue.
-    /// Returns `true` if `slot` changed.
-    fn drain(&mut self, producer: Producer, vis: Visibility, slot: &mut Option<T>) -> bool {
-        fn newer<T: Sample>(candidate: &T, current: &Option<T>) -> bool {
-            match current {
-                None => true,
-                Some(c) => {
-                    let (a, b) = (candidate.header(), c.header());
-                    (a.tick, a.seq) >= (b.tick, b.seq)
-                }
-            }
-        }
+    /// Samples refused (invalid, or queue errors) so far.
+    pub fn faults(&self) -> u64 {
+        self.faults
+    }
+
+    /// The most recent refusal reason, if any (for logs).
+    pub fn take_last_error(&mut self) -> Option<String> {
+        self.last_error.take()
+    }
+
+    fn refuse(&mut self, reason: String) {
+        self.faults += 1;
+        self.last_error = Some(reason);
+    }
+
+    /// Moves every visible sample (held back first, then the queue) into
+    /// `slot`, keeping the newest by (tick, sequence) so that the result does
+    /// not depend on whether a sample waited in the held-back queue.
+    /// A [`InputQueue::NewestOnly`] queue holds at most the newest sample, so
+    /// one `receive()` drains it. Returns `true` if `slot` changed.
+    pub fn drain(&mut self, producer: Producer, vis: Visibility, slot: &mut Option<T>) -> bool {
         let mut changed = false;
-        for p in self.pending.iter_mut() {
-            if let Some(s) = p {
-                if vis.admits(producer, s.header().tick) {
-                    if newer(s, slot) {
-                        *slot = Some(*s);
-                        changed = true;
+        if self.held > 0 {
+            for p in self.pending.iter_mut() {
+                if let Some(s) = p {
+                    if vis.admits(producer, s.header().tick) {
+                        if newer(s, slot) {
+                            *slot = Some(*s);
+                            changed = true;
+                        }
+                        *p = None;
+                        self.held -= 1;
                     }
-                    *p = None;
                 }
             }
         }
-        loop {
-            let received = match self.sub.receive() {
-                Ok(Some(s)) => s,
-                Ok(None) => break,
-                Err(e) => {
-                    self.faults += 1;
-                    self.last_error = Some(format!("receive failed: {e:?}"));
-                    break;
-                }
-            };
-            // Validated where it lies: the sample is borrowed (no publisher
-            // may reuse it meanwhile), and only a good one is copied, once.
-            let sample: &T = received.payload();
-            if let Err(e) = sample.validate() {
-                // A bad sample never reaches the core; the newest good one stays.
-                self.faults += 1;
-                self.last_error = Some(e.to_string());
-                continue;
+        match (self.queue, vis) {
+            (InputQueue::Deep, _) => while self.receive_one(producer, vis, slot, &mut changed) {},
+            (InputQueue::NewestOnly, Visibility::Newest) => {
+                self.receive_one(producer, vis, slot, &mut changed);
             }
-            if vis.admits(producer, sample.header().tick) {
-                if newer(sample, slot) {
-                    *slot = Some(*sample);
-                    changed = true;
-                }
-            } else if let Some(free) = self.pending.iter_mut().find(|p| p.is_none()) {
-                *free = Some(*sample);
-            } else {
-                self.faults += 1;
-                self.last_error = Some("held-back queue full (a producer ran ahead)".into());
+            (InputQueue::NewestOnly, Visibility::Lockstep(_)) => {
+                // A sample overwritten before it was read makes a lockstep
+                // run depend on timing; say so on every drain.
+                self.refuse("a depth-1 (realtime) queue drained in lockstep".into());
+                while self.receive_one(producer, vis, slot, &mut changed) {}
             }
         }
         changed
+    }
+
+    /// Receives one sample, if any, and files it (slot, held back or
+    /// refused). Returns `false` once the queue is empty or failed.
+    fn receive_one(
+        &mut self,
+        producer: Producer,
+        vis: Visibility,
+        slot: &mut Option<T>,
+        changed: &mut bool,
+    ) -> bool {
+        let received = match self.sub.receive() {
+            Ok(Some(s)) => s,
+            Ok(None) => return false,
+            Err(e) => {
+                self.refuse(format!("receive failed: {e:?}"));
+                return false;
+            }
+        };
+        // Validated where it lies: the sample is borrowed (no publisher may
+        // reuse it meanwhile), and only a good one is copied, once.
+        let sample: &T = received.payload();
+        if let Err(e) = sample.validate() {
+            // A bad sample never reaches the core; the newest good one stays.
+            self.refuse(e.to_string());
+            return true;
+        }
+        if vis.admits(producer, sample.header().tick) {
+            if newer(sample, slot) {
+                *slot = Some(*sample);
+                *changed = true;
+            }
+        } else if let Some(free) = self.pending.iter_mut().find(|p| p.is_none()) {
+            *free = Some(*sample);
+            self.held += 1;
+        } else {
+            self.refuse("held-back queue full (a producer ran ahead)".into());
+        }
+        true
+    }
+}
+
+/// `true` if `candidate` is at least as new as `current` by (tick, sequence).
+fn newer<T: Sample>(candidate: &T, current: &Option<T>) -> bool {
+    match current {
+        None => true,
+        Some(c) => {
+            let (a, b) = (candidate.header(), c.header());
+            (a.tick, a.seq) >= (b.tick, b.seq)
+        }
+    }
+}
+
+/// The output of one topic. [`OutputPorts`] holds one per declared bus topic;
+/// public for sample types outside the bus, as [`InputPort`].
+pub struct OutputPort<T: Sample + ZeroCopySend> {
+    publisher: Pub<T>,
+}
+
+impl<T: Sample + ZeroCopySend> OutputPort<T> {
+    /// A publisher on `service`.
+    pub fn new(node: &IpcNode, service: &str) -> Result<Self, String> {
+        Ok(Self {
+            publisher: publisher::<T>(node, service)?,
+        })
+    }
+
+    /// Publishes `sample`, copied once, straight into shared memory.
+    pub fn publish(&self, sample: &T) -> Result<(), String> {
+        let chunk = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| format!("send failed: {e:?}"))?;
+        chunk
+            .write_payload(*sample)
+            .send()
+            .map(|_| ())
+            .map_err(|e| format!("send failed: {e:?}"))
     }
 }
 
@@ -264,7 +383,7 @@ macro_rules! define_ports {
         /// Publishers for a node's outputs.
         #[derive(Default)]
         pub struct OutputPorts {
-            $( $field: Option<Pub<$ty>>, )*
+            $( $field: Option<OutputPort<$ty>>, )*
         }
 
         impl OutputPorts {
@@ -273,7 +392,7 @@ macro_rules! define_ports {
                 let mut ports = Self::default();
                 $(
                     if topics.contains(Topic::$field) {
-                        ports.$field = Some(publisher::<$ty>(node, $service)?);
+                        ports.$field = Some(OutputPort::new(node, $service)?);
                     }
                 )*
                 Ok(ports)
@@ -286,16 +405,18 @@ macro_rules! define_ports {
             /// queues (they were delivered before), whenever it happens to drain.
             pub fn publish(&self, out: &Outbox) -> Result<(), String> {
                 $(
-                    if let Some(s) = out.$field.filter(|_| Topic::$field != Topic::platform_state) {
-                        match &self.$field {
-                            Some(p) => send(p, s).map_err(|e| format!("{}: {e}", $service))?,
-                            None => return Err(format!("output on undeclared topic {}", $service)),
+                    if Topic::$field != Topic::platform_state {
+                        if let Some(s) = &out.$field {
+                            match &self.$field {
+                                Some(p) => p.publish(s).map_err(|e| format!("{}: {e}", $service))?,
+                                None => return Err(format!("output on undeclared topic {}", $service)),
+                            }
                         }
                     }
                 )*
-                if let Some(s) = out.platform_state {
+                if let Some(s) = &out.platform_state {
                     match &self.platform_state {
-                        Some(p) => send(p, s).map_err(|e| format!("etna/hal/platform_state: {e}"))?,
+                        Some(p) => p.publish(s).map_err(|e| format!("etna/hal/platform_state: {e}"))?,
                         None => return Err("output on undeclared topic etna/hal/platform_state".into()),
                     }
                 }
@@ -310,12 +431,20 @@ macro_rules! define_ports {
         }
 
         impl InputPorts {
-            /// Creates a subscriber for every topic in `topics`.
+            /// Creates a subscriber with the contract's deep queue for every
+            /// topic in `topics` ([`InputQueue::Deep`], as lockstep needs).
             pub fn new(node: &IpcNode, topics: TopicSet) -> Result<Self, String> {
+                Self::with_queue(node, topics, InputQueue::Deep)
+            }
+
+            /// Creates a subscriber with a queue of kind `queue` for every
+            /// topic in `topics`; a node host passes
+            /// [`InputQueue::for_clock`] of its clock.
+            pub fn with_queue(node: &IpcNode, topics: TopicSet, queue: InputQueue) -> Result<Self, String> {
                 let mut ports = Self::default();
                 $(
                     if topics.contains(Topic::$field) {
-                        ports.$field = Some(InputPort::new(subscriber::<$ty>(node, $service)?));
+                        ports.$field = Some(InputPort::new(node, $service, queue)?);
                     }
                 )*
                 Ok(ports)
@@ -336,14 +465,14 @@ macro_rules! define_ports {
 
             /// Samples refused (invalid, or queue errors) so far.
             pub fn faults(&self) -> u64 {
-                0 $( + self.$field.as_ref().map(|p| p.faults).unwrap_or(0) )*
+                0 $( + self.$field.as_ref().map(|p| p.faults()).unwrap_or(0) )*
             }
 
             /// The most recent refusal reason, if any (for logs).
             pub fn take_last_error(&mut self) -> Option<(Topic, String)> {
                 $(
                     if let Some(p) = self.$field.as_mut() {
-                        if let Some(e) = p.last_error.take() {
+                        if let Some(e) = p.take_last_error() {
                             return Some((Topic::$field, e));
                         }
                     }
@@ -385,3 +514,110 @@ macro_rules! define_ports {
 }
 
 for_each_topic!(define_ports);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_contracts::{PlatformState, VelocityCmd};
+
+    /// An iceoryx2 node on a prefix of its own: the test's services vanish
+    /// with it (also when an assertion unwinds) and meet nobody else's.
+    fn test_node(test: &str) -> IpcNode {
+        let mut config = ipc_config().unwrap();
+        let prefix = format!("etna_ipc_test_{}_{test}_", std::process::id());
+        set_semantic(&mut config.global.prefix, &prefix).unwrap();
+        NodeBuilder::new()
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .unwrap()
+    }
+
+    fn state(tick: u64, seq: u64, wheel_speed: f64) -> PlatformState {
+        let mut s = PlatformState::zeroed();
+        s.header.tick = tick;
+        s.header.seq = seq;
+        s.wheel_speed[0] = wheel_speed;
+        s
+    }
+
+    /// A publisher writing raw iceoryx2, as a faulty or rogue process would.
+    fn raw_publisher<T: Sample + ZeroCopySend>(node: &IpcNode, service: &str) -> Pub<T> {
+        publisher::<T>(node, service).unwrap()
+    }
+
+    #[test]
+    fn a_depth_one_queue_yields_the_newest_sample_in_one_drain() {
+        let node = test_node("newest");
+        let service = "etna/test/newest";
+        let mut input =
+            InputPort::<PlatformState>::new(&node, service, InputQueue::NewestOnly).unwrap();
+        let raw = raw_publisher::<PlatformState>(&node, service);
+        for tick in 1..=3 {
+            send(&raw, state(tick, tick, tick as f64)).unwrap();
+        }
+        let mut slot = None;
+        assert!(input.drain(Producer::Hal, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|s| s.header.tick), Some(3));
+        assert!(!input.drain(Producer::Hal, Visibility::Newest, &mut slot));
+        assert_eq!(input.faults(), 0);
+    }
+
+    #[test]
+    fn a_sample_with_nan_is_refused_and_the_last_good_one_stays() {
+        let node = test_node("nan");
+        let service = "etna/test/nan";
+        for queue in [InputQueue::Deep, InputQueue::NewestOnly] {
+            let mut input = InputPort::<PlatformState>::new(&node, service, queue).unwrap();
+            let raw = raw_publisher::<PlatformState>(&node, service);
+            send(&raw, state(1, 1, 0.5)).unwrap();
+            let mut slot = None;
+            assert!(input.drain(Producer::Hal, Visibility::Newest, &mut slot));
+            send(&raw, state(2, 2, f64::NAN)).unwrap();
+            assert!(
+                !input.drain(Producer::Hal, Visibility::Newest, &mut slot),
+                "{queue:?}"
+            );
+            assert_eq!(slot.map(|s| s.header.tick), Some(1), "{queue:?}");
+            assert_eq!(input.faults(), 1, "{queue:?}");
+            let reason = input.take_last_error().unwrap();
+            assert!(
+                reason.contains("wheel_speed") && reason.contains("NaN"),
+                "{reason}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_deep_queue_holds_a_sample_of_the_future_back_until_its_tick() {
+        let node = test_node("held");
+        let service = "etna/test/held";
+        let mut input = InputPort::<VelocityCmd>::new(&node, service, InputQueue::Deep).unwrap();
+        let raw = raw_publisher::<VelocityCmd>(&node, service);
+        for tick in [4, 5] {
+            let mut cmd = VelocityCmd::zeroed();
+            cmd.header.tick = tick;
+            cmd.header.seq = tick;
+            send(&raw, cmd).unwrap();
+        }
+        let mut slot = None;
+        // At tick 5 a node's sample of tick 5 is not visible yet.
+        assert!(input.drain(Producer::Node, Visibility::Lockstep(5), &mut slot));
+        assert_eq!(slot.map(|s| s.header.tick), Some(4));
+        assert!(input.drain(Producer::Node, Visibility::Lockstep(6), &mut slot));
+        assert_eq!(slot.map(|s| s.header.tick), Some(5));
+        assert_eq!(input.faults(), 0);
+    }
+
+    #[test]
+    fn a_depth_one_queue_drained_in_lockstep_is_reported() {
+        let node = test_node("misuse");
+        let mut input =
+            InputPort::<VelocityCmd>::new(&node, "etna/test/misuse", InputQueue::NewestOnly)
+                .unwrap();
+        let mut slot = None;
+        input.drain(Producer::Node, Visibility::Lockstep(1), &mut slot);
+        assert_eq!(input.faults(), 1);
+        assert!(input.take_last_error().unwrap().contains("lockstep"));
+    }
+}
