@@ -17,6 +17,30 @@ pub trait Field: Copy {
     fn all_finite(&self) -> bool {
         true
     }
+    /// `false` if any floating-point element of `values` is NaN or infinite
+    /// (arrays check their elements through it, in one pass).
+    fn all_finite_slice(values: &[Self]) -> bool {
+        values.iter().all(Field::all_finite)
+    }
+}
+
+/// `true` if every value is finite, without a branch per value so that the
+/// compiler can use SIMD: x − x is +0 for every finite x and NaN for NaN and
+/// ±∞, and a NaN survives every sum. A receiver checks every float of every
+/// sample (4 KiB samples have 507), which an early-exit loop made a measurable
+/// part of an IPC hop.
+macro_rules! all_finite_lanes {
+    ($values:expr, $t:ty, $lanes:literal) => {{
+        let mut sums: [$t; $lanes] = [0.0; $lanes];
+        let mut chunks = $values.chunks_exact($lanes);
+        for chunk in &mut chunks {
+            for (sum, x) in sums.iter_mut().zip(chunk) {
+                *sum += x - x;
+            }
+        }
+        let tail: $t = chunks.remainder().iter().map(|x| x - x).sum();
+        sums.iter().sum::<$t>() + tail == 0.0
+    }};
 }
 
 fn describe(mut schema: serde_json::Value, unit: &str, doc: &str) -> serde_json::Value {
@@ -56,6 +80,9 @@ impl Field for f64 {
     fn all_finite(&self) -> bool {
         self.is_finite()
     }
+    fn all_finite_slice(values: &[Self]) -> bool {
+        all_finite_lanes!(values, f64, 8)
+    }
 }
 
 impl Field for f32 {
@@ -70,6 +97,9 @@ impl Field for f32 {
     }
     fn all_finite(&self) -> bool {
         self.is_finite()
+    }
+    fn all_finite_slice(values: &[Self]) -> bool {
+        all_finite_lanes!(values, f32, 16)
     }
 }
 
@@ -117,7 +147,10 @@ impl<T: Field, const N: usize> Field for [T; N] {
         out.push(']');
     }
     fn all_finite(&self) -> bool {
-        self.iter().all(Field::all_finite)
+        T::all_finite_slice(self)
+    }
+    fn all_finite_slice(values: &[Self]) -> bool {
+        T::all_finite_slice(values.as_flattened())
     }
 }
 
@@ -167,5 +200,48 @@ impl Field for FixedName {
     }
     fn write_json(&self, out: &mut String) {
         out.push_str(&serde_json::Value::String(self.as_str().to_string()).to_string());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_non_finite_value_is_found_wherever_it_lies() {
+        let finite = [
+            0.0,
+            -0.0,
+            1.5,
+            -2.0,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+        ];
+        for len in (0..40).chain([507]) {
+            let values: Vec<f64> = (0..len).map(|i| finite[i % finite.len()]).collect();
+            assert!(f64::all_finite_slice(&values), "length {len}");
+            for at in 0..len {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut v = values.clone();
+                    v[at] = bad;
+                    assert!(!f64::all_finite_slice(&v), "{bad} at {at} of {len}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn f32_and_nested_arrays_are_checked_element_by_element() {
+        let mut a = [1.0f32; 37];
+        assert!(a.all_finite());
+        a[36] = f32::NAN;
+        assert!(!a.all_finite());
+        let mut points = [[0.25f64; 3]; 64];
+        assert!(points.all_finite());
+        points[63][2] = f64::INFINITY;
+        assert!(!points.all_finite());
+        assert!([7u32; 5].all_finite());
     }
 }
