@@ -5,7 +5,6 @@
 
 use crate::results::{evaluate, ScenarioResults};
 use etna_contracts::TICK_NS;
-use etna_hal_sim::node::HalNode;
 use etna_recorder::RecordingSink;
 use etna_runtime::{is_due, Bus, ClockMode, Node, Outbox, Sequences, Stamp, StepContext};
 use etna_scenario::Scenario;
@@ -42,8 +41,7 @@ pub fn run_lockstep(
     ticks: u64,
     sink: &mut RecordingSink,
 ) -> Result<(), String> {
-    let sim = etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator)?;
-    let mut hal = HalNode::new(sim, &scenario.simulator, ticks);
+    let mut hal = etna_hal_sim::hal_node(&scenario.platform, &scenario.simulator, ticks)?;
     let mut nodes = build_nodes(scenario)?;
     let mut hal_seq = Sequences::default();
     let mut seqs: Vec<Sequences> = nodes.iter().map(|_| Sequences::default()).collect();

@@ -19,7 +19,6 @@ fn main() {
         1,
         [10.0, 10.0, 0.7],
         &[],
-        &[],
     );
     let twist = [0.3, 0.0, 0.05];
     let mut cmd = ActuatorCommand {

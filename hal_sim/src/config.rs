@@ -245,7 +245,9 @@ pub struct SimConfig {
     pub kind: SimulatorKind,
     /// Seed of every random number stream (sensor noise); same seed, same run.
     pub seed: u64,
-    /// Rate at which [`crate::RobotSimulator::step`] is called, Hz (1 kHz EtherCAT cycle).
+    /// Rate at which [`crate::RobotSimulator::step`] is called, Hz. Must
+    /// equal the graph's tick rate, `etna_contracts::TICK_RATE_HZ` (1 kHz
+    /// EtherCAT cycle); the key only documents it in the file.
     pub tick_rate_hz: u32,
     /// Initial platform pose.
     pub initial_pose: InitialPose,
@@ -272,7 +274,7 @@ impl Default for SimConfig {
         Self {
             kind: SimulatorKind::Kinematic,
             seed: 1,
-            tick_rate_hz: 1000,
+            tick_rate_hz: etna_contracts::TICK_RATE_HZ,
             initial_pose: InitialPose::default(),
             drives: DriveConfig::default(),
             imu: ImuConfig::default(),
@@ -321,8 +323,16 @@ impl SimConfig {
             None => Ok(()),
             Some(v) => err(key, format!("`{key}` must be finite, got {v}")),
         };
-        if self.tick_rate_hz == 0 {
-            return err("tick_rate_hz", "`tick_rate_hz` must be > 0".into());
+        if self.tick_rate_hz != etna_contracts::TICK_RATE_HZ {
+            return err(
+                "tick_rate_hz",
+                format!(
+                    "`tick_rate_hz` = {} but the HAL ticks at {} Hz (etna_contracts::TICK_NS); \
+                     set it to {1} or leave it out",
+                    self.tick_rate_hz,
+                    etna_contracts::TICK_RATE_HZ
+                ),
+            );
         }
         for (key, rate) in [
             ("imu.rate_hz", self.imu.rate_hz),
@@ -466,6 +476,14 @@ mod tests {
         let err = SimConfig::from_toml_str(Path::new("s.toml"), text).unwrap_err();
         assert_eq!(err.line, Some(3), "{err}");
         assert!(err.reason.contains("ground_truth.rate_hz"), "{err}");
+    }
+
+    #[test]
+    fn tick_rate_other_than_the_contract_rate_is_refused() {
+        let text = "seed = 1\ntick_rate_hz = 500\n";
+        let err = SimConfig::from_toml_str(Path::new("s.toml"), text).unwrap_err();
+        assert_eq!(err.line, Some(2), "{err}");
+        assert!(err.reason.contains("1000 Hz"), "{err}");
     }
 
     #[test]

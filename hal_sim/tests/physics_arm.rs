@@ -3,6 +3,7 @@
 //! horizontal momentum (the arm's reaction moves the base), brakes, torque
 //! limits and the end-effector wrench.
 
+use etna_hal::CommandLimits;
 use etna_hal_sim::physics::params::PhysicsParams;
 use etna_hal_sim::physics::terrain::Terrain;
 use etna_hal_sim::physics::PhysicsSim;
@@ -43,7 +44,6 @@ fn lru2_on_flat(params: &PhysicsParams, q: &[f64]) -> PhysicsSim {
         7,
         [1.0, 2.0, 0.3],
         q,
-        &TORQUE_LIMITS,
     );
     assert!(sim.arm_is_dynamic());
     sim
@@ -151,13 +151,14 @@ fn brakes_hold_the_joints_and_joint_friction_dissipates() {
 }
 
 #[test]
-fn commanded_torques_are_clipped_to_table_2_2() {
+fn torques_clipped_by_the_hal_limits_are_what_the_arm_applies() {
     let mut sim = lru2_on_flat(&ideal_params(), &START_Q);
+    let limits = CommandLimits::new(&PlatformModel::lru(), &TORQUE_LIMITS);
     let mut cmd = free_command();
     cmd.arm_torque[1] = 500.0;
+    assert_eq!(limits.clip(&mut cmd), 1);
     sim.step(&cmd, DT);
     assert_eq!(sim.state().arm_tau[1], 55.0);
-    assert!(sim.state().limit_violations >= 1);
 }
 
 #[test]

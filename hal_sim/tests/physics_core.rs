@@ -14,7 +14,7 @@ const DT: f64 = 1e-3;
 const TABLE_4_1: [f64; 6] = [0.6367, 0.1089, 0.2465, -0.0076, 0.0061, 0.0733];
 
 fn sim_on(terrain: Terrain, params: &PhysicsParams, pose: [f64; 3], seed: u64) -> PhysicsSim {
-    PhysicsSim::with_terrain(&PlatformModel::lru(), params, terrain, seed, pose, &[], &[])
+    PhysicsSim::with_terrain(&PlatformModel::lru(), params, terrain, seed, pose, &[])
 }
 
 /// Inverse kinematics of the wheel odometry (§2.1.5): least-squares body

@@ -2,7 +2,6 @@
 //! the clock master of the graph (1 kHz on CLOCK_MONOTONIC, or lockstep).
 
 use clap::Parser;
-use etna_hal_sim::node::HalNode;
 use etna_runtime::{CommonArgs, HalOptions};
 use std::process::ExitCode;
 
@@ -37,15 +36,14 @@ fn main() -> ExitCode {
         eprintln!("hal_sim: --duration must be > 0, got {duration}");
         return ExitCode::from(2);
     }
-    let sim = match etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator) {
-        Ok(s) => s,
+    let ticks = etna_contracts::ticks_from_seconds(duration);
+    let mut node = match etna_hal_sim::hal_node(&scenario.platform, &scenario.simulator, ticks) {
+        Ok(node) => node,
         Err(e) => {
             eprintln!("hal_sim: {e}");
             return ExitCode::from(2);
         }
     };
-    let ticks = (duration * 1000.0).round() as u64;
-    let mut node = HalNode::new(sim, &scenario.simulator, ticks);
     let opts = HalOptions {
         ticks,
         participants: args.participants,

@@ -9,13 +9,11 @@
 //! wheels skid) instead of internal tensions.
 
 pub mod body_motion;
-pub mod command_limits;
 pub mod sim;
 pub mod steering_drive;
 pub mod wheel_drive;
 
 pub use body_motion::{integrate_se2, BodyVelocityFit, ContactVelocityFit};
-pub use command_limits::CommandLimits;
 pub use sim::KinematicSim;
 pub use steering_drive::SteeringDrive;
 pub use wheel_drive::{WheelDrive, WheelStep};

@@ -1,7 +1,6 @@
 //! [`KinematicSim`]: the kinematic platform behind [`RobotSimulator`].
 
 use super::body_motion::{integrate_se2, ContactVelocityFit};
-use super::command_limits::CommandLimits;
 use super::steering_drive::SteeringDrive;
 use super::wheel_drive::WheelDrive;
 use crate::config::{SimConfig, STANDARD_GRAVITY};
@@ -10,8 +9,8 @@ use etna_model::{PlatformModel, N_WHEELS};
 
 /// Kinematic LRU platform on flat ground (z = 0, roll = pitch = 0).
 ///
-/// Per step: commands clipped to Table 2.2 (counted), steering position
-/// loops, propulsion drives (velocity lag or torque against the wheel load),
+/// Per step (commands already clipped to Table 2.2 by the HAL): steering
+/// position loops, propulsion drives (velocity lag or torque against the wheel load),
 /// then the body moves with the least-squares body velocity of the mean
 /// contact velocities over the step (Eq. (2.9)), integrated exactly on SE(2).
 /// The arm is held at its configured pose (brakes / position hold); applied
@@ -19,7 +18,6 @@ use etna_model::{PlatformModel, N_WHEELS};
 #[derive(Debug, Clone)]
 pub struct KinematicSim {
     wheel_radius: f64,
-    limits: CommandLimits,
     steering: SteeringDrive,
     wheel: WheelDrive,
     motor_torque_constant: f64,
@@ -54,18 +52,15 @@ impl KinematicSim {
             .len()
             .min(config.arm.torque_limits.len())
             .min(MAX_ARM_JOINTS);
-        let limits = CommandLimits::new(platform, &config.arm.torque_limits[..arm_joints]);
         let mut state = RobotState {
             position: [config.initial_pose.x, config.initial_pose.y, 0.0],
             orientation_rpy: [0.0, 0.0, config.initial_pose.theta],
-            arm_joints: limits.arm_joints,
+            arm_joints,
             ..RobotState::default()
         };
-        state.arm_q[..limits.arm_joints]
-            .copy_from_slice(&config.arm.initial_q[..limits.arm_joints]);
+        state.arm_q[..arm_joints].copy_from_slice(&config.arm.initial_q[..arm_joints]);
         Self {
             wheel_radius: platform.wheel_radius,
-            limits,
             steering: SteeringDrive {
                 gain: d.steering_gain,
                 rate_limit: platform.limits.steering_rate,
@@ -98,8 +93,7 @@ impl RobotSimulator for KinematicSim {
             return;
         }
         let s = &mut self.state;
-        let mut cmd = *command;
-        s.limit_violations += self.limits.apply(&mut cmd, &s.steering_angle);
+        let cmd = command;
 
         let steering_before = s.steering_angle;
         let speed_before = s.wheel_speed;
@@ -158,7 +152,7 @@ impl RobotSimulator for KinematicSim {
 
         // Arm: held in place either way (the kinematic core has no arm
         // dynamics); with the brakes engaged the motors apply nothing,
-        // otherwise the (clipped) commanded torques are recorded.
+        // otherwise the commanded torques are recorded.
         let n = s.arm_joints;
         s.arm_qd[..n].fill(0.0);
         if cmd.arm_hold {

@@ -4,6 +4,7 @@ use super::body_motion::wrap_angle;
 use super::KinematicSim;
 use crate::config::SimConfig;
 use crate::simulator::{ActuatorCommand, RobotSimulator, WheelMode};
+use etna_hal::CommandLimits;
 use etna_model::{PlatformModel, N_WHEELS};
 
 const DT: f64 = 1e-3;
@@ -32,7 +33,7 @@ fn steering_respects_the_80_deg_per_s_rate_and_the_150_deg_range() {
     let (mut sim, model) = sim();
     let rate_limit = 80f64.to_radians();
     let range = 150f64.to_radians();
-    let cmd = ActuatorCommand {
+    let mut cmd = ActuatorCommand {
         steering: [
             170f64.to_radians(),
             -170f64.to_radians(),
@@ -41,6 +42,8 @@ fn steering_respects_the_80_deg_per_s_rate_and_the_150_deg_range() {
         ],
         ..ActuatorCommand::default()
     };
+    // The HAL clips the two setpoints beyond the range before the drives see them.
+    assert_eq!(CommandLimits::new(&model, &[]).clip(&mut cmd), 2);
     let steps = 3000;
     let mut max_rate: f64 = 0.0;
     let mut time_at_range = None;
@@ -70,8 +73,6 @@ fn steering_respects_the_80_deg_per_s_rate_and_the_150_deg_range() {
     let t = time_at_range.expect("reached the range");
     let expected = 146.0 / 80.0 + (40f64.ln() / -(0.98f64.ln())).ceil() * DT;
     assert!((t - expected).abs() <= 2.0 * DT, "{t} vs {expected}");
-    // Two steering commands out of range every step.
-    assert_eq!(s.limit_violations, 2 * steps as u64);
     assert_eq!(model.limits.steering_angle, range);
 }
 
@@ -96,7 +97,6 @@ fn wheel_speed_step_reaches_63_percent_at_the_time_constant() {
     }
     let expected = 5.0 * (1.0 - (-3.0f64).exp()); // 95.0 %
     assert!((sim.state().wheel_speed[0] - expected).abs() < 1e-9);
-    assert_eq!(sim.state().limit_violations, 0);
 }
 
 #[test]
@@ -147,7 +147,6 @@ fn consistent_steering_drives_a_circle_of_the_commanded_radius_and_closes_after_
     assert!(wrap_angle(end.orientation_rpy[2] - theta0).abs() < 1e-6);
     assert!(max_radius_error < 1e-3, "radius error {max_radius_error} m");
     assert_eq!(end.position[2], 0.0);
-    assert_eq!(end.limit_violations, 0);
     // IMU quantities on the circle: yaw rate ω, centripetal ν ω towards the ICR.
     let a = end.body_linear_acceleration;
     assert!((a[0] - (-omega * v[1])).abs() < 1e-9 && (a[1] - omega * v[0]).abs() < 1e-9);
@@ -191,12 +190,14 @@ fn torque_mode_current_is_torque_over_the_motor_constant_and_arm_holds() {
     let mut sim = KinematicSim::new(&model, &config);
     let mut cmd = ActuatorCommand {
         wheel_mode: WheelMode::Torque,
-        wheel_torque: [2.0, -2.0, 40.0, f64::NAN],
+        wheel_torque: [2.0, -2.0, 40.0, 0.0],
         arm_hold: false,
         ..ActuatorCommand::default()
     };
     cmd.arm_torque[1] = 60.0; // > 55 N m
     cmd.arm_torque[4] = 1.0;
+    let limits = CommandLimits::new(&model, &config.arm.torque_limits);
+    assert_eq!(limits.clip(&mut cmd), 2); // 40 N m, 60 N m
     sim.step(&cmd, DT);
     let s = sim.state();
     let kt = config.drives.motor_torque_constant;
@@ -209,7 +210,6 @@ fn torque_mode_current_is_torque_over_the_motor_constant_and_arm_holds() {
     assert_eq!(&s.arm_q[..6], &config.arm.initial_q[..]);
     assert_eq!(s.arm_tau[1], 55.0);
     assert_eq!(s.arm_tau[4], 1.0);
-    assert_eq!(s.limit_violations, 3); // 40 N m, NaN, 60 N m
 
     // Once the rolling friction is saturated (|ω| ≫ ω_s) the wheel
     // accelerates J_eq = J_w + (m/4) r_w² with τ − τ_rr − b ω.

@@ -9,7 +9,6 @@ use super::soil::Soil;
 use super::terrain::Terrain;
 use super::wrench_schedule::{WrenchSchedule, WrenchTarget};
 use crate::config::SimConfig;
-use crate::kinematic::CommandLimits;
 use crate::simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
 use etna_config::ConfigError;
 use etna_model::{PlatformModel, N_WHEELS};
@@ -91,7 +90,7 @@ struct StepContext {
 
 /// Dynamic wheeled-mobile-manipulator core on a terrain.
 ///
-/// Per step (1 kHz): commands clipped to Table 2.2 (counted); steering drives
+/// Per step (1 kHz, commands already clipped to Table 2.2 by the HAL): steering drives
 /// with spokes; normal loads from the static balance with the previous
 /// step's acceleration (load transfer); propulsion drives; then all velocity
 /// states v = (ẋ, ẏ, θ̇, ω_1..4, η̇_1..n) advance *together* by a **linearly
@@ -138,7 +137,7 @@ pub struct PhysicsSim {
     total_mass: f64,
     /// Centre of mass of a dynamic arm in the platform frame (previous step), m.
     arm_com: [f64; 3],
-    limits: CommandLimits,
+    steering_angle_limit: f64,
     rolling_radius: [f64; N_WHEELS],
     steering_rate_limit: f64,
     torque_limit: f64,
@@ -167,8 +166,8 @@ impl std::fmt::Debug for PhysicsSim {
 impl PhysicsSim {
     /// From a simulator configuration: the `[physics]` table (defaults if
     /// absent), `seed`, `initial_pose`, `arm.initial_q` (the arm's initial
-    /// joint angles; coupled or held per `physics.arm.coupling`) and the arm
-    /// torque limits. `file` names the configuration in errors.
+    /// joint angles; coupled or held per `physics.arm.coupling`). `file`
+    /// names the configuration in errors.
     pub fn new(
         platform: &PlatformModel,
         config: &SimConfig,
@@ -191,7 +190,6 @@ impl PhysicsSim {
             config.seed,
             pose,
             &config.arm.initial_q,
-            &config.arm.torque_limits,
         )
         .map_err(|reason| ConfigError::new(file, reason))
     }
@@ -208,18 +206,9 @@ impl PhysicsSim {
         seed: u64,
         pose: [f64; 3],
         arm_q: &[f64],
-        arm_torque_limits: &[f64],
     ) -> Self {
-        Self::assemble(
-            platform,
-            params,
-            terrain,
-            seed,
-            pose,
-            arm_q,
-            arm_torque_limits,
-        )
-        .unwrap_or_else(|e| panic!("physics core: {e}"))
+        Self::assemble(platform, params, terrain, seed, pose, arm_q)
+            .unwrap_or_else(|e| panic!("physics core: {e}"))
     }
 
     /// The arm of the configuration, and the chassis left after taking the
@@ -280,14 +269,12 @@ impl PhysicsSim {
         seed: u64,
         pose: [f64; 3],
         arm_q: &[f64],
-        arm_torque_limits: &[f64],
     ) -> Result<Self, String> {
-        let limits = CommandLimits::new(platform, arm_torque_limits);
         let (arm, body) = Self::build_arm(
             platform,
             params,
             pose,
-            &arm_q[..limits.arm_joints.min(arm_q.len())],
+            &arm_q[..arm_q.len().min(MAX_ARM_JOINTS)],
         )?;
         let geo = body.geometry(&terrain, pose);
         let mut rolling_radius = [platform.wheel_radius; N_WHEELS];
@@ -305,7 +292,7 @@ impl PhysicsSim {
             arm,
             total_mass: platform.mass,
             arm_com: [0.0; 3],
-            limits,
+            steering_angle_limit: platform.limits.steering_angle,
             rolling_radius,
             steering_rate_limit: platform.limits.steering_rate,
             torque_limit: platform.limits.wheel_torque,
@@ -696,9 +683,7 @@ impl RobotSimulator for PhysicsSim {
         if dt.is_nan() || dt <= 0.0 {
             return;
         }
-        let mut cmd = *command;
-        let steering_now = self.state.steering_angle;
-        self.state.limit_violations += self.limits.apply(&mut cmd, &steering_now);
+        let cmd = *command;
 
         let sp = self.params.steering;
         for i in 0..N_WHEELS {
@@ -707,7 +692,7 @@ impl RobotSimulator for PhysicsSim {
                 &sp,
                 cmd.steering[i],
                 self.steering_rate_limit,
-                self.limits.steering_angle,
+                self.steering_angle_limit,
                 torque,
                 dt,
             );

@@ -13,7 +13,6 @@
 
 use etna_contracts::{arm_mode, drive_mode, flags, ArmCmd, Sample, SteeringCmd, WheelCmd};
 use etna_hal_sim::config::{SimConfig, SimulatorKind};
-use etna_hal_sim::node::HalNode;
 use etna_hal_sim::physics::PhysicsSim;
 use etna_hal_sim::{ActuatorCommand, RobotSimulator, WheelMode};
 use etna_model::{PlatformModel, N_WHEELS};
@@ -119,8 +118,7 @@ fn bench_core(model: &PlatformModel, config: &SimConfig, steps: u64) -> (f64, [f
 }
 
 fn bench_hal(model: &PlatformModel, config: &SimConfig, steps: u64) -> f64 {
-    let sim = etna_hal_sim::build_simulator(model, config).expect("physics core");
-    let mut hal = HalNode::new(sim, config, steps);
+    let mut hal = etna_hal_sim::hal_node(model, config, steps).expect("physics core");
     let mut bus = Bus::default();
     let mut out = Outbox::default();
     let (steer, speed) = twist_to_wheels(model, [0.3, 0.0, 0.05]);

@@ -66,7 +66,7 @@ impl PlatformTrackingStage {
             pose: PoseBetweenFixes::new(&s.platform)
                 .map_err(|e| format!("platform geometry: {e}"))?,
             pose_source: s.controller.pose_source,
-            timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            timeout_ticks: etna_contracts::ticks_from_seconds(s.controller.pose_timeout_s),
             counters: PlatformTrackingCounters::default(),
             last: None,
         })
@@ -106,16 +106,22 @@ impl PlatformTrackingStage {
             return;
         };
         self.take_fix(bus);
-        let body_velocity = self
-            .pose
-            .advance(&state.steering_angle, &state.wheel_speed, 1e-3);
+        let body_velocity = self.pose.advance(
+            &state.steering_angle,
+            &state.wheel_speed,
+            etna_contracts::TICK_S,
+        );
         let fresh_fix = self
             .pose
             .last_fix_tick()
             .is_some_and(|t| ctx.tick.saturating_sub(t) <= self.timeout_ticks);
-        let t = ctx.tick as f64 / 1000.0;
+        let t = etna_contracts::seconds_from_ticks(ctx.tick);
         let desired = bus.trajectory.and_then(|w| {
-            let h = if w.dt > 0.0 { w.dt } else { 1e-3 };
+            let h = if w.dt > 0.0 {
+                w.dt
+            } else {
+                etna_contracts::TICK_S
+            };
             ReferenceMotion::from_sampler(|t| window_reference(&w, t), t, h)
         });
 

@@ -28,7 +28,7 @@ impl EkfNode {
                 .map_err(|e| format!("platform geometry unusable for odometry: {e:?}"))?;
         Ok(Self {
             estimator,
-            publish_period: u64::from(1000 / s.estimator.rate_hz),
+            publish_period: etna_contracts::period_ticks(s.estimator.rate_hz),
             use_gyro: s.estimator.use_gyro,
             last_tick: None,
             gyro_steps: 0,
@@ -63,7 +63,7 @@ impl Node for EkfNode {
         let tick = state.header.tick;
         if let Some(last) = self.last_tick {
             if tick > last {
-                let dt = (tick - last) as f64 / 1000.0;
+                let dt = etna_contracts::seconds_from_ticks(tick - last);
                 let gyro = bus
                     .imu
                     .filter(|i| {

@@ -33,8 +33,8 @@ impl LbmpcNode {
             nlc: KanayamaNlc::new(&s.controller.nlc).map_err(|e| e.to_string())?,
             kinematic_stability: KinematicStability::new(&s.controller.passivity),
             pose_source: s.controller.pose_source,
-            period: u64::from(1000 / s.controller.rate_hz),
-            timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            period: etna_contracts::period_ticks(s.controller.rate_hz),
+            timeout_ticks: etna_contracts::ticks_from_seconds(s.controller.pose_timeout_s),
             stale: 0,
             no_reference: 0,
         })
@@ -84,7 +84,7 @@ impl Node for LbmpcNode {
         if self.kind.in_whole_body_controller() {
             return;
         }
-        let t = ctx.tick as f64 / 1000.0;
+        let t = etna_contracts::seconds_from_ticks(ctx.tick);
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID;
         let window = bus.trajectory;
@@ -95,7 +95,7 @@ impl Node for LbmpcNode {
             (Some(r), Some((p, body_velocity)))
                 if self.kind == ControllerKind::PassivityVelocity =>
             {
-                let h = window.map_or(1e-3, |w| w.dt);
+                let h = window.map_or(etna_contracts::TICK_S, |w| w.dt);
                 let desired = ReferenceMotion::from_sampler(sample, t, h)
                     .unwrap_or_else(|| ReferenceMotion::from_unicycle(&r, 0.0, 0.0));
                 let k = self.kinematic_stability.solve(&p, &body_velocity, &desired);

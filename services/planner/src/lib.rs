@@ -19,7 +19,7 @@ impl PlannerNode {
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         Ok(Self {
             trajectory: s.trajectory.clone(),
-            period: u64::from(1000 / s.planner.rate_hz),
+            period: etna_contracts::period_ticks(s.planner.rate_hz),
             dt: s.planner.window_dt_s,
             trajectory_id: 1,
         })
@@ -48,7 +48,7 @@ impl Node for PlannerNode {
 
     fn step(&mut self, ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
         let mut w = TrajectorySample::zeroed();
-        let t0 = ctx.tick as f64 / 1000.0;
+        let t0 = etna_contracts::seconds_from_ticks(ctx.tick);
         let fill = fill_window(
             &self.trajectory,
             t0,

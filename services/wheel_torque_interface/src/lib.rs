@@ -74,7 +74,7 @@ pub struct WheelNode {
 }
 
 fn ticks(seconds: f64) -> u64 {
-    (seconds * 1000.0).round() as u64
+    etna_contracts::ticks_from_seconds(seconds)
 }
 
 impl WheelNode {

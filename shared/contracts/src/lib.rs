@@ -12,6 +12,7 @@ pub mod ids;
 pub mod sample;
 pub mod samples;
 pub mod services;
+pub mod tick;
 
 pub use field::FixedName;
 pub use header::{flags, Header};
@@ -32,5 +33,7 @@ pub const N_WHEELS: usize = 4;
 pub const MAX_ARM_JOINTS: usize = 8;
 /// Points per trajectory window.
 pub const TRAJECTORY_POINTS: usize = 64;
-/// HAL tick period, ns (1 kHz).
-pub const TICK_NS: u64 = 1_000_000;
+pub use tick::{
+    period_ticks, rate_divides_tick_rate, seconds_from_ticks, ticks_from_seconds, TICK_NS,
+    TICK_RATE_HZ, TICK_S,
+};

@@ -102,7 +102,7 @@ pub struct ControllerSection {
     pub kind: ControllerKind,
     /// Pose feedback.
     pub pose_source: PoseSource,
-    /// Controller rate, Hz (divides 1000).
+    /// Controller rate, Hz (divides the tick rate, `etna_contracts::TICK_RATE_HZ`).
     pub rate_hz: u32,
     /// Gains of the NLC (§4.2.2 defaults).
     pub nlc: NlcConfig,
@@ -132,7 +132,7 @@ impl Default for ControllerSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSection {
-    /// Publication rate, Hz (divides 1000).
+    /// Publication rate, Hz (divides the tick rate, `etna_contracts::TICK_RATE_HZ`).
     pub rate_hz: u32,
     /// Spacing of the window points, s.
     pub window_dt_s: f64,
@@ -151,7 +151,7 @@ impl Default for PlannerSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorSection {
-    /// Publication rate of the pose, Hz (divides 1000).
+    /// Publication rate of the pose, Hz (divides the tick rate, `etna_contracts::TICK_RATE_HZ`).
     pub rate_hz: u32,
     /// Use the IMU yaw rate when one is fresh.
     pub use_gyro: bool,
@@ -241,12 +241,15 @@ pub struct Scenario {
 }
 
 fn rate_divides(file: &Path, text: &str, key: &str, hz: u32) -> Result<(), ConfigError> {
-    if hz == 0 || 1000 % hz != 0 {
+    if !etna_contracts::rate_divides_tick_rate(hz) {
         return Err(ConfigError::at_key(
             file,
             text,
             key,
-            format!("`{key}` = {hz} must divide 1000 Hz"),
+            format!(
+                "`{key}` = {hz} must divide the tick rate, {} Hz",
+                etna_contracts::TICK_RATE_HZ
+            ),
         ));
     }
     Ok(())
@@ -384,7 +387,7 @@ impl Scenario {
 
     /// Number of HAL ticks of the run.
     pub fn ticks(&self) -> u64 {
-        (self.run.duration_s * 1000.0).round() as u64
+        etna_contracts::ticks_from_seconds(self.run.duration_s)
     }
 }
 

@@ -80,12 +80,16 @@ impl TryFrom<WheelSectionFile> for WheelSection {
 
     fn try_from(f: WheelSectionFile) -> Result<Self, String> {
         for (key, v, min) in [
-            ("command_timeout_s", f.command_timeout_s, 1e-3),
-            ("state_timeout_s", f.state_timeout_s, 1e-3),
+            (
+                "command_timeout_s",
+                f.command_timeout_s,
+                etna_contracts::TICK_S,
+            ),
+            ("state_timeout_s", f.state_timeout_s, etna_contracts::TICK_S),
         ] {
             if !(v.is_finite() && v >= min) {
                 return Err(format!(
-                    "[wheels] `{key}` must be ≥ 0.001 s (one cycle), got {v}"
+                    "[wheels] `{key}` must be ≥ {min} s (one cycle), got {v}"
                 ));
             }
         }
