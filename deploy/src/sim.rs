@@ -4,7 +4,6 @@
 //! MCAP plus `metrics.json`.
 
 use crate::results::{evaluate, ScenarioResults};
-use etna_hal_sim::node::HalNode;
 use etna_recorder::RecordingSink;
 use etna_runtime::{InProcessGraph, Node};
 use etna_scenario::Scenario;
@@ -42,8 +41,7 @@ pub fn run_lockstep(
     ticks: u64,
     sink: &mut RecordingSink,
 ) -> Result<(), String> {
-    let sim = etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator)?;
-    let mut hal = HalNode::new(sim, &scenario.simulator, ticks);
+    let mut hal = etna_hal_sim::hal_node(&scenario.platform, &scenario.simulator, ticks)?;
     let mut nodes = build_nodes(scenario)?;
     let nodes: Vec<&mut dyn Node> = nodes
         .iter_mut()
