@@ -66,7 +66,7 @@ fn run_hal_inner(
     opts: &HalOptions,
 ) -> Result<Exit, String> {
     let process = ProcessSetup::new(node.name(), args)?;
-    let mut c = HostedPorts::new(node, TopicSet::EMPTY, process.rt)?;
+    let mut c = HostedPorts::new(node, TopicSet::EMPTY, process.rt, args.clock)?;
     let tick_notifier = ipc::notifier(&c.node, HAL_TICK_EVENT)?;
     let ack_listener = ipc::listener(&c.node, LOCKSTEP_ACK_EVENT)?;
     let ack_sub = ipc::subscriber::<LockstepAck>(&c.node, LOCKSTEP_ACK)?;

@@ -55,8 +55,12 @@ struct Member<'a> {
 }
 
 impl<'a> Member<'a> {
-    fn new(node: &'a mut dyn Node, process: &ProcessSetup) -> Result<Self, String> {
-        let c = HostedPorts::new(&*node, HOST_INPUTS, process.rt)?;
+    fn new(
+        node: &'a mut dyn Node,
+        process: &ProcessSetup,
+        clock: ClockMode,
+    ) -> Result<Self, String> {
+        let c = HostedPorts::new(&*node, HOST_INPUTS, process.rt, clock)?;
         let period = node.period_ticks().max(1);
         let ack = Acknowledger::new(&c.node, node.source(), period)?;
         Ok(Self {
@@ -213,7 +217,7 @@ fn run_nodes_inner(nodes: &mut [&mut dyn Node], args: &CommonArgs) -> Result<Exi
     let process = ProcessSetup::new(&process_name, args)?;
     let mut members = Vec::with_capacity(nodes.len());
     for node in nodes.iter_mut() {
-        members.push(Member::new(&mut **node, &process)?);
+        members.push(Member::new(&mut **node, &process, args.clock)?);
     }
     let tick_listener = ipc::listener(&members[0].c.node, HAL_TICK_EVENT)?;
     let stall_ns = (args.stall_timeout_s * 1e9) as u64;

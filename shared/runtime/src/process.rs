@@ -4,8 +4,9 @@
 
 use crate::bus::{Outbox, Sequences, Stamp, TopicSet};
 use crate::cli::CommonArgs;
+use crate::clock::ClockMode;
 use crate::diagnostics::DiagPublisher;
-use crate::ipc::{self, InputPorts, IpcListener, IpcNode, OutputPorts};
+use crate::ipc::{self, InputPorts, InputQueue, IpcListener, IpcNode, OutputPorts};
 use crate::loop_stats::LoopStats;
 use crate::node::Node;
 use crate::realtime_setup::{self, RtGranted};
@@ -64,15 +65,22 @@ pub(crate) struct HostedPorts {
 }
 
 impl HostedPorts {
-    /// Subscribes to the node's declared inputs plus `extra_inputs`, and
-    /// opens its outputs and diagnostics.
-    pub fn new(node: &dyn Node, extra_inputs: TopicSet, rt: RtGranted) -> Result<Self, String> {
+    /// Subscribes to the node's declared inputs plus `extra_inputs` with the
+    /// queue its clock needs ([`InputQueue::for_clock`]: newest-only in
+    /// realtime, the deep held-back queue in lockstep), and opens its outputs
+    /// and diagnostics.
+    pub fn new(
+        node: &dyn Node,
+        extra_inputs: TopicSet,
+        rt: RtGranted,
+        clock: ClockMode,
+    ) -> Result<Self, String> {
         let iox = ipc::create_node(node.name())?;
         let mut input_topics = node.inputs();
         for t in extra_inputs.iter() {
             input_topics = input_topics.with(t);
         }
-        let inputs = InputPorts::new(&iox, input_topics)?;
+        let inputs = InputPorts::with_queue(&iox, input_topics, InputQueue::for_clock(clock))?;
         let outputs = OutputPorts::new(&iox, node.outputs())?;
         let diag = DiagPublisher::new(&iox, node.name(), node.source(), rt)?;
         Ok(Self {
