@@ -2,7 +2,7 @@
 //!
 //! A node keeps its counters in a typed struct declared with
 //! [`named_counters!`](crate::named_counters) (pub fields that tests read by
-//! name); [`crate::Node::counters`] hands them to the shell as a
+//! name); [`crate::Node::counters`] hands them to the host as a
 //! [`NamedCounters`], which the diagnostics sample carries as name/value
 //! pairs (`Diag::counter_names`, `Diag::counters`).
 

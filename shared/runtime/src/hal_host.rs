@@ -14,7 +14,7 @@ use crate::process::{wait_event, Exit, HostedPorts, ProcessSetup, WAIT_SLICE};
 use etna_contracts::services::{HAL_TICK_EVENT, LOCKSTEP_ACK, LOCKSTEP_ACK_EVENT};
 use etna_contracts::{LockstepAck, TICK_NS};
 
-/// Options of the HAL shell beyond [`CommonArgs`].
+/// Options of the HAL host beyond [`CommonArgs`].
 #[derive(Debug, Clone)]
 pub struct HalOptions {
     /// Ticks to run (duration × 1000).
