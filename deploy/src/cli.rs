@@ -171,13 +171,6 @@ fn run(args: RunArgs) -> ExitCode {
     if let Some(out) = args.out {
         graph.out_dir = out;
     }
-    if args.trajectory.is_some() && graph.process("planner").is_none() {
-        eprintln!(
-            "etna-deploy: --trajectory given but {} has no process named `planner`",
-            args.graph.display()
-        );
-        return ExitCode::FAILURE;
-    }
     // The scenario (and a trajectory override) is validated before anything starts.
     let trajectory = args
         .trajectory

@@ -5,6 +5,7 @@
 
 use crate::results::{evaluate, ScenarioResults};
 use etna_contracts::TICK_NS;
+use etna_hal_sim::config::SimConfig;
 use etna_hal_sim::node::HalNode;
 use etna_recorder::RecordingSink;
 use etna_runtime::{is_due, Bus, ClockMode, Node, Outbox, Sequences, Stamp, StepContext};
@@ -24,16 +25,49 @@ pub struct SimOptions {
     pub trajectory: Option<PathBuf>,
 }
 
+/// The nodes of the default graph except the HAL, in the order the
+/// in-process runner steps them.
+pub const NODE_NAMES: [&str; 6] = [
+    "steering_position_loop",
+    "wheel_torque_interface",
+    "arm_torque_loop",
+    "planner",
+    "lbmpc",
+    "ekf",
+];
+
+/// The node called `name` (a process of the graph, or an entry of its
+/// `hosts`), built from the scenario; `None` if etna has no node of that
+/// name. `hal_sim` is the HAL of [`build_hal`].
+pub fn build_node(name: &str, s: &Scenario) -> Option<Result<Box<dyn Node>, String>> {
+    fn boxed<N: Node + 'static>(n: Result<N, String>) -> Result<Box<dyn Node>, String> {
+        n.map(|n| Box::new(n) as Box<dyn Node>)
+    }
+    Some(match name {
+        "steering_position_loop" => boxed(etna_steering_position_loop::SteeringNode::from_scenario(s)),
+        "wheel_torque_interface" => boxed(etna_wheel_torque_interface::WheelNode::from_scenario(s)),
+        "arm_torque_loop" => boxed(etna_arm_torque_loop::ArmNode::from_scenario(s)),
+        "planner" => boxed(etna_planner::PlannerNode::from_scenario(s)),
+        "lbmpc" => boxed(etna_lbmpc::LbmpcNode::from_scenario(s)),
+        "ekf" => boxed(etna_ekf::EkfNode::from_scenario(s)),
+        "hal_sim" => boxed(build_hal(s, s.ticks())),
+        _ => return None,
+    })
+}
+
 /// Every node of the default graph except the HAL, built from the scenario.
 pub fn build_nodes(s: &Scenario) -> Result<Vec<Box<dyn Node>>, String> {
-    Ok(vec![
-        Box::new(etna_steering_position_loop::SteeringNode::from_scenario(s)?),
-        Box::new(etna_wheel_torque_interface::WheelNode::from_scenario(s)?),
-        Box::new(etna_arm_torque_loop::ArmNode::from_scenario(s)?),
-        Box::new(etna_planner::PlannerNode::from_scenario(s)?),
-        Box::new(etna_lbmpc::LbmpcNode::from_scenario(s)?),
-        Box::new(etna_ekf::EkfNode::from_scenario(s)?),
-    ])
+    NODE_NAMES
+        .iter()
+        .map(|name| build_node(name, s).expect("NODE_NAMES are nodes"))
+        .collect()
+}
+
+/// The HAL node of the scenario (`[simulator]`), running for `ticks` ticks.
+pub fn build_hal(s: &Scenario, ticks: u64) -> Result<HalNode, String> {
+    let config = SimConfig::from_scenario(s).map_err(|e| e.to_string())?;
+    let sim = etna_hal_sim::build_simulator(&s.platform, &config)?;
+    Ok(HalNode::new(sim, &config, ticks))
 }
 
 /// Runs `scenario` for `ticks` ticks, recording into `sink`.
@@ -42,8 +76,7 @@ pub fn run_lockstep(
     ticks: u64,
     sink: &mut RecordingSink,
 ) -> Result<(), String> {
-    let sim = etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator)?;
-    let mut hal = HalNode::new(sim, &scenario.simulator, ticks);
+    let mut hal = build_hal(scenario, ticks)?;
     let mut nodes = build_nodes(scenario)?;
     let mut hal_seq = Sequences::default();
     let mut seqs: Vec<Sequences> = nodes.iter().map(|_| Sequences::default()).collect();

@@ -65,7 +65,7 @@ fn valid_graph_starts_dependencies_first_with_defaults() {
     let text = format!(
         "{HEADER}\
 [[process]]
-name = \"planner\"
+name = \"ekf\"
 binary = \"svc\"
 side = \"obc\"
 depends_on = [\"hal\"]
@@ -86,7 +86,7 @@ stop_timeout_s = 0.5
     assert_eq!(g.clock, ClockName::Realtime);
     assert_eq!(g.out_dir, Path::new("out/t"));
     let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
-    assert_eq!(names, ["hal", "planner"]);
+    assert_eq!(names, ["hal", "ekf"]);
     let hal = g.hal().unwrap();
     assert_eq!(hal.side, Side::Hal);
     assert_eq!(hal.binary, f.dir.path().join("svc"));
@@ -98,13 +98,13 @@ stop_timeout_s = 0.5
         (r.service.as_str(), r.timeout),
         ("etna/diag/hal", Duration::from_secs(3))
     );
-    let planner = g.process("planner").unwrap();
+    let ekf = g.process("ekf").unwrap();
     assert_eq!(
-        planner.restart,
+        ekf.restart,
         RestartPolicy::OnFailure { max_restarts: 3 }
     );
-    assert_eq!(planner.stop_timeout, Duration::from_secs(2));
-    assert_eq!(planner.readiness, None);
+    assert_eq!(ekf.stop_timeout, Duration::from_secs(2));
+    assert_eq!(ekf.readiness, None);
 }
 
 #[test]
@@ -373,4 +373,155 @@ fn bad_hosts_are_refused_at_their_line() {
         24,
         "node `x` of process `s` is also a node of process `o`",
     );
+}
+
+/// The default graph's processes with the shipped binary names, for graphs
+/// that name them.
+const SERVICES: [&str; 9] = [
+    "recorder",
+    "hal_sim",
+    "rtc_loops",
+    "steering_position_loop",
+    "wheel_torque_interface",
+    "arm_torque_loop",
+    "ekf",
+    "planner",
+    "lbmpc",
+];
+
+#[test]
+fn the_shipped_graphs_are_wired() {
+    let f = Fixture::new();
+    for name in SERVICES {
+        f.executable(name);
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("graphs");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            if let Err(e) = graph::load(&path, &f.options()) {
+                panic!("{} refused:\n{e}", path.display());
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 4, "only {checked} graphs found in {}", dir.display());
+}
+
+/// The HAL and the NLC (`lbmpc`, reading the trajectory, the estimator's
+/// pose and the ground truth) without planner and estimator.
+fn controller_without_planner(extra: &str) -> String {
+    format!(
+        "{HEADER}\
+[[process]]
+name = \"hal_sim\"
+binary = \"svc\"
+side = \"hal\"
+
+[[process]]
+name = \"lbmpc\"
+binary = \"svc\"
+side = \"obc\"
+depends_on = [\"hal_sim\"]
+{extra}
+"
+    )
+}
+
+#[test]
+fn an_input_without_producer_is_refused_at_the_process() {
+    let f = Fixture::new();
+    let err = f.refuse(&controller_without_planner(""));
+    // `name = "lbmpc"` is on line 11.
+    assert_error(
+        &err,
+        11,
+        "process `lbmpc` reads `etna/obc/trajectory`, but no process of the graph publishes it",
+    );
+    assert_error(&err, 11, "reads `etna/obc/pose`");
+    assert!(!err.contains("etna/hal/ground_truth"), "{err}");
+}
+
+#[test]
+fn an_input_marked_optional_is_accepted() {
+    let f = Fixture::new();
+    let g = f
+        .load(&controller_without_planner(
+            "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\"]",
+        ))
+        .unwrap();
+    assert_eq!(g.processes.len(), 2);
+    // An entry that is not an input of the process, or no service at all, is refused.
+    let err = f.refuse(&controller_without_planner(
+        "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\", \"etna/rtc/steering_ref\", \"etna/obc/posse\"]",
+    ));
+    assert_error(&err, 15, "optional input `etna/rtc/steering_ref` is not an input of it");
+    assert_error(&err, 15, "`etna/obc/posse`, which is not a service of the etna bus");
+}
+
+#[test]
+fn a_binary_etna_does_not_know_declares_what_it_publishes() {
+    let f = Fixture::new();
+    let g = f
+        .load(&format!(
+            "{}\n[[process]]\nname = \"localiser\"\nbinary = \"svc\"\nside = \"obc\"\n\
+             inputs = [\"etna/hal/imu\"]\noutputs = [\"etna/obc/pose\", \"etna/obc/trajectory\"]\n",
+            controller_without_planner("")
+        ))
+        .unwrap();
+    assert_eq!(g.processes.len(), 3);
+}
+
+#[test]
+fn a_dependency_no_data_flow_explains_is_refused_at_its_line() {
+    let f = Fixture::new();
+    let text = format!(
+        "{HEADER}\
+[[process]]
+name = \"hal_sim\"
+binary = \"svc\"
+side = \"hal\"
+
+[[process]]
+name = \"planner\"
+binary = \"svc\"
+side = \"obc\"
+depends_on = [
+  \"hal_sim\",
+]
+"
+    );
+    let err = f.refuse(&text);
+    assert_error(
+        &err,
+        15,
+        "process `planner` depends on `hal_sim`, but no data flows between them",
+    );
+    // The same order explained by the data flow (the estimator reads the HAL).
+    let ok = text.replace("planner", "ekf");
+    f.load(&ok).unwrap();
+}
+
+#[test]
+fn a_recorder_may_start_before_what_it_records() {
+    let f = Fixture::new();
+    let g = f
+        .load(&format!(
+            "{HEADER}\
+[[process]]
+name = \"recorder\"
+binary = \"svc\"
+side = \"tool\"
+
+[[process]]
+name = \"hal_sim\"
+binary = \"svc\"
+side = \"hal\"
+depends_on = [\"recorder\"]
+"
+        ))
+        .unwrap();
+    let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["recorder", "hal_sim"]);
 }

@@ -282,7 +282,7 @@ fn on_failure_restarts_up_to_the_limit_then_stops_the_graph() {
         &[
             process("hal", "hal", "exec sleep 30", ""),
             process(
-                "planner",
+                "svc",
                 "obc",
                 "exit 1",
                 "depends_on = [\"hal\"]\nrestart = \"on-failure\"\nmax_restarts = 2",
@@ -290,16 +290,16 @@ fn on_failure_restarts_up_to_the_limit_then_stops_the_graph() {
         ],
     );
     let outcome = supervisor::run(&g, &options(), &mut NoHooks);
-    assert!(matches!(&outcome.end, EndReason::ProcessFailed { name, .. } if name == "planner"));
-    let runs: Vec<u32> = status(&outcome, "planner").iter().map(|r| r.run).collect();
+    assert!(matches!(&outcome.end, EndReason::ProcessFailed { name, .. } if name == "svc"));
+    let runs: Vec<u32> = status(&outcome, "svc").iter().map(|r| r.run).collect();
     assert_eq!(runs, [0, 1, 2]);
-    assert!(status(&outcome, "planner")
+    assert!(status(&outcome, "svc")
         .iter()
         .all(|r| r.exit == ExitKind::Code(1)));
     let starts = outcome
         .started
         .iter()
-        .filter(|r| r.name == "planner")
+        .filter(|r| r.name == "svc")
         .count();
     assert_eq!(starts, 3);
     assert_eq!(recorded_pids(s.path()).len(), 4);
@@ -466,7 +466,7 @@ fn dry_run_prints_the_start_order_with_forwarded_options() {
     let (path, _) = s.graph(
         5.0,
         &[
-            process("planner", "obc", "exec sleep 30", "depends_on = [\"hal\"]"),
+            process("ekf", "obc", "exec sleep 30", "depends_on = [\"hal\"]"),
             process("hal", "hal", "exec sleep 30", "cpu = 0\npriority = 80"),
         ],
     );
@@ -495,21 +495,23 @@ fn dry_run_prints_the_start_order_with_forwarded_options() {
         .lines()
         .position(|l| l.contains("1. hal [hal]"))
         .unwrap();
-    let planner_line = stdout
+    let ekf_line = stdout
         .lines()
-        .position(|l| l.contains("2. planner [obc], after hal"))
+        .position(|l| l.contains("2. ekf [obc], after hal"))
         .unwrap();
-    assert!(hal_line < planner_line);
+    assert!(hal_line < ekf_line);
+    // Every process (the HAL too) runs the same trajectory.
+    let traj = std::fs::canonicalize(&traj).unwrap();
     let commands: Vec<&str> = stdout.lines().filter(|l| l.contains("/bin/sh")).collect();
     assert!(
-        commands[0].ends_with("--clock realtime --duration 2.5 --cpu 0 --priority 80"),
+        commands[0].ends_with(&format!(
+            "--clock realtime --duration 2.5 --trajectory {} --cpu 0 --priority 80",
+            traj.display()
+        )),
         "{stdout}"
     );
     assert!(
-        commands[1].ends_with(&format!(
-            "--clock realtime --trajectory {}",
-            std::fs::canonicalize(&traj).unwrap().display()
-        )),
+        commands[1].ends_with(&format!("--clock realtime --trajectory {}", traj.display())),
         "{stdout}"
     );
     assert!(

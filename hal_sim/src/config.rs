@@ -11,6 +11,7 @@
 
 use crate::simulator::MAX_ARM_JOINTS;
 use etna_config::ConfigError;
+use etna_scenario::Scenario;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -300,9 +301,43 @@ impl SimConfig {
         Ok(config)
     }
 
+    /// The `[simulator]` section of a scenario, validated, with the terrain
+    /// path resolved against the scenario file. With `[scenario]
+    /// start_on_trajectory` (the default) the rover starts at the
+    /// trajectory's start pose, whatever `[simulator.initial_pose]` says.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Self, ConfigError> {
+        let section = scenario.section("simulator");
+        let mut config: Self = section.parse()?;
+        if let Some(toml::Value::String(terrain)) = config
+            .physics
+            .as_mut()
+            .and_then(|table| table.get_mut("terrain"))
+        {
+            // A terrain file is relative to the scenario, built-ins stay names.
+            if !matches!(terrain.as_str(), "pel" | "etna" | "flat") {
+                *terrain = section.resolve(Path::new(terrain.as_str())).display().to_string();
+            }
+        }
+        config.check(&|key, reason| section.error_at(key, reason))?;
+        if scenario.run.start_on_trajectory {
+            let start = scenario.trajectory_start();
+            config.initial_pose = InitialPose {
+                x: start.x,
+                y: start.y,
+                theta: start.theta,
+            };
+        }
+        Ok(config)
+    }
+
     /// Semantic checks; errors point at the key's line in `text`.
     pub fn validate(&self, file: &Path, text: &str) -> Result<(), ConfigError> {
-        let err = |key: &str, reason: String| Err(ConfigError::at_key(file, text, key, reason));
+        self.check(&|key, reason| ConfigError::at_key(file, text, key, reason))
+    }
+
+    /// Semantic checks; `at` places an error at its key.
+    fn check(&self, at: &dyn Fn(&str, String) -> ConfigError) -> Result<(), ConfigError> {
+        let err = |key: &str, reason: String| Err(at(key, reason));
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())

@@ -1,11 +1,12 @@
 //! The process graph: which processes run, how they are started, in which
 //! order, and when each counts as ready. Loaded from a TOML graph file and
-//! fully validated before anything starts; every refusal names the file, the
-//! line and the reason.
+//! fully validated before anything starts (including its data flow, see
+//! `wiring`); every refusal names the file, the line and the reason.
 
 mod schema;
 mod topology;
 mod validate;
+mod wiring;
 
 pub use schema::{ClockName, Side};
 

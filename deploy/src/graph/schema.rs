@@ -114,6 +114,14 @@ pub(crate) struct ProcessEntry {
     pub stop_timeout_s: Option<Spanned<f64>>,
     /// The nodes this process hosts (several RTC loops in one process).
     pub hosts: Option<Spanned<Vec<String>>>,
+    /// Inputs (service names) the process runs without when nothing in the
+    /// graph produces them.
+    #[serde(default)]
+    pub optional_inputs: Vec<Spanned<String>>,
+    /// Services a binary etna does not know reads (a hardware adapter).
+    pub inputs: Option<Vec<Spanned<String>>>,
+    /// Services a binary etna does not know publishes.
+    pub outputs: Option<Vec<Spanned<String>>>,
 }
 
 /// `readiness = { service = "etna/…", timeout_s = 5.0 }`.

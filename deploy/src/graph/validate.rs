@@ -16,14 +16,14 @@ use std::time::Duration;
 use toml::Spanned;
 
 /// Collects errors, each at the position of a span in the graph text.
-struct Errors<'a> {
+pub(super) struct Errors<'a> {
     file: &'a Path,
     text: &'a str,
     list: Vec<ConfigError>,
 }
 
 impl Errors<'_> {
-    fn at(&mut self, span: Range<usize>, reason: impl Into<String>) {
+    pub(super) fn at(&mut self, span: Range<usize>, reason: impl Into<String>) {
         let (line, column) = line_column(self.text, span.start);
         self.list.push(ConfigError {
             file: self.file.to_path_buf(),
@@ -241,6 +241,25 @@ pub(super) fn validate(
         Err(_) => Vec::new(),
     };
 
+    let scenario_path = g.scenario.as_ref().map(|s| {
+        let p = Path::new(s);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            path.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    });
+    // The data flow is checked on an otherwise valid graph.
+    if errors.list.is_empty() {
+        match etna_scenario::load_or_default(scenario_path.as_deref(), None) {
+            Ok(scenario) => {
+                let nodes: Vec<Vec<&str>> = specs.iter().map(ProcessSpec::nodes).collect();
+                super::wiring::check(&mut errors, &file, &nodes, &index_of, &scenario);
+            }
+            Err(e) => errors.list.push(e),
+        }
+    }
+
     if !errors.list.is_empty() {
         return Err(GraphError {
             errors: errors.list,
@@ -258,14 +277,7 @@ pub(super) fn validate(
         clock: g.clock,
         duration_s,
         wall_timeout_s,
-        scenario: g.scenario.as_ref().map(|s| {
-            let p = Path::new(s);
-            if p.is_absolute() {
-                p.to_path_buf()
-            } else {
-                path.parent().unwrap_or(Path::new(".")).join(p)
-            }
-        }),
+        scenario: scenario_path,
         processes,
     })
 }

@@ -16,7 +16,8 @@ use std::path::Path;
 /// 3. `--duration S` for the HAL;
 /// 4. `--cpu N` and `--priority P` when the graph sets them (the child's
 ///    runtime applies them best effort);
-/// 5. `--trajectory FILE` for the process named `planner`, when given.
+/// 5. `--scenario FILE` and `--trajectory FILE` (when given) for every
+///    process but tools, so that all of them run the same scenario.
 pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>) -> Vec<String> {
     let participants: Vec<&str> = graph
         .processes
@@ -51,8 +52,12 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     if spec.side == Side::Hal {
         args.extend(["--duration".to_string(), duration.clone()]);
     }
-    if let Some(scenario) = graph.scenario.as_ref().filter(|_| spec.side != Side::Tool) {
+    let takes_scenario = spec.side != Side::Tool;
+    if let Some(scenario) = graph.scenario.as_ref().filter(|_| takes_scenario) {
         args.extend(["--scenario".to_string(), scenario.display().to_string()]);
+    }
+    if let Some(t) = trajectory.filter(|_| takes_scenario) {
+        args.extend(["--trajectory".to_string(), t.display().to_string()]);
     }
     // Lockstep results do not depend on scheduling; real-time priorities
     // there would only compete with whatever else the machine runs.
@@ -62,9 +67,6 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     }
     if let Some(priority) = spec.priority.filter(|_| realtime) {
         args.extend(["--priority".to_string(), priority.to_string()]);
-    }
-    if let (Some(t), "planner") = (trajectory, spec.name.as_str()) {
-        args.extend(["--trajectory".to_string(), t.display().to_string()]);
     }
     args
 }

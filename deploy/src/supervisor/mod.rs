@@ -54,7 +54,7 @@ pub enum CyclictestMode {
 /// Run-time options (graph overrides are applied to the [`Graph`] itself).
 #[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// Forwarded as `--trajectory FILE` to the process named `planner`.
+    /// Forwarded as `--trajectory FILE` to every process but tools.
     pub trajectory: Option<PathBuf>,
     /// Stop request (signal handlers or the caller).
     pub stop: StopSignal,

@@ -2,8 +2,10 @@
 //! the clock master of the graph (1 kHz on CLOCK_MONOTONIC, or lockstep).
 
 use clap::Parser;
+use etna_hal_sim::config::SimConfig;
 use etna_hal_sim::node::HalNode;
-use etna_runtime::{CommonArgs, HalOptions};
+use etna_runtime::service::{ServiceArgs, BAD_INPUT};
+use etna_runtime::HalOptions;
 use std::process::ExitCode;
 
 /// Command line of hal_sim.
@@ -11,7 +13,7 @@ use std::process::ExitCode;
 #[command(name = "hal_sim")]
 struct Args {
     #[command(flatten)]
-    common: CommonArgs,
+    service: ServiceArgs,
     /// Run for this many seconds (the scenario's duration otherwise).
     #[arg(long)]
     duration: Option<f64>,
@@ -25,32 +27,34 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let scenario = match etna_scenario::load_or_default(args.common.scenario.as_deref(), None) {
+    let scenario = etna_scenario::load_or_default(args.service.scenario(), args.service.trajectory())
+        .and_then(|s| SimConfig::from_scenario(&s).map(|c| (s, c)));
+    let (scenario, config) = match scenario {
         Ok(s) => s,
         Err(e) => {
             eprintln!("hal_sim: {e}");
-            return ExitCode::from(2);
+            return ExitCode::from(BAD_INPUT);
         }
     };
     let duration = args.duration.unwrap_or(scenario.run.duration_s);
     if !(duration.is_finite() && duration > 0.0) {
         eprintln!("hal_sim: --duration must be > 0, got {duration}");
-        return ExitCode::from(2);
+        return ExitCode::from(BAD_INPUT);
     }
-    let sim = match etna_hal_sim::build_simulator(&scenario.platform, &scenario.simulator) {
+    let sim = match etna_hal_sim::build_simulator(&scenario.platform, &config) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("hal_sim: {e}");
-            return ExitCode::from(2);
+            return ExitCode::from(BAD_INPUT);
         }
     };
     let ticks = (duration * 1000.0).round() as u64;
-    let mut node = HalNode::new(sim, &scenario.simulator, ticks);
+    let mut node = HalNode::new(sim, &config, ticks);
     let opts = HalOptions {
         ticks,
         participants: args.participants,
         startup_timeout_s: args.startup_timeout_s,
     };
-    let exit = etna_runtime::run_hal(&mut node, &args.common, &opts);
+    let exit = etna_runtime::run_hal(&mut node, &args.service.common, &opts);
     etna_runtime::exit_code("hal_sim", exit)
 }

@@ -11,7 +11,9 @@ pub mod platform_tracking;
 use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
 use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::{ControllerKind, PoseSource, Scenario};
+use etna_control::arm_pd::JointPdConfig;
+use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_scenario::Scenario;
 use platform_tracking::PlatformTrackingStage;
 
 /// Arm state older than this many ticks engages the brakes.
@@ -31,11 +33,19 @@ impl ArmNode {
     /// Builds the node from the scenario's `[arm]` gains and, for
     /// `controller.kind = "passivity_torque"`, its `[controller]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let pd = JointPd::new(&s.arm, &[0.0; JACO2_JOINTS]).map_err(|e| e.to_string())?;
-        let platform = match s.controller.kind {
-            ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
-                Some(PlatformTrackingStage::from_scenario(s)?)
-            }
+        let arm = s
+            .section("arm")
+            .parse_checked(JointPdConfig::validate)
+            .map_err(|e| e.to_string())?;
+        let pd = JointPd::new(&arm, &[0.0; JACO2_JOINTS]).map_err(|e| e.to_string())?;
+        let controller: ControllerSection = s
+            .section("controller")
+            .parse_checked(ControllerSection::validate)
+            .map_err(|e| e.to_string())?;
+        let platform = match controller.kind {
+            ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => Some(
+                PlatformTrackingStage::new(&s.platform, &controller)?,
+            ),
             ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
         };
         Ok(Self {
@@ -44,7 +54,7 @@ impl ArmNode {
             stale: 0,
             saturated: 0,
             platform,
-            pose_source: s.controller.pose_source,
+            pose_source: controller.pose_source,
         })
     }
 

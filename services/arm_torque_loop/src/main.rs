@@ -1,9 +1,9 @@
 //! arm_torque_loop process: the IPC shell around [`etna_arm_torque_loop::ArmNode`], configured from the scenario
-//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
+//! (`--scenario FILE`, `--trajectory FILE`; see `etna_runtime::service::ServiceArgs`).
 
 fn main() -> std::process::ExitCode {
-    etna_scenario::service_main(
-        "arm_torque_loop",
-        etna_arm_torque_loop::ArmNode::from_scenario,
-    )
+    etna_runtime::service::service_main("arm_torque_loop", |args| {
+        let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
+        Ok(etna_arm_torque_loop::ArmNode::from_scenario(&scenario)?)
+    })
 }

@@ -17,7 +17,9 @@ use etna_control::platform_tracking::{
 };
 use etna_estimation::PoseBetweenFixes;
 use etna_runtime::{Bus, Outbox, StepContext};
-use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
+use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_model::PlatformModel;
+use etna_scenario::window_reference;
 
 /// Counters of the platform tracking stage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -49,24 +51,23 @@ pub struct PlatformTrackingStage {
 }
 
 impl PlatformTrackingStage {
-    /// From the scenario's platform and `[controller]` section.
-    pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let law = match s.controller.kind {
+    /// From the platform and the scenario's `[controller]` section.
+    pub fn new(platform: &PlatformModel, controller: &ControllerSection) -> Result<Self, String> {
+        let law = match controller.kind {
             ControllerKind::PlatformImpedance => PlatformLaw::Impedance(
-                PlatformImpedance::new(&s.controller.impedance)
+                PlatformImpedance::new(&controller.impedance)
                     .map_err(|e| format!("[controller.impedance] {e}"))?,
             ),
             _ => PlatformLaw::Passivity(
-                PlatformPassivityController::new(&s.platform, &s.controller.passivity)
+                PlatformPassivityController::new(platform, &controller.passivity)
                     .map_err(|e| format!("[controller.passivity] {e}"))?,
             ),
         };
         Ok(Self {
             law,
-            pose: PoseBetweenFixes::new(&s.platform)
-                .map_err(|e| format!("platform geometry: {e}"))?,
-            pose_source: s.controller.pose_source,
-            timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            pose: PoseBetweenFixes::new(platform).map_err(|e| format!("platform geometry: {e}"))?,
+            pose_source: controller.pose_source,
+            timeout_ticks: (controller.pose_timeout_s * 1000.0).round() as u64,
             counters: PlatformTrackingCounters::default(),
             last: None,
         })

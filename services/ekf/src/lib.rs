@@ -1,11 +1,19 @@
 //! Node of the OBC pose estimator v1: integrates the wheel odometry (least
 //! squares of Eq. 2.9) every tick with the IMU yaw rate when it is fresh,
 //! and publishes the pose at its rate. The full EKF (Fig. 4.1) comes later.
+//!
+//! The estimate starts at the first valid absolute pose fix
+//! (`etna/hal/ground_truth`: the tracking system of the PEL, or the
+//! simulator's); nothing is published before it, so that no consumer sees a
+//! pose the estimator merely assumed.
 
-use etna_contracts::{flags, Pose, Sample, SourceId};
+use etna_contracts::{flags, GroundTruth, Pose, Sample, SourceId};
 use etna_estimation::odometry_pose::OdometryPoseEstimator;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
+
+mod estimator_section;
+pub use estimator_section::EstimatorSection;
 
 /// An IMU sample older than this many ticks is not used.
 pub const IMU_TIMEOUT_TICKS: u64 = 20;
@@ -15,21 +23,30 @@ pub struct EkfNode {
     estimator: OdometryPoseEstimator,
     publish_period: u64,
     use_gyro: bool,
+    initialised: bool,
     last_tick: Option<u64>,
     gyro_steps: u64,
 }
 
 impl EkfNode {
-    /// Builds the node from the scenario; the initial pose is the simulator's.
+    /// Builds the node from the scenario's platform and `[estimator]`.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let p = &s.simulator.initial_pose;
-        let estimator =
-            OdometryPoseEstimator::new(&s.platform, &s.estimator.odometry, [p.x, p.y, p.theta])
-                .map_err(|e| format!("platform geometry unusable for odometry: {e:?}"))?;
+        let section = s.section("estimator");
+        let config: EstimatorSection = section.parse().map_err(|e| e.to_string())?;
+        let publish_period = etna_scenario::period_ticks(&section, "rate_hz", config.rate_hz)
+            .map_err(|e| e.to_string())?;
+        config
+            .odometry
+            .validate()
+            .map_err(|(key, reason)| section.error_at(key, reason).to_string())?;
+        // The pose is a placeholder until the first fix resets it.
+        let estimator = OdometryPoseEstimator::new(&s.platform, &config.odometry, [0.0; 3])
+            .map_err(|e| format!("platform geometry unusable for odometry: {e:?}"))?;
         Ok(Self {
             estimator,
-            publish_period: u64::from(1000 / s.estimator.rate_hz),
-            use_gyro: s.estimator.use_gyro,
+            publish_period,
+            use_gyro: config.use_gyro,
+            initialised: false,
             last_tick: None,
             gyro_steps: 0,
         })
@@ -47,7 +64,7 @@ impl Node for EkfNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::platform_state, Topic::imu])
+        TopicSet::of(&[Topic::platform_state, Topic::imu, Topic::ground_truth])
     }
     fn outputs(&self) -> TopicSet {
         TopicSet::of(&[Topic::pose])
@@ -61,7 +78,13 @@ impl Node for EkfNode {
             return;
         };
         let tick = state.header.tick;
-        if let Some(last) = self.last_tick {
+        if !self.initialised {
+            let Some(fix) = bus.ground_truth.as_ref().and_then(pose_fix) else {
+                return;
+            };
+            self.estimator.reset(fix, [0.0; 3]);
+            self.initialised = true;
+        } else if let Some(last) = self.last_tick {
             if tick > last {
                 let dt = (tick - last) as f64 / 1000.0;
                 let gyro = bus
@@ -106,4 +129,10 @@ impl Node for EkfNode {
     fn counters(&self) -> [u64; 8] {
         [self.gyro_steps, 0, 0, 0, 0, 0, 0, 0]
     }
+}
+
+/// (x, y, θ) of a valid, finite absolute fix.
+fn pose_fix(g: &GroundTruth) -> Option<[f64; 3]> {
+    let pose = [g.position[0], g.position[1], g.orientation_rpy[2]];
+    (g.header.is_valid() && pose.iter().all(|v| v.is_finite())).then_some(pose)
 }

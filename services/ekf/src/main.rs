@@ -1,6 +1,9 @@
 //! ekf process: the IPC shell around [`etna_ekf::EkfNode`], configured from the scenario
-//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
+//! (`--scenario FILE`, `--trajectory FILE`; see `etna_runtime::service::ServiceArgs`).
 
 fn main() -> std::process::ExitCode {
-    etna_scenario::service_main("ekf", etna_ekf::EkfNode::from_scenario)
+    etna_runtime::service::service_main("ekf", |args| {
+        let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
+        Ok(etna_ekf::EkfNode::from_scenario(&scenario)?)
+    })
 }

@@ -11,7 +11,8 @@ use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
+use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_scenario::{window_reference, Scenario};
 
 /// The tracking controller node.
 pub struct LbmpcNode {
@@ -28,13 +29,19 @@ pub struct LbmpcNode {
 impl LbmpcNode {
     /// Builds the node from the scenario's `[controller]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        let section = s.section("controller");
+        let controller: ControllerSection = section
+            .parse_checked(ControllerSection::validate)
+            .map_err(|e| e.to_string())?;
+        let period = etna_scenario::period_ticks(&section, "rate_hz", controller.rate_hz)
+            .map_err(|e| e.to_string())?;
         Ok(Self {
-            kind: s.controller.kind,
-            nlc: KanayamaNlc::new(&s.controller.nlc).map_err(|e| e.to_string())?,
-            kinematic_stability: KinematicStability::new(&s.controller.passivity),
-            pose_source: s.controller.pose_source,
-            period: u64::from(1000 / s.controller.rate_hz),
-            timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            kind: controller.kind,
+            nlc: KanayamaNlc::new(&controller.nlc).map_err(|e| e.to_string())?,
+            kinematic_stability: KinematicStability::new(&controller.passivity),
+            pose_source: controller.pose_source,
+            period,
+            timeout_ticks: (controller.pose_timeout_s * 1000.0).round() as u64,
             stale: 0,
             no_reference: 0,
         })

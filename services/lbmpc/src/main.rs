@@ -1,6 +1,9 @@
 //! lbmpc process: the IPC shell around [`etna_lbmpc::LbmpcNode`], configured from the scenario
-//! (`--scenario FILE`; see `etna_scenario::ServiceArgs` for the options).
+//! (`--scenario FILE`, `--trajectory FILE`; see `etna_runtime::service::ServiceArgs`).
 
 fn main() -> std::process::ExitCode {
-    etna_scenario::service_main("lbmpc", etna_lbmpc::LbmpcNode::from_scenario)
+    etna_runtime::service::service_main("lbmpc", |args| {
+        let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
+        Ok(etna_lbmpc::LbmpcNode::from_scenario(&scenario)?)
+    })
 }

@@ -6,6 +6,9 @@ use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
+mod planner_section;
+pub use planner_section::PlannerSection;
+
 /// The planner node.
 pub struct PlannerNode {
     trajectory: Trajectory,
@@ -17,10 +20,19 @@ pub struct PlannerNode {
 impl PlannerNode {
     /// Builds the node from the scenario's `[trajectory]` and `[planner]`.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        let section = s.section("planner");
+        let config: PlannerSection = section.parse().map_err(|e| e.to_string())?;
+        let period = etna_scenario::period_ticks(&section, "rate_hz", config.rate_hz)
+            .map_err(|e| e.to_string())?;
+        if !(config.window_dt_s.is_finite() && config.window_dt_s > 0.0) {
+            return Err(section
+                .error_at("window_dt_s", "[planner] `window_dt_s` must be > 0")
+                .to_string());
+        }
         Ok(Self {
             trajectory: s.trajectory.clone(),
-            period: u64::from(1000 / s.planner.rate_hz),
-            dt: s.planner.window_dt_s,
+            period,
+            dt: config.window_dt_s,
             trajectory_id: 1,
         })
     }

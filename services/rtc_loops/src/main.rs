@@ -9,8 +9,9 @@
 //! move a loop between this process and its own without other change.
 
 use clap::Parser;
+use etna_runtime::service::{ServiceArgs, BAD_INPUT};
 use etna_runtime::Node;
-use etna_scenario::{Scenario, ServiceArgs};
+use etna_scenario::Scenario;
 
 /// The loops this process can host, in the order they are documented.
 const LOOPS: [&str; 3] = [
@@ -53,12 +54,18 @@ fn main() -> std::process::ExitCode {
     for (i, name) in args.hosts.iter().enumerate() {
         if args.hosts[..i].contains(name) {
             eprintln!("{PROCESS}: --hosts: `{name}` is listed twice");
-            return std::process::ExitCode::from(2);
+            return std::process::ExitCode::from(BAD_INPUT);
         }
     }
-    let scenario = match etna_scenario::service_scenario(PROCESS, &args.service) {
+    let scenario = match etna_scenario::load_or_default(
+        args.service.scenario(),
+        args.service.trajectory(),
+    ) {
         Ok(s) => s,
-        Err(code) => return code,
+        Err(e) => {
+            eprintln!("{PROCESS}: {e}");
+            return std::process::ExitCode::from(BAD_INPUT);
+        }
     };
     let mut nodes = Vec::with_capacity(args.hosts.len());
     for name in &args.hosts {
@@ -66,7 +73,7 @@ fn main() -> std::process::ExitCode {
             Ok(n) => nodes.push(n),
             Err(e) => {
                 eprintln!("{PROCESS}: {name}: {e}");
-                return std::process::ExitCode::from(2);
+                return std::process::ExitCode::from(BAD_INPUT);
             }
         }
     }

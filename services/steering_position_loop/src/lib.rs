@@ -3,7 +3,7 @@
 //! status (Remark 1) out, every tick.
 
 use etna_contracts::{flags, Sample, SourceId, SteeringCmd, SteeringStatus};
-use etna_control::steering::{SteeringCommand, SteeringPositionLoop};
+use etna_control::steering::{SteeringCommand, SteeringLoopConfig, SteeringPositionLoop};
 use etna_model::platform::velocity_kinematics::SteeringParameters;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
@@ -20,8 +20,11 @@ pub struct SteeringNode {
 impl SteeringNode {
     /// Builds the node from the scenario's platform and `[steering]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let core =
-            SteeringPositionLoop::new(&s.platform, &s.steering).map_err(|e| e.to_string())?;
+        let config = s
+            .section("steering")
+            .parse_checked(SteeringLoopConfig::validate)
+            .map_err(|e| e.to_string())?;
+        let core = SteeringPositionLoop::new(&s.platform, &config).map_err(|e| e.to_string())?;
         Ok(Self {
             core,
             stale_commands: 0,

@@ -26,7 +26,11 @@ use etna_control::drive_friction::DriveFrictionConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_control::steering::SteeringLoopConfig;
 use etna_scenario::Scenario;
+
+mod wheel_section;
+pub use wheel_section::WheelSection;
 
 /// Counter slots of [`WheelNode::counters`].
 pub mod counter {
@@ -81,7 +85,11 @@ impl WheelNode {
     /// Builds the node from the scenario's platform, `[steering]` and
     /// `[wheels]` (with `[wheels.allocation]`).
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let w = &s.wheels;
+        let w: WheelSection = s.section("wheels").parse().map_err(|e| e.to_string())?;
+        let steering = s
+            .section("steering")
+            .parse_checked(SteeringLoopConfig::validate)
+            .map_err(|e| e.to_string())?;
         let allocator = WheelForceAllocator::new(&s.platform, &w.allocation)
             .map_err(|e| format!("[wheels.allocation] {e}"))?;
         let torque_limit = allocator.model().force_limit() * s.platform.wheel_radius;
@@ -90,7 +98,7 @@ impl WheelNode {
             allocator,
             drive_friction: w.drive_friction,
             torque_limit,
-            tolerance: s.steering.consistency_tolerance_deg.to_radians(),
+            tolerance: steering.consistency_tolerance_deg.to_radians(),
             command_timeout_ticks: ticks(w.command_timeout_s),
             state_timeout_ticks: ticks(w.state_timeout_s),
             preferred: w.mode,

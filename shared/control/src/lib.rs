@@ -13,6 +13,7 @@ pub mod parameter;
 pub mod platform_impedance;
 pub mod platform_tracking;
 pub mod steering;
+pub mod tracking_controller;
 pub mod trajectory;
 pub mod wheel_velocity;
 

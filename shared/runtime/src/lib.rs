@@ -9,6 +9,7 @@ pub mod ipc;
 pub mod loop_stats;
 pub mod node;
 pub mod realtime_setup;
+pub mod service;
 pub mod shell;
 pub mod shutdown;
 

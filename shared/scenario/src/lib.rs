@@ -1,26 +1,23 @@
-//! Scenario files. A scenario names the trajectory, controller, simulator
-//! settings, seed and duration of a run, and carries the configuration of
-//! every node (thesis values as defaults). The process graph hands the same
-//! file to every process (`--scenario FILE`) and the in-process runner reads
-//! it once, so both compose identical cores.
+//! Scenario files. A scenario names the trajectory, platform, seed and
+//! duration of a run and carries one section per node (`[steering]`,
+//! `[wheels]`, `[arm]`, `[controller]`, `[planner]`, `[estimator]`,
+//! `[simulator]`). This crate reads what every node shares (`[scenario]`,
+//! the platform, `[trajectory]`) and hands each node its own section
+//! ([`Scenario::section`]), which the node parses into its own configuration
+//! type. The process graph hands the same file to every process
+//! (`--scenario FILE`) and the in-process runner reads it once, so both
+//! compose identical cores.
 
 use etna_config::ConfigError;
-use etna_control::arm_pd::JointPdConfig;
-use etna_control::nlc::NlcConfig;
-use etna_control::platform_impedance::PlatformImpedanceConfig;
-use etna_control::platform_tracking::PassivityTrackingConfig;
-use etna_control::steering::SteeringLoopConfig;
-use etna_control::trajectory::{Trajectory, TrajectoryConfig};
-use etna_estimation::odometry_pose::OdometryPoseConfig;
-use etna_hal_sim::config::SimConfig;
+use etna_control::trajectory::{PlatformTrajectory, Reference, Trajectory, TrajectoryConfig};
 use etna_model::PlatformModel;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod section;
 mod trajectory_window;
-mod wheels;
+pub use section::Section;
 pub use trajectory_window::window_reference;
-pub use wheels::WheelSection;
 
 /// `[scenario]`: what the run is.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -53,169 +50,25 @@ fn default_settle() -> f64 {
     20.0
 }
 
-/// Where the tracking controller takes its pose feedback from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum PoseSource {
-    /// The tracking system (as in the thesis' PEL experiments, §4.2.2).
-    #[default]
-    GroundTruth,
-    /// The on-board estimator (`etna/obc/pose`).
-    Estimator,
-}
+/// The sections a scenario may have besides `[scenario]` and `[trajectory]`,
+/// one per node (the simulator's is `[simulator]`).
+pub const NODE_SECTIONS: [&str; 7] = [
+    "steering",
+    "wheels",
+    "arm",
+    "controller",
+    "planner",
+    "estimator",
+    "simulator",
+];
 
-/// Which platform tracking controller runs, and where.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum ControllerKind {
-    /// Kanayama nonlinear controller alone, Eq. (4.44), in `lbmpc` (OBC),
-    /// wheels in velocity mode.
-    #[default]
-    Nlc,
-    /// Passivity-based tracking with the platform torque interface, Eq.
-    /// (3.35) with (3.83)–(3.85), at 1 kHz in the whole-body controller
-    /// (`arm_torque_loop`): steering reference to the steering loop, reduced
-    /// wrench to the wheel interface (torque mode).
-    PassivityTorque,
-    /// The velocity-interface variant (Assumption 7, Eq. 3.54) in `lbmpc`:
-    /// v_plf,ref = Σ(φ_ref) ν_ref to the wheels in velocity mode.
-    PassivityVelocity,
-    /// Platform impedance (3.15) without feed-forward on the torque
-    /// interface, in the whole-body controller: body wrench to the wheel
-    /// interface, fixed steering (Exp. 3.1, 3.2).
-    PlatformImpedance,
-}
-
-impl ControllerKind {
-    /// Whether the whole-body controller (`arm_torque_loop`) drives the
-    /// platform (and `lbmpc` stays silent).
-    pub fn in_whole_body_controller(self) -> bool {
-        matches!(self, Self::PassivityTorque | Self::PlatformImpedance)
-    }
-}
-
-/// `[controller]`: the OBC tracking controller.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerSection {
-    /// Controller kind.
-    pub kind: ControllerKind,
-    /// Pose feedback.
-    pub pose_source: PoseSource,
-    /// Controller rate, Hz (divides 1000).
-    pub rate_hz: u32,
-    /// Gains of the NLC (§4.2.2 defaults).
-    pub nlc: NlcConfig,
-    /// Gains of the passivity-based tracking controller (Exp. 3.6 defaults).
-    pub passivity: PassivityTrackingConfig,
-    /// Gains of the platform impedance (Exp. 3.1, 3.2).
-    pub impedance: PlatformImpedanceConfig,
-    /// Feedback older than this is stale (zero command, fault counted), s.
-    pub pose_timeout_s: f64,
-}
-
-impl Default for ControllerSection {
-    fn default() -> Self {
-        Self {
-            kind: ControllerKind::Nlc,
-            pose_source: PoseSource::GroundTruth,
-            rate_hz: 50,
-            nlc: NlcConfig::default(),
-            passivity: PassivityTrackingConfig::default(),
-            impedance: PlatformImpedanceConfig::default(),
-            pose_timeout_s: 0.2,
-        }
-    }
-}
-
-/// `[planner]`: how the trajectory is published.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerSection {
-    /// Publication rate, Hz (divides 1000).
-    pub rate_hz: u32,
-    /// Spacing of the window points, s.
-    pub window_dt_s: f64,
-}
-
-impl Default for PlannerSection {
-    fn default() -> Self {
-        Self {
-            rate_hz: 10,
-            window_dt_s: 0.02,
-        }
-    }
-}
-
-/// `[estimator]`: the pose estimator.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EstimatorSection {
-    /// Publication rate of the pose, Hz (divides 1000).
-    pub rate_hz: u32,
-    /// Use the IMU yaw rate when one is fresh.
-    pub use_gyro: bool,
-    /// Noise model of the odometry integration.
-    pub odometry: OdometryPoseConfig,
-}
-
-impl Default for EstimatorSection {
-    fn default() -> Self {
-        Self {
-            rate_hz: 100,
-            use_gyro: true,
-            odometry: OdometryPoseConfig::default(),
-        }
-    }
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ScenarioFile {
-    scenario: RunSection,
-    trajectory: TrajectoryConfig,
-    #[serde(default)]
-    controller: ControllerSection,
-    #[serde(default)]
-    planner: PlannerSection,
-    #[serde(default)]
-    steering: SteeringLoopConfig,
-    #[serde(default)]
-    wheels: WheelSection,
-    #[serde(default)]
-    arm: JointPdConfig,
-    #[serde(default)]
-    estimator: EstimatorSection,
-    #[serde(default)]
-    simulator: SimConfig,
-}
-
-fn place_at_start(simulator: &mut SimConfig, trajectory: &Trajectory) {
-    use etna_control::trajectory::PlatformTrajectory;
-    let r = trajectory.sample(0.0);
-    simulator.initial_pose.x = r.x;
-    simulator.initial_pose.y = r.y;
-    simulator.initial_pose.theta = r.theta;
-}
-
-/// A terrain file named in `[simulator.physics] terrain` is relative to the
-/// scenario file, like every other path in it (built-ins stay names).
-fn resolve_terrain_path(simulator: &mut SimConfig, resolve: &dyn Fn(&Path) -> PathBuf) {
-    let Some(table) = simulator.physics.as_mut() else {
-        return;
-    };
-    if let Some(toml::Value::String(terrain)) = table.get_mut("terrain") {
-        if !matches!(terrain.as_str(), "pel" | "etna" | "flat") {
-            *terrain = resolve(Path::new(terrain.as_str())).display().to_string();
-        }
-    }
-}
-
-/// A loaded, validated scenario.
+/// A loaded scenario: the shared sections validated, the node sections
+/// handed out on request.
 #[derive(Debug, Clone)]
 pub struct Scenario {
     /// The file it came from.
     pub file: PathBuf,
+    text: String,
     /// `[scenario]`.
     pub run: RunSection,
     /// The platform model.
@@ -224,142 +77,88 @@ pub struct Scenario {
     pub trajectory_config: TrajectoryConfig,
     /// The trajectory, built.
     pub trajectory: Trajectory,
-    /// `[controller]`.
-    pub controller: ControllerSection,
-    /// `[planner]`.
-    pub planner: PlannerSection,
-    /// `[steering]`.
-    pub steering: SteeringLoopConfig,
-    /// `[wheels]`.
-    pub wheels: WheelSection,
-    /// `[arm]`.
-    pub arm: JointPdConfig,
-    /// `[estimator]`.
-    pub estimator: EstimatorSection,
-    /// `[simulator]`.
-    pub simulator: SimConfig,
 }
 
-fn rate_divides(file: &Path, text: &str, key: &str, hz: u32) -> Result<(), ConfigError> {
-    if hz == 0 || 1000 % hz != 0 {
-        return Err(ConfigError::at_key(
-            file,
-            text,
-            key,
-            format!("`{key}` = {hz} must divide 1000 Hz"),
-        ));
-    }
-    Ok(())
+fn build_trajectory(config: &TrajectoryConfig, file: &Path) -> Result<Trajectory, ConfigError> {
+    config.build(file).map_err(|e| ConfigError {
+        file: e.file.clone(),
+        line: e.line,
+        column: None,
+        reason: e.reason.clone(),
+    })
 }
 
 impl Scenario {
-    /// Loads and validates a scenario. Relative paths inside it are relative
-    /// to the scenario file.
+    /// Loads a scenario. Relative paths inside it are relative to the
+    /// scenario file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::new(path, format!("cannot read scenario: {e}")))?;
         Self::parse(path, &text)
     }
 
-    /// Parses a scenario (`file` names it in errors and anchors relative paths).
+    /// Parses a scenario (`file` names it in errors and anchors relative
+    /// paths): `[scenario]` and `[trajectory]` are validated, an unknown
+    /// top-level table is refused at its line.
     pub fn parse(file: &Path, text: &str) -> Result<Self, ConfigError> {
-        let mut raw: ScenarioFile = etna_config::parse_toml(file, text)?;
-        let base = file.parent().unwrap_or(Path::new("."));
-        let resolve = |p: &Path| {
-            if p.is_absolute() {
-                p.to_path_buf()
-            } else {
-                base.join(p)
+        let tables: toml::Table = etna_config::parse_toml(file, text)?;
+        for name in tables.keys() {
+            let known = matches!(name.as_str(), "scenario" | "trajectory")
+                || NODE_SECTIONS.contains(&name.as_str());
+            if !known {
+                return Err(ConfigError::at_key(
+                    file,
+                    text,
+                    name,
+                    format!(
+                        "unknown section `{name}`, expected `scenario`, `trajectory` or one of `{}`",
+                        NODE_SECTIONS.join("`, `")
+                    ),
+                ));
             }
+        }
+        let scenario = Section::new(file, text, "scenario").parse::<Option<RunSection>>()?;
+        let Some(run) = scenario else {
+            return Err(ConfigError::new(file, "missing section `[scenario]`"));
         };
-
-        if !(raw.scenario.duration_s.is_finite() && raw.scenario.duration_s > 0.0) {
-            return Err(ConfigError::at_key(
-                file,
-                text,
-                "duration_s",
-                "`duration_s` must be > 0",
-            ));
+        let trajectory = Section::new(file, text, "trajectory").parse::<Option<TrajectoryConfig>>()?;
+        let Some(raw_trajectory) = trajectory else {
+            return Err(ConfigError::new(file, "missing section `[trajectory]`"));
+        };
+        let run_section = Section::new(file, text, "scenario");
+        if !(run.duration_s.is_finite() && run.duration_s > 0.0) {
+            return Err(run_section.error_at("duration_s", "`duration_s` must be > 0"));
         }
-        if !(raw.scenario.settle_s.is_finite() && raw.scenario.settle_s >= 0.0) {
-            return Err(ConfigError::at_key(
-                file,
-                text,
-                "settle_s",
-                "`settle_s` must be ≥ 0",
-            ));
+        if !(run.settle_s.is_finite() && run.settle_s >= 0.0) {
+            return Err(run_section.error_at("settle_s", "`settle_s` must be ≥ 0"));
         }
-        rate_divides(file, text, "rate_hz", raw.controller.rate_hz)?;
-        rate_divides(file, text, "rate_hz", raw.planner.rate_hz)?;
-        rate_divides(file, text, "rate_hz", raw.estimator.rate_hz)?;
-        if raw.planner.window_dt_s.is_nan() || raw.planner.window_dt_s <= 0.0 {
-            return Err(ConfigError::at_key(
-                file,
-                text,
-                "window_dt_s",
-                "`window_dt_s` must be > 0",
-            ));
-        }
-        let platform = match &raw.scenario.platform {
-            Some(p) => PlatformModel::from_file(&resolve(p))?,
+        let platform = match &run.platform {
+            Some(p) => PlatformModel::from_file(&section::resolve(file, p))?,
             None => PlatformModel::lru(),
         };
-        raw.controller
-            .nlc
-            .validate()
-            .map_err(|e| e.into_config_error(file, text))?;
-        raw.controller
-            .passivity
-            .validate()
-            .map_err(|e| e.into_config_error(file, text))?;
-        raw.controller
-            .impedance
-            .validate()
-            .map_err(|e| e.into_config_error(file, text))?;
-        raw.steering
-            .validate()
-            .map_err(|e| e.into_config_error(file, text))?;
-        raw.arm
-            .validate()
-            .map_err(|e| e.into_config_error(file, text))?;
-        raw.estimator
-            .odometry
-            .validate()
-            .map_err(|(key, reason)| ConfigError::at_key(file, text, key, reason))?;
-        resolve_terrain_path(&mut raw.simulator, &resolve);
-        raw.simulator.validate(file, text)?;
-
-        let mut trajectory_config = raw.trajectory.clone();
+        let mut trajectory_config = raw_trajectory;
         if let TrajectoryConfig::Csv { path, .. } = &mut trajectory_config {
             // Absolute, so that `build` (which resolves relative paths
             // against the file's directory again) does not join it twice.
-            let resolved = resolve(path);
+            let resolved = section::resolve(file, path);
             *path = std::path::absolute(&resolved).unwrap_or(resolved);
         }
-        let trajectory = trajectory_config.build(file).map_err(|e| ConfigError {
-            file: e.file.clone(),
-            line: e.line,
-            column: None,
-            reason: e.reason.clone(),
-        })?;
-        let mut simulator = raw.simulator;
-        if raw.scenario.start_on_trajectory {
-            place_at_start(&mut simulator, &trajectory);
-        }
+        let trajectory = build_trajectory(&trajectory_config, file)?;
         Ok(Self {
             file: file.to_path_buf(),
-            run: raw.scenario,
+            text: text.to_string(),
+            run,
             platform,
             trajectory_config,
             trajectory,
-            controller: raw.controller,
-            planner: raw.planner,
-            steering: raw.steering,
-            wheels: raw.wheels,
-            arm: raw.arm,
-            estimator: raw.estimator,
-            simulator,
         })
+    }
+
+    /// The node section `name` (one of [`NODE_SECTIONS`]) for its node to
+    /// parse; an absent section parses to the node's defaults.
+    pub fn section<'a>(&'a self, name: &'a str) -> Section<'a> {
+        debug_assert!(NODE_SECTIONS.contains(&name), "not a node section: {name}");
+        Section::new(&self.file, &self.text, name)
     }
 
     /// Replaces the trajectory by the CSV file `path` (the `--trajectory` option).
@@ -369,17 +168,14 @@ impl Scenario {
             max_speed: etna_control::trajectory::CsvLimits::default().max_speed,
             max_yaw_rate: etna_control::trajectory::CsvLimits::default().max_yaw_rate,
         };
-        self.trajectory = config.build(path).map_err(|e| ConfigError {
-            file: e.file.clone(),
-            line: e.line,
-            column: None,
-            reason: e.reason.clone(),
-        })?;
+        self.trajectory = build_trajectory(&config, path)?;
         self.trajectory_config = config;
-        if self.run.start_on_trajectory {
-            place_at_start(&mut self.simulator, &self.trajectory);
-        }
         Ok(self)
+    }
+
+    /// The reference at t = 0: where `start_on_trajectory` places the rover.
+    pub fn trajectory_start(&self) -> Reference {
+        self.trajectory.sample(0.0)
     }
 
     /// Number of HAL ticks of the run.
@@ -406,50 +202,91 @@ pub fn load_or_default(
     }
 }
 
-/// An etna service process, configured from a scenario file.
-#[derive(Debug, clap::Parser)]
-pub struct ServiceArgs {
-    /// Options every etna process takes.
-    #[command(flatten)]
-    pub common: etna_runtime::CommonArgs,
-    /// Replace the scenario's trajectory by this CSV file (t,x,y,theta[,v,omega]).
-    #[arg(long)]
-    pub trajectory: Option<PathBuf>,
+/// A node section's rate must divide the 1 kHz HAL tick rate; returns the
+/// period in ticks.
+pub fn period_ticks(section: &Section, key: &str, hz: u32) -> Result<u64, ConfigError> {
+    if hz == 0 || 1000 % hz != 0 {
+        return Err(section.error_at(
+            key,
+            format!("[{}] `{key}` = {hz} must divide 1000 Hz", section.name()),
+        ));
+    }
+    Ok(u64::from(1000 / hz))
 }
 
-/// The scenario a service process runs with: `--scenario` (or the default)
-/// with `--trajectory` applied. Bad input is printed with the process name
-/// and gives exit code 2.
-pub fn service_scenario(
-    process: &str,
-    args: &ServiceArgs,
-) -> Result<Scenario, std::process::ExitCode> {
-    load_or_default(args.common.scenario.as_deref(), args.trajectory.as_deref()).map_err(|e| {
-        eprintln!("{process}: {e}");
-        std::process::ExitCode::from(2)
-    })
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// The `main` of a service process: parse the command line, load the
-/// scenario, build the node with `build` and run it in its IPC shell.
-/// Bad input (scenario, trajectory, configuration) exits with 2.
-pub fn service_main<N: etna_runtime::Node>(
-    process: &str,
-    build: impl FnOnce(&Scenario) -> Result<N, String>,
-) -> std::process::ExitCode {
-    use clap::Parser;
-    let args = ServiceArgs::parse();
-    let scenario = match service_scenario(process, &args) {
-        Ok(s) => s,
-        Err(code) => return code,
-    };
-    let mut node = match build(&scenario) {
-        Ok(n) => n,
-        Err(e) => {
-            eprintln!("{process}: {e}");
-            return std::process::ExitCode::from(2);
-        }
-    };
-    let exit = etna_runtime::run_node(&mut node, &args.common);
-    etna_runtime::exit_code(process, exit)
+    const HEAD: &str = "[scenario]\nname = \"t\"\nduration_s = 1.0\n\n\
+                        [trajectory]\nkind = \"figure_eight\"\n";
+
+    #[derive(Debug, Default, PartialEq, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Gains {
+        rate_hz: u32,
+        kx: f64,
+    }
+
+    fn parse(extra: &str) -> Result<Scenario, ConfigError> {
+        Scenario::parse(Path::new("s.toml"), &format!("{HEAD}{extra}"))
+    }
+
+    #[test]
+    fn the_default_scenario_loads() {
+        let s = load_or_default(None, None).unwrap();
+        assert!(s.ticks() > 0);
+    }
+
+    #[test]
+    fn a_node_section_parses_into_the_nodes_type_and_defaults_when_absent() {
+        let s = parse("[controller]\nkx = 0.5\n").unwrap();
+        let g: Gains = s.section("controller").parse().unwrap();
+        assert_eq!(g, Gains { rate_hz: 0, kx: 0.5 });
+        assert_eq!(s.section("planner").parse::<Gains>().unwrap(), Gains::default());
+    }
+
+    #[test]
+    fn an_unknown_key_of_a_section_is_refused_at_its_line() {
+        // HEAD has 6 lines: the header is on line 7, the key on line 8.
+        let s = parse("[controller]\nkz = 1.0\n").unwrap();
+        let e = s.section("controller").parse::<Gains>().unwrap_err();
+        assert_eq!(e.line, Some(8), "{e}");
+        assert!(e.reason.contains("kz"), "{e}");
+        assert!(e.to_string().starts_with("s.toml:8:"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_section_is_refused_at_its_line() {
+        let e = parse("[wheel]\nmode = \"torque\"\n").unwrap_err();
+        assert_eq!(e.line, Some(7), "{e}");
+        assert!(e.reason.contains("unknown section `wheel`"), "{e}");
+    }
+
+    #[test]
+    fn a_section_error_names_the_key_inside_that_section() {
+        // `rate_hz` appears in two sections; the error is at the planner's.
+        let s = parse("[controller]\nrate_hz = 50\n[planner]\nkx = 1.0\nrate_hz = 7\n").unwrap();
+        let section = s.section("planner");
+        let e = period_ticks(&section, "rate_hz", 7).unwrap_err();
+        assert_eq!(e.line, Some(11), "{e}");
+        assert!(e.reason.contains("[planner] `rate_hz` = 7"), "{e}");
+        assert_eq!(
+            period_ticks(&s.section("controller"), "rate_hz", 50).unwrap(),
+            20
+        );
+    }
+
+    #[test]
+    fn a_missing_shared_section_and_a_bad_duration_are_refused() {
+        let e = Scenario::parse(Path::new("s.toml"), "[trajectory]\nkind = \"figure_eight\"\n")
+            .unwrap_err();
+        assert!(e.reason.contains("[scenario]"), "{e}");
+        let e = Scenario::parse(
+            Path::new("s.toml"),
+            &HEAD.replace("duration_s = 1.0", "duration_s = -1.0"),
+        )
+        .unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+    }
 }

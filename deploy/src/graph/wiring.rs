@@ -1,0 +1,211 @@
+//! The data flow of a graph: what each process reads and publishes, and
+//! the two checks on it.
+//!
+//! - Every input a process reads needs a producer in the graph, or is listed
+//!   in its `optional_inputs`.
+//! - A `depends_on` must be explained by the data flow: the dependency
+//!   publishes something the dependent reads. A tool that reads the
+//!   dependent (the recorder) may be a dependency too: it must listen before
+//!   the first sample is published.
+//!
+//! Ports come from the nodes themselves, built from the graph's scenario by
+//! node name (the process name, or each entry of `hosts`). The process with
+//! side = "hal" has the HAL node's ports; its command inputs are optional
+//! because a missing command puts the actuator in its safe state. A tool
+//! reads everything and publishes nothing. A binary etna does not know
+//! declares `inputs` and `outputs` (service names) in its entry; without
+//! them its ports are unknown and the checks leave it and its dependencies
+//! alone.
+
+use super::schema::{GraphFile, ProcessEntry, Side};
+use super::validate::Errors;
+use etna_runtime::{Topic, TopicSet};
+use etna_scenario::Scenario;
+use std::collections::HashMap;
+use toml::Spanned;
+
+/// What a process reads and publishes.
+#[derive(Debug, Clone, Copy)]
+struct Ports {
+    inputs: TopicSet,
+    /// Inputs it runs without (never refused for lack of a producer).
+    optional: TopicSet,
+    outputs: TopicSet,
+}
+
+fn union(a: TopicSet, b: TopicSet) -> TopicSet {
+    b.iter().fold(a, TopicSet::with)
+}
+
+fn intersects(a: TopicSet, b: TopicSet) -> bool {
+    a.iter().any(|t| b.contains(t))
+}
+
+fn names(set: TopicSet) -> String {
+    if set.is_empty() {
+        return "nothing".into();
+    }
+    set.iter()
+        .map(Topic::service_name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The topics of a list of service names; an unknown name is an error at its line.
+fn topics(errors: &mut Errors, pname: &str, key: &str, list: &[Spanned<String>]) -> TopicSet {
+    let mut set = TopicSet::EMPTY;
+    for s in list {
+        match Topic::from_service_name(s.get_ref()) {
+            Some(t) => set = set.with(t),
+            None => errors.at(
+                s.span(),
+                format!(
+                    "process `{pname}`: `{key}` names `{}`, which is not a service of the etna bus",
+                    s.get_ref()
+                ),
+            ),
+        }
+    }
+    set
+}
+
+/// The ports of `entry` (hosting `nodes`), or `None` when they are unknown.
+fn ports_of(
+    errors: &mut Errors,
+    entry: &ProcessEntry,
+    nodes: &[&str],
+    scenario: &Scenario,
+) -> Option<Ports> {
+    let pname = entry.name.get_ref().as_str();
+    let side = *entry.side.get_ref();
+    let optional = topics(errors, pname, "optional_inputs", &entry.optional_inputs);
+    if entry.inputs.is_some() || entry.outputs.is_some() {
+        let inputs = topics(errors, pname, "inputs", entry.inputs.as_deref().unwrap_or(&[]));
+        let outputs = topics(
+            errors,
+            pname,
+            "outputs",
+            entry.outputs.as_deref().unwrap_or(&[]),
+        );
+        return Some(Ports {
+            inputs,
+            optional,
+            outputs,
+        });
+    }
+    if side == Side::Tool {
+        return Some(Ports {
+            inputs: TopicSet::all(),
+            optional: TopicSet::all(),
+            outputs: TopicSet::EMPTY,
+        });
+    }
+    let node_name = |n: &str| if side == Side::Hal { "hal_sim".to_string() } else { n.to_string() };
+    let mut ports = Ports {
+        inputs: TopicSet::EMPTY,
+        optional,
+        outputs: TopicSet::EMPTY,
+    };
+    for n in nodes {
+        let built = crate::sim::build_node(&node_name(n), scenario)?;
+        match built {
+            Ok(node) => {
+                ports.inputs = union(ports.inputs, node.inputs());
+                ports.outputs = union(ports.outputs, node.outputs());
+            }
+            Err(e) => {
+                errors.at(
+                    entry.name.span(),
+                    format!("process `{pname}`: node `{n}` cannot be built from the scenario: {e}"),
+                );
+                return None;
+            }
+        }
+    }
+    if side == Side::Hal {
+        ports.optional = union(ports.optional, ports.inputs);
+    }
+    Some(ports)
+}
+
+/// Checks the data flow of `file` (its processes hosting `nodes`) against
+/// `scenario`; `index_of` maps process names to entries.
+pub(super) fn check(
+    errors: &mut Errors,
+    file: &GraphFile,
+    nodes: &[Vec<&str>],
+    index_of: &HashMap<&str, usize>,
+    scenario: &Scenario,
+) {
+    let ports: Vec<Option<Ports>> = file
+        .processes
+        .iter()
+        .zip(nodes)
+        .map(|(entry, nodes)| ports_of(errors, entry, nodes, scenario))
+        .collect();
+    let produced = ports
+        .iter()
+        .flatten()
+        .fold(TopicSet::EMPTY, |set, p| union(set, p.outputs));
+
+    for (entry, p) in file.processes.iter().zip(&ports) {
+        let Some(p) = p else { continue };
+        let pname = entry.name.get_ref();
+        for s in &entry.optional_inputs {
+            if let Some(t) = Topic::from_service_name(s.get_ref()) {
+                if !p.inputs.contains(t) {
+                    errors.at(
+                        s.span(),
+                        format!(
+                            "process `{pname}`: optional input `{}` is not an input of it (it reads {})",
+                            s.get_ref(),
+                            names(p.inputs)
+                        ),
+                    );
+                }
+            }
+        }
+        for t in p.inputs.iter() {
+            if !produced.contains(t) && !p.optional.contains(t) {
+                errors.at(
+                    entry.name.span(),
+                    format!(
+                        "process `{pname}` reads `{}`, but no process of the graph publishes it; \
+                         add its producer or list it in `optional_inputs`",
+                        t.service_name()
+                    ),
+                );
+            }
+        }
+    }
+
+    for (entry, p) in file.processes.iter().zip(&ports) {
+        let Some(dependent) = p else { continue };
+        for dep in &entry.depends_on {
+            let Some(&d) = index_of.get(dep.get_ref().as_str()) else {
+                continue;
+            };
+            let Some(dependency) = &ports[d] else {
+                continue;
+            };
+            let feeds = intersects(dependency.outputs, dependent.inputs);
+            let listens_first = *file.processes[d].side.get_ref() == Side::Tool
+                && intersects(dependent.outputs, dependency.inputs);
+            if !(feeds || listens_first) {
+                errors.at(
+                    dep.span(),
+                    format!(
+                        "process `{}` depends on `{}`, but no data flows between them: `{}` publishes {}, \
+                         `{}` reads {}; drop the dependency",
+                        entry.name.get_ref(),
+                        dep.get_ref(),
+                        dep.get_ref(),
+                        names(dependency.outputs),
+                        entry.name.get_ref(),
+                        names(dependent.inputs)
+                    ),
+                );
+            }
+        }
+    }
+}
