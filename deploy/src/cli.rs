@@ -53,7 +53,7 @@ struct RunArgs {
     /// Output directory (overrides `[graph] out_dir`).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Trajectory file forwarded to the `planner` process as `--trajectory FILE`.
+    /// Trajectory file forwarded to every process but tools as `--trajectory FILE`.
     #[arg(long, value_parser = existing_file)]
     trajectory: Option<PathBuf>,
     /// Validate and print the start order with every command line; start nothing.

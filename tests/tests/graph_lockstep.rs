@@ -129,3 +129,66 @@ fn lockstep_graph_twice_and_in_process_run_agree() {
     // 1 kHz topics carry one sample per tick, tick 0 included.
     assert_eq!(a["etna/hal/platform_state"].len() as u64, TICKS + 1);
 }
+
+/// `--trajectory FILE` reaches every process of the graph (the HAL starts on
+/// the trajectory, not at the scenario's default start): a lockstep graph run
+/// of a CSV trajectory gives exactly the metrics of the in-process run.
+#[test]
+fn a_csv_trajectory_gives_the_same_metrics_in_the_graph_and_in_process() {
+    const CSV: &str = "deploy/trajectories/rounded_square.csv";
+    const DURATION: &str = DURATION_S;
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("graph");
+    let sim = dir.path().join("in_process");
+    for d in [&graph, &sim] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let graph_s = graph.to_str().unwrap().to_string();
+    let (status, log, leftovers) = run_deploy(
+        &[
+            "run",
+            "deploy/graphs/sim.toml",
+            "--clock",
+            "lockstep",
+            "--duration",
+            DURATION,
+            "--trajectory",
+            CSV,
+            "--out",
+            &graph_s,
+            "--no-cyclictest",
+            "--progress",
+            "off",
+        ],
+        &graph,
+        Duration::from_secs(240),
+    );
+    assert!(status.success(), "graph run failed:\n{log}");
+    assert!(leftovers.is_empty(), "iceoryx2 resources left behind: {leftovers:?}");
+    let sim_s = sim.to_str().unwrap().to_string();
+    let (status, log, _) = run_deploy(
+        &[
+            "sim",
+            "deploy/scenarios/figure_eight.toml",
+            "--trajectory",
+            CSV,
+            "--out",
+            &sim_s,
+            "--duration",
+            DURATION,
+        ],
+        &sim,
+        Duration::from_secs(240),
+    );
+    assert!(status.success(), "in-process run failed:\n{log}");
+    let [g, s] = [&graph, &sim].map(|d| {
+        std::fs::read_to_string(d.join("metrics.json"))
+            .unwrap_or_else(|e| panic!("{}: {e}", d.display()))
+    });
+    assert_eq!(g, s, "graph and in-process run of {CSV} gave different metrics");
+    let m: serde_json::Value = serde_json::from_str(&g).unwrap();
+    assert!(
+        m["samples"].as_u64().unwrap() > 0,
+        "metrics evaluated no samples: {m}"
+    );
+}
