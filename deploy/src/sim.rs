@@ -44,7 +44,9 @@ pub fn build_node(name: &str, s: &Scenario) -> Option<Result<Box<dyn Node>, Stri
         n.map(|n| Box::new(n) as Box<dyn Node>)
     }
     Some(match name {
-        "steering_position_loop" => boxed(etna_steering_position_loop::SteeringNode::from_scenario(s)),
+        "steering_position_loop" => {
+            boxed(etna_steering_position_loop::SteeringNode::from_scenario(s))
+        }
         "wheel_torque_interface" => boxed(etna_wheel_torque_interface::WheelNode::from_scenario(s)),
         "arm_torque_loop" => boxed(etna_arm_torque_loop::ArmNode::from_scenario(s)),
         "planner" => boxed(etna_planner::PlannerNode::from_scenario(s)),

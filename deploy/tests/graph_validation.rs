@@ -99,10 +99,7 @@ stop_timeout_s = 0.5
         ("etna/diag/hal", Duration::from_secs(3))
     );
     let ekf = g.process("ekf").unwrap();
-    assert_eq!(
-        ekf.restart,
-        RestartPolicy::OnFailure { max_restarts: 3 }
-    );
+    assert_eq!(ekf.restart, RestartPolicy::OnFailure { max_restarts: 3 });
     assert_eq!(ekf.stop_timeout, Duration::from_secs(2));
     assert_eq!(ekf.readiness, None);
 }
@@ -406,7 +403,11 @@ fn the_shipped_graphs_are_wired() {
             checked += 1;
         }
     }
-    assert!(checked >= 4, "only {checked} graphs found in {}", dir.display());
+    assert!(
+        checked >= 4,
+        "only {checked} graphs found in {}",
+        dir.display()
+    );
 }
 
 /// The HAL and the NLC (`lbmpc`, reading the trajectory, the estimator's
@@ -456,8 +457,16 @@ fn an_input_marked_optional_is_accepted() {
     let err = f.refuse(&controller_without_planner(
         "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\", \"etna/rtc/steering_ref\", \"etna/obc/posse\"]",
     ));
-    assert_error(&err, 15, "optional input `etna/rtc/steering_ref` is not an input of it");
-    assert_error(&err, 15, "`etna/obc/posse`, which is not a service of the etna bus");
+    assert_error(
+        &err,
+        15,
+        "optional input `etna/rtc/steering_ref` is not an input of it",
+    );
+    assert_error(
+        &err,
+        15,
+        "`etna/obc/posse`, which is not a service of the etna bus",
+    );
 }
 
 #[test]

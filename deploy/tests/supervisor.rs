@@ -296,11 +296,7 @@ fn on_failure_restarts_up_to_the_limit_then_stops_the_graph() {
     assert!(status(&outcome, "svc")
         .iter()
         .all(|r| r.exit == ExitKind::Code(1)));
-    let starts = outcome
-        .started
-        .iter()
-        .filter(|r| r.name == "svc")
-        .count();
+    let starts = outcome.started.iter().filter(|r| r.name == "svc").count();
     assert_eq!(starts, 3);
     assert_eq!(recorded_pids(s.path()).len(), 4);
     assert!(recorded_pids(s.path()).into_iter().all(is_gone));

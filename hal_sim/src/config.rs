@@ -315,7 +315,10 @@ impl SimConfig {
         {
             // A terrain file is relative to the scenario, built-ins stay names.
             if !matches!(terrain.as_str(), "pel" | "etna" | "flat") {
-                *terrain = section.resolve(Path::new(terrain.as_str())).display().to_string();
+                *terrain = section
+                    .resolve(Path::new(terrain.as_str()))
+                    .display()
+                    .to_string();
             }
         }
         config.check(&|key, reason| section.error_at(key, reason))?;

@@ -164,7 +164,10 @@ fn a_csv_trajectory_gives_the_same_metrics_in_the_graph_and_in_process() {
         Duration::from_secs(240),
     );
     assert!(status.success(), "graph run failed:\n{log}");
-    assert!(leftovers.is_empty(), "iceoryx2 resources left behind: {leftovers:?}");
+    assert!(
+        leftovers.is_empty(),
+        "iceoryx2 resources left behind: {leftovers:?}"
+    );
     let sim_s = sim.to_str().unwrap().to_string();
     let (status, log, _) = run_deploy(
         &[
@@ -185,7 +188,10 @@ fn a_csv_trajectory_gives_the_same_metrics_in_the_graph_and_in_process() {
         std::fs::read_to_string(d.join("metrics.json"))
             .unwrap_or_else(|e| panic!("{}: {e}", d.display()))
     });
-    assert_eq!(g, s, "graph and in-process run of {CSV} gave different metrics");
+    assert_eq!(
+        g, s,
+        "graph and in-process run of {CSV} gave different metrics"
+    );
     let m: serde_json::Value = serde_json::from_str(&g).unwrap();
     assert!(
         m["samples"].as_u64().unwrap() > 0,

@@ -80,7 +80,12 @@ fn ports_of(
     let side = *entry.side.get_ref();
     let optional = topics(errors, pname, "optional_inputs", &entry.optional_inputs);
     if entry.inputs.is_some() || entry.outputs.is_some() {
-        let inputs = topics(errors, pname, "inputs", entry.inputs.as_deref().unwrap_or(&[]));
+        let inputs = topics(
+            errors,
+            pname,
+            "inputs",
+            entry.inputs.as_deref().unwrap_or(&[]),
+        );
         let outputs = topics(
             errors,
             pname,
@@ -100,7 +105,13 @@ fn ports_of(
             outputs: TopicSet::EMPTY,
         });
     }
-    let node_name = |n: &str| if side == Side::Hal { "hal_sim".to_string() } else { n.to_string() };
+    let node_name = |n: &str| {
+        if side == Side::Hal {
+            "hal_sim".to_string()
+        } else {
+            n.to_string()
+        }
+    };
     let mut ports = Ports {
         inputs: TopicSet::EMPTY,
         optional,

@@ -27,8 +27,9 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    let scenario = etna_scenario::load_or_default(args.service.scenario(), args.service.trajectory())
-        .and_then(|s| SimConfig::from_scenario(&s).map(|c| (s, c)));
+    let scenario =
+        etna_scenario::load_or_default(args.service.scenario(), args.service.trajectory())
+            .and_then(|s| SimConfig::from_scenario(&s).map(|c| (s, c)));
     let (scenario, config) = match scenario {
         Ok(s) => s,
         Err(e) => {

@@ -9,10 +9,10 @@
 pub mod platform_tracking;
 
 use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
-use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_control::arm_pd::JointPdConfig;
+use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 use platform_tracking::PlatformTrackingStage;
 
@@ -43,9 +43,9 @@ impl ArmNode {
             .parse_checked(ControllerSection::validate)
             .map_err(|e| e.to_string())?;
         let platform = match controller.kind {
-            ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => Some(
-                PlatformTrackingStage::new(&s.platform, &controller)?,
-            ),
+            ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
+                Some(PlatformTrackingStage::new(&s.platform, &controller)?)
+            }
             ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
         };
         Ok(Self {

@@ -15,10 +15,10 @@ use etna_control::platform_impedance::PlatformImpedance;
 use etna_control::platform_tracking::{
     PassivityTorqueOutput, PlatformPassivityController, ReferenceMotion, TrackingFeedback,
 };
-use etna_estimation::PoseBetweenFixes;
-use etna_runtime::{Bus, Outbox, StepContext};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_estimation::PoseBetweenFixes;
 use etna_model::PlatformModel;
+use etna_runtime::{Bus, Outbox, StepContext};
 use etna_scenario::window_reference;
 
 /// Counters of the platform tracking stage.

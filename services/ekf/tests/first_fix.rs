@@ -62,7 +62,10 @@ fn publishes_nothing_before_the_first_fix_then_starts_at_it() {
         });
         let mut out = Outbox::default();
         node.step(&ctx(tick), &bus, &mut out);
-        assert!(out.pose.is_none(), "pose published at tick {tick} before any fix");
+        assert!(
+            out.pose.is_none(),
+            "pose published at tick {tick} before any fix"
+        );
     }
     // The first valid fix arrives at tick 25; the estimate starts there and,
     // standing still, stays there. Later fixes do not reset it.

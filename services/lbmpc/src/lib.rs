@@ -10,8 +10,8 @@
 use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
-use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{window_reference, Scenario};
 
 /// The tracking controller node.

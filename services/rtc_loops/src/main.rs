@@ -57,16 +57,14 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::from(BAD_INPUT);
         }
     }
-    let scenario = match etna_scenario::load_or_default(
-        args.service.scenario(),
-        args.service.trajectory(),
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("{PROCESS}: {e}");
-            return std::process::ExitCode::from(BAD_INPUT);
-        }
-    };
+    let scenario =
+        match etna_scenario::load_or_default(args.service.scenario(), args.service.trajectory()) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{PROCESS}: {e}");
+                return std::process::ExitCode::from(BAD_INPUT);
+            }
+        };
     let mut nodes = Vec::with_capacity(args.hosts.len());
     for name in &args.hosts {
         match build(name, &scenario) {

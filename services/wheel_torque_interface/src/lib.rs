@@ -23,10 +23,10 @@ use etna_control::allocation::{
     WrenchDemand,
 };
 use etna_control::drive_friction::DriveFrictionConfig;
+use etna_control::steering::SteeringLoopConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_control::steering::SteeringLoopConfig;
 use etna_scenario::Scenario;
 
 mod wheel_section;

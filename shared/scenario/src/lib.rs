@@ -121,7 +121,8 @@ impl Scenario {
         let Some(run) = scenario else {
             return Err(ConfigError::new(file, "missing section `[scenario]`"));
         };
-        let trajectory = Section::new(file, text, "trajectory").parse::<Option<TrajectoryConfig>>()?;
+        let trajectory =
+            Section::new(file, text, "trajectory").parse::<Option<TrajectoryConfig>>()?;
         let Some(raw_trajectory) = trajectory else {
             return Err(ConfigError::new(file, "missing section `[trajectory]`"));
         };
@@ -163,6 +164,9 @@ impl Scenario {
 
     /// Replaces the trajectory by the CSV file `path` (the `--trajectory` option).
     pub fn with_trajectory_file(mut self, path: &Path) -> Result<Self, ConfigError> {
+        // Absolute, since `build` resolves a relative CSV path against the
+        // directory of the file it is given (here the CSV itself).
+        let path = &std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         let config = TrajectoryConfig::Csv {
             path: path.to_path_buf(),
             max_speed: etna_control::trajectory::CsvLimits::default().max_speed,
@@ -242,8 +246,17 @@ mod tests {
     fn a_node_section_parses_into_the_nodes_type_and_defaults_when_absent() {
         let s = parse("[controller]\nkx = 0.5\n").unwrap();
         let g: Gains = s.section("controller").parse().unwrap();
-        assert_eq!(g, Gains { rate_hz: 0, kx: 0.5 });
-        assert_eq!(s.section("planner").parse::<Gains>().unwrap(), Gains::default());
+        assert_eq!(
+            g,
+            Gains {
+                rate_hz: 0,
+                kx: 0.5
+            }
+        );
+        assert_eq!(
+            s.section("planner").parse::<Gains>().unwrap(),
+            Gains::default()
+        );
     }
 
     #[test]
@@ -279,8 +292,11 @@ mod tests {
 
     #[test]
     fn a_missing_shared_section_and_a_bad_duration_are_refused() {
-        let e = Scenario::parse(Path::new("s.toml"), "[trajectory]\nkind = \"figure_eight\"\n")
-            .unwrap_err();
+        let e = Scenario::parse(
+            Path::new("s.toml"),
+            "[trajectory]\nkind = \"figure_eight\"\n",
+        )
+        .unwrap_err();
         assert!(e.reason.contains("[scenario]"), "{e}");
         let e = Scenario::parse(
             Path::new("s.toml"),
