@@ -53,7 +53,7 @@ struct RunArgs {
     /// Output directory (overrides `[graph] out_dir`).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Trajectory file forwarded to the `planner` process as `--trajectory FILE`.
+    /// Trajectory file forwarded to every process but tools as `--trajectory FILE`.
     #[arg(long, value_parser = existing_file)]
     trajectory: Option<PathBuf>,
     /// Validate and print the start order with every command line; start nothing.
@@ -170,13 +170,6 @@ fn run(args: RunArgs) -> ExitCode {
     }
     if let Some(out) = args.out {
         graph.out_dir = out;
-    }
-    if args.trajectory.is_some() && graph.process("planner").is_none() {
-        eprintln!(
-            "etna-deploy: --trajectory given but {} has no process named `planner`",
-            args.graph.display()
-        );
-        return ExitCode::FAILURE;
     }
     // The scenario (and a trajectory override) is validated before anything starts.
     let trajectory = args

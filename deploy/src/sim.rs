@@ -4,6 +4,8 @@
 //! MCAP plus `metrics.json`.
 
 use crate::results::{evaluate, ScenarioResults};
+use etna_hal_sim::config::SimConfig;
+use etna_hal_sim::SimHal;
 use etna_recorder::RecordingSink;
 use etna_runtime::{InProcessGraph, Node};
 use etna_scenario::Scenario;
@@ -22,16 +24,50 @@ pub struct SimOptions {
     pub trajectory: Option<PathBuf>,
 }
 
+/// The nodes of the default graph except the HAL, in the order the
+/// in-process runner steps them.
+pub const NODE_NAMES: [&str; 6] = [
+    "steering_position_loop",
+    "wheel_torque_interface",
+    "arm_torque_loop",
+    "planner",
+    "lbmpc",
+    "ekf",
+];
+
+/// The node called `name` (a process of the graph, or an entry of its
+/// `hosts`), built from the scenario; `None` if etna has no node of that
+/// name. `hal_sim` is the HAL of [`build_hal`].
+pub fn build_node(name: &str, s: &Scenario) -> Option<Result<Box<dyn Node>, String>> {
+    fn boxed<N: Node + 'static>(n: Result<N, String>) -> Result<Box<dyn Node>, String> {
+        n.map(|n| Box::new(n) as Box<dyn Node>)
+    }
+    Some(match name {
+        "steering_position_loop" => {
+            boxed(etna_steering_position_loop::SteeringNode::from_scenario(s))
+        }
+        "wheel_torque_interface" => boxed(etna_wheel_torque_interface::WheelNode::from_scenario(s)),
+        "arm_torque_loop" => boxed(etna_arm_torque_loop::ArmNode::from_scenario(s)),
+        "planner" => boxed(etna_planner::PlannerNode::from_scenario(s)),
+        "lbmpc" => boxed(etna_lbmpc::LbmpcNode::from_scenario(s)),
+        "ekf" => boxed(etna_ekf::EkfNode::from_scenario(s)),
+        "hal_sim" => boxed(build_hal(s, s.ticks())),
+        _ => return None,
+    })
+}
+
 /// Every node of the default graph except the HAL, built from the scenario.
 pub fn build_nodes(s: &Scenario) -> Result<Vec<Box<dyn Node>>, String> {
-    Ok(vec![
-        Box::new(etna_steering_position_loop::SteeringNode::from_scenario(s)?),
-        Box::new(etna_wheel_torque_interface::WheelNode::from_scenario(s)?),
-        Box::new(etna_arm_torque_loop::ArmNode::from_scenario(s)?),
-        Box::new(etna_planner::PlannerNode::from_scenario(s)?),
-        Box::new(etna_lbmpc::LbmpcNode::from_scenario(s)?),
-        Box::new(etna_ekf::EkfNode::from_scenario(s)?),
-    ])
+    NODE_NAMES
+        .iter()
+        .map(|name| build_node(name, s).expect("NODE_NAMES are nodes"))
+        .collect()
+}
+
+/// The HAL node of the scenario (`[simulator]`), running for `ticks` ticks.
+pub fn build_hal(s: &Scenario, ticks: u64) -> Result<SimHal, String> {
+    let config = SimConfig::from_scenario(s).map_err(|e| e.to_string())?;
+    etna_hal_sim::hal_node(&s.platform, &config, ticks)
 }
 
 /// Runs `scenario` for `ticks` ticks, recording into `sink`, with the
@@ -41,7 +77,7 @@ pub fn run_lockstep(
     ticks: u64,
     sink: &mut RecordingSink,
 ) -> Result<(), String> {
-    let mut hal = etna_hal_sim::hal_node(&scenario.platform, &scenario.simulator, ticks)?;
+    let mut hal = build_hal(scenario, ticks)?;
     let mut nodes = build_nodes(scenario)?;
     let nodes: Vec<&mut dyn Node> = nodes
         .iter_mut()

@@ -23,10 +23,14 @@ use etna_control::allocation::{
     WrenchDemand,
 };
 use etna_control::drive_friction::DriveFrictionConfig;
+use etna_control::steering::SteeringLoopConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
+
+mod wheel_section;
+pub use wheel_section::WheelSection;
 
 etna_runtime::named_counters! {
     /// Counters of the wheel interface's diagnostics.
@@ -83,7 +87,11 @@ impl WheelNode {
     /// Builds the node from the scenario's platform, `[steering]` and
     /// `[wheels]` (with `[wheels.allocation]`).
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let w = &s.wheels;
+        let w: WheelSection = s.section("wheels").parse().map_err(|e| e.to_string())?;
+        let steering = s
+            .section("steering")
+            .parse_checked(SteeringLoopConfig::validate)
+            .map_err(|e| e.to_string())?;
         let allocator = WheelForceAllocator::new(&s.platform, &w.allocation)
             .map_err(|e| format!("[wheels.allocation] {e}"))?;
         let torque_limit = allocator.model().force_limit() * s.platform.wheel_radius;
@@ -92,7 +100,7 @@ impl WheelNode {
             allocator,
             drive_friction: w.drive_friction,
             torque_limit,
-            tolerance: s.steering.consistency_tolerance_deg.to_radians(),
+            tolerance: steering.consistency_tolerance_deg.to_radians(),
             command_timeout_ticks: ticks(w.command_timeout_s),
             state_timeout_ticks: ticks(w.state_timeout_s),
             preferred: w.mode,

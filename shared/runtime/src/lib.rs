@@ -17,6 +17,7 @@ pub mod node;
 pub mod node_host;
 pub mod process;
 pub mod realtime_setup;
+pub mod service;
 pub mod shutdown;
 
 pub use bus::{Bus, Outbox, Producer, SampleVisitor, Sequences, Stamp, Topic, TopicSet};
