@@ -28,7 +28,7 @@ use std::path::Path;
 pub const TABLE_4_1: [f64; 6] = [0.6367, 0.1089, 0.2465, -0.0076, 0.0061, 0.0733];
 
 /// Standard gravity, m/s².
-const GRAVITY: f64 = 9.80665;
+const GRAVITY: f64 = etna_model::STANDARD_GRAVITY;
 /// Below this speed ν a sample is not driving, m/s.
 const MIN_SPEED: f64 = 0.05;
 

@@ -141,9 +141,6 @@ impl Default for ImuConfig {
     }
 }
 
-/// Standard gravity g, m/s², used by the accelerometer and the rolling friction.
-pub const STANDARD_GRAVITY: f64 = 9.80665;
-
 /// Ground-truth pose output.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]

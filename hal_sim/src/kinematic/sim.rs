@@ -3,8 +3,9 @@
 use super::body_motion::{integrate_se2, ContactVelocityFit};
 use super::steering_drive::SteeringDrive;
 use super::wheel_drive::WheelDrive;
-use crate::config::{SimConfig, STANDARD_GRAVITY};
+use crate::config::SimConfig;
 use crate::simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
+use etna_model::STANDARD_GRAVITY;
 use etna_model::{PlatformModel, N_WHEELS};
 
 /// Kinematic LRU platform on flat ground (z = 0, roll = pitch = 0).

@@ -223,8 +223,9 @@ fn torque_mode_current_is_torque_over_the_motor_constant_and_arm_holds() {
     let w1 = sim.state().wheel_speed[0];
     let d = config.drives;
     let j_eq = d.wheel_inertia + model.mass / 4.0 * model.wheel_radius.powi(2);
-    let rolling =
-        d.rolling_resistance_coefficient * model.mass / 4.0 * 9.80665 * model.wheel_radius;
+    let rolling = d.rolling_resistance_coefficient * model.mass / 4.0
+        * etna_model::STANDARD_GRAVITY
+        * model.wheel_radius;
     let expected = (2.0 - rolling - d.wheel_damping * 0.5 * (w0 + w1)) / j_eq;
     let measured = (w1 - w0) / (100.0 * DT);
     assert!(
@@ -243,8 +244,9 @@ fn velocity_mode_torque_estimate_covers_inertia_and_rolling_friction() {
     }
     let d = SimConfig::default().drives;
     let w = sim.state().wheel_speed[0];
-    let rolling =
-        d.rolling_resistance_coefficient * model.mass / 4.0 * 9.80665 * model.wheel_radius;
+    let rolling = d.rolling_resistance_coefficient * model.mass / 4.0
+        * etna_model::STANDARD_GRAVITY
+        * model.wheel_radius;
     let expected = d.wheel_damping * w + rolling * (w / d.rolling_friction_smoothing_speed).tanh();
     assert!((sim.state().wheel_torque[0] - expected).abs() < 1e-6);
     assert!((sim.state().wheel_current[0] - expected / d.motor_torque_constant).abs() < 1e-6);

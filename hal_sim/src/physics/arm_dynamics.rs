@@ -239,7 +239,7 @@ mod tests {
             [0.0; 3],
             &eta,
             &[0.0; 6],
-            [0.0, 0.0, -9.80665],
+            [0.0, 0.0, -etna_model::STANDARD_GRAVITY],
         );
         let mass = a.mass();
         let (m, h) = a.dynamics();

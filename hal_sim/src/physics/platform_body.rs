@@ -24,8 +24,7 @@ use super::terrain::{Terrain, TerrainSample};
 use etna_model::{PlatformModel, N_WHEELS};
 use nalgebra::{Matrix3, SMatrix};
 
-/// Gravity, m/s².
-pub const GRAVITY: f64 = 9.80665;
+use etna_model::STANDARD_GRAVITY;
 
 /// Pose-dependent quantities of the platform at one configuration q.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -79,7 +78,11 @@ impl BodyGeometry {
     /// Gravity vector expressed in the body frame, m/s².
     pub fn gravity_body(&self) -> [f64; 3] {
         let [ex, ey, ez] = self.axes;
-        [-GRAVITY * ex[2], -GRAVITY * ey[2], -GRAVITY * ez[2]]
+        [
+            -STANDARD_GRAVITY * ex[2],
+            -STANDARD_GRAVITY * ey[2],
+            -STANDARD_GRAVITY * ez[2],
+        ]
     }
 }
 
@@ -195,7 +198,7 @@ impl PlatformBody {
     /// Kinetic plus potential energy of the body, J.
     pub fn energy(&self, geo: &BodyGeometry, qd: [f64; 3]) -> f64 {
         let v = nalgebra::Vector3::from(qd);
-        0.5 * v.dot(&(self.mass_matrix(geo) * v)) + self.mass * GRAVITY * geo.centre_height
+        0.5 * v.dot(&(self.mass_matrix(geo) * v)) + self.mass * STANDARD_GRAVITY * geo.centre_height
     }
 
     /// Normal wheel loads from the static force and moment balance about the
@@ -232,12 +235,12 @@ mod tests {
         assert!(geo.rpy[0].abs() < 1e-12);
         assert!((geo.height_gradient[0] - gamma.tan()).abs() < 1e-12);
         let gb = geo.gravity_body();
-        assert!((gb[0] + GRAVITY * gamma.sin()).abs() < 1e-12);
+        assert!((gb[0] + STANDARD_GRAVITY * gamma.sin()).abs() < 1e-12);
         // Force balance for climbing at constant speed: h F_x with F_x = m g_x.
         let m = body.mass;
         let n = body.normal_loads(-m * gb[2], [0.0, 0.25 * m * gb[0]]);
         let total: f64 = n.iter().sum();
-        assert!((total - m * GRAVITY * gamma.cos()).abs() < 1e-9);
+        assert!((total - m * STANDARD_GRAVITY * gamma.cos()).abs() < 1e-9);
         assert!(n[2] > n[0] && (n[2] - n[3]).abs() < 1e-12);
         let moment: f64 = n.iter().zip(body.wheels).map(|(ni, l)| ni * l[0]).sum();
         assert!((moment - 0.25 * m * gb[0]).abs() < 1e-9);

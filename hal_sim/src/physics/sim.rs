@@ -11,7 +11,7 @@ use super::wrench_schedule::{WrenchSchedule, WrenchTarget};
 use crate::config::SimConfig;
 use crate::simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
 use etna_config::ConfigError;
-use etna_model::{PlatformModel, N_WHEELS};
+use etna_model::{PlatformModel, N_WHEELS, STANDARD_GRAVITY};
 use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -426,8 +426,7 @@ impl PhysicsSim {
             .iter()
             .map(|w| 0.5 * self.params.wheel.inertia * w * w)
             .sum();
-        let platform_potential =
-            self.body.mass * super::platform_body::GRAVITY * self.geo.centre_height;
+        let platform_potential = self.body.mass * STANDARD_GRAVITY * self.geo.centre_height;
         let platform_kinetic = self.body.energy(&self.geo, self.qd) - platform_potential;
         let (mut arm_kinetic, mut arm_potential) = (0.0, 0.0);
         let gravity = tree_gravity(&self.geo, self.q[2]);
@@ -710,9 +709,8 @@ impl RobotSimulator for PhysicsSim {
         let jc = geo.point_jacobian([0.0, 0.0]);
         let mut constant = [0.0; NV];
         for k in 0..3 {
-            constant[k] = -m * super::platform_body::GRAVITY * g[k]
-                + jc[0][k] * external[0]
-                + jc[1][k] * external[1];
+            constant[k] =
+                -m * STANDARD_GRAVITY * g[k] + jc[0][k] * external[0] + jc[1][k] * external[1];
         }
         constant[2] += external[5];
         let wp = self.params.wheel;

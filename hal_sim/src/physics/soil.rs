@@ -77,7 +77,7 @@ pub struct SoilReference {
 impl Default for SoilReference {
     fn default() -> Self {
         Self {
-            wheel_load: 42.0 * 9.81 / 4.0,
+            wheel_load: 42.0 * etna_model::STANDARD_GRAVITY / 4.0,
             speed: 0.2,
         }
     }

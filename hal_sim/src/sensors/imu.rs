@@ -9,9 +9,10 @@
 //! gravity keeps them from drifting), yaw with a slow constant drift and
 //! white noise (no magnetometer on a planetary rover).
 
-use crate::config::{ImuConfig, STANDARD_GRAVITY};
+use crate::config::ImuConfig;
 use crate::kinematic::body_motion::wrap_angle;
 use crate::simulator::RobotState;
+use etna_model::STANDARD_GRAVITY;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

@@ -4,8 +4,10 @@
 //! algorithms as functions over both, no allocation in the cycle.
 
 pub mod arm;
+pub mod gravity;
 pub mod platform;
 pub mod task;
 pub mod wmm;
 
+pub use gravity::STANDARD_GRAVITY;
 pub use platform::{PlatformModel, N_WHEELS};

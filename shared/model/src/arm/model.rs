@@ -6,9 +6,6 @@
 use super::spatial::{Inertia, Motion, Pose};
 use nalgebra::Vector3;
 
-/// Standard gravity along −z of the base frame, m/s².
-pub const STANDARD_GRAVITY: f64 = 9.81;
-
 /// One-DOF joint kinds. URDF `continuous` is a `Revolute` without position
 /// limits; `fixed` joints are merged away at build time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

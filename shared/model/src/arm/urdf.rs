@@ -6,8 +6,9 @@
 //! joints are merged: the child link's inertia is added to the body of its
 //! parent and the link stays available as a frame.
 
-use super::model::{ArmModel, Frame, Joint, JointKind, JointLimits, STANDARD_GRAVITY};
+use super::model::{ArmModel, Frame, Joint, JointKind, JointLimits};
 use super::spatial::{Inertia, Pose};
+use crate::STANDARD_GRAVITY;
 use etna_config::ConfigError;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::collections::HashMap;
