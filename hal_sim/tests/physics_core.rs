@@ -6,99 +6,26 @@ use etna_hal_sim::physics::params::PhysicsParams;
 use etna_hal_sim::physics::terrain::Terrain;
 use etna_hal_sim::physics::PhysicsSim;
 use etna_hal_sim::{ActuatorCommand, RobotSimulator, RobotState, WheelMode};
+use etna_model::platform::WheelOdometry;
+use etna_model::slip::{body_slip, SlipFit, SlipObservation, TABLE_4_1};
 use etna_model::{PlatformModel, N_WHEELS};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 const DT: f64 = 1e-3;
-/// Table 4.1: p1, p2, p3 (–), p4, p5 (rad/m), p6 (–).
-const TABLE_4_1: [f64; 6] = [0.6367, 0.1089, 0.2465, -0.0076, 0.0061, 0.0733];
 
 fn sim_on(terrain: Terrain, params: &PhysicsParams, pose: [f64; 3], seed: u64) -> PhysicsSim {
     PhysicsSim::with_terrain(&PlatformModel::lru(), params, terrain, seed, pose, &[], &[])
 }
 
-/// Inverse kinematics of the wheel odometry (§2.1.5): least-squares body
-/// velocity (v_x, v_y, ω) from the measured wheel speeds and (actuator)
-/// steering angles, nominal radius, contact velocity model of Eq. (2.9).
-fn wheel_odometry(model: &PlatformModel, s: &RobotState) -> [f64; 3] {
-    let mut ata = Matrix3::zeros();
-    let mut atb = Vector3::zeros();
-    for i in 0..N_WHEELS {
-        let [lx, ly] = model.wheel_positions[i];
-        let speed = s.wheel_speed[i] * model.wheel_radius;
-        let (sn, cs) = s.steering_angle[i].sin_cos();
-        let rows = [([1.0, 0.0, -ly], speed * cs), ([0.0, 1.0, lx], speed * sn)];
-        for (a, b) in rows {
-            let a = Vector3::from(a);
-            ata += a * a.transpose();
-            atb += a * b;
-        }
-    }
-    let v = ata.try_inverse().unwrap() * atb;
-    [v[0], v[1], v[2]]
-}
-
-/// Rotation of a body-frame planar vector into the instantaneous driving
-/// frame of Eq. (4.3)–(4.4) (ρ̄ = 0: the simulated chassis lies in the wheel
-/// plane): x⃗ along the measured translational velocity.
-fn to_drive_frame(beta: f64, v: [f64; 3]) -> [f64; 3] {
-    let (s, c) = beta.sin_cos();
-    [c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2]]
-}
-
-/// Eq. (4.2): body-level slip velocity (v_x⃗, v_y⃗, ω) for the measured
-/// driving-frame velocity (ν, ·, ω̄) and the linear forces F in the driving frame.
-fn slip_model_4_2(p: &[f64; 6], nu: f64, omega: f64, f: [f64; 3]) -> [f64; 3] {
-    let (fx, fy) = (f[0] / f[2], f[1] / f[2]);
-    [
-        (p[0] * fx + p[1]) * nu,
-        p[2] * fy * nu,
-        (p[3] * fy + p[4]) * nu + p[5] * omega,
-    ]
-}
-
-/// Parameter influence matrix C of Eq. (4.29), rows for (x⃗, y⃗, ω).
-fn influence_rows(nu: f64, omega: f64, f: [f64; 3]) -> [[f64; 6]; 3] {
-    let (fx, fy) = (f[0] / f[2], f[1] / f[2]);
-    [
-        [fx * nu, nu, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, fy * nu, 0.0, 0.0, 0.0],
-        [0.0, 0.0, 0.0, fy * nu, nu, omega],
-    ]
-}
-
-/// One sample of the body-level slip the odometry sees.
-#[derive(Debug, Clone, Copy)]
-struct SlipSample {
-    nu: f64,
-    omega: f64,
-    force: [f64; 3],
-    slip: [f64; 3],
-}
-
-fn slip_sample(model: &PlatformModel, sim: &PhysicsSim) -> SlipSample {
+/// The body-level slip the odometry sees: the wheel odometry of Eq. (2.9)
+/// (measured wheel speeds and actuator steering angles, nominal radius)
+/// against the true body velocity, in the driving frame of Eq. (4.3)–(4.4)
+/// (ρ̄ = 0: the simulated chassis lies in the wheel plane).
+fn slip_sample(odometry: &WheelOdometry, sim: &PhysicsSim) -> SlipObservation {
     let s = sim.state();
-    let measured = wheel_odometry(model, s);
-    let actual = s.body_velocity;
-    let beta = measured[1].atan2(measured[0]);
-    let md = to_drive_frame(beta, measured);
-    let slip = to_drive_frame(
-        beta,
-        [
-            measured[0] - actual[0],
-            measured[1] - actual[1],
-            measured[2] - actual[2],
-        ],
-    );
-    let g = sim.geometry().gravity_body();
-    let m = model.mass;
-    let force = to_drive_frame(beta, [m * g[0], m * g[1], 0.0]);
-    SlipSample {
-        nu: md[0],
-        omega: md[2],
-        force: [force[0], force[1], m * g[2]],
-        slip,
-    }
+    let measured = odometry
+        .estimate(&s.steering_angle, &s.wheel_speed)
+        .velocity;
+    SlipObservation::new(measured, s.body_velocity, sim.geometry().gravity_body())
 }
 
 /// Body twist → steering angles and wheel speeds (Eq. (2.9) per wheel).
@@ -206,6 +133,7 @@ fn straight_drive_on_pel(
     window: f64,
 ) -> ([f64; 3], [f64; 3]) {
     let model = PlatformModel::lru();
+    let odometry = WheelOdometry::new(&model).unwrap();
     let mut sim = sim_on(
         Terrain::pel(),
         &PhysicsParams::default(),
@@ -219,18 +147,13 @@ fn straight_drive_on_pel(
     for k in 0..steps {
         sim.step(&cmd, DT);
         if k >= from {
-            samples.push(slip_sample(&model, &sim));
+            samples.push(slip_sample(&odometry, &sim));
         }
     }
     let measured = [0, 1, 2].map(|j| mean(samples.iter().map(|s| s.slip[j])));
-    let predicted = [0, 1, 2].map(|j| {
-        mean(
-            samples
-                .iter()
-                .map(|s| slip_model_4_2(&TABLE_4_1, s.nu, s.omega, s.force)[j]),
-        )
-    });
-    let nu = mean(samples.iter().map(|s| s.nu));
+    let predicted =
+        [0, 1, 2].map(|j| mean(samples.iter().map(|s| body_slip(&TABLE_4_1, &s.state)[j])));
+    let nu = mean(samples.iter().map(|s| s.state.nu));
     println!(
         "start {start:?} θ = {theta:.3}: ν = {nu:.4} m/s, slip measured {measured:?}, Eq. (4.2) {predicted:?} (relative x {:.3})",
         measured[0] / predicted[0]
@@ -298,6 +221,7 @@ fn six_parameter_least_squares_fit_leaves_a_clearly_nonzero_residual() {
     // A varied drive set on the Etna map: speeds, crab angles, curves,
     // slopes, the loosened patch. Each drive 2.5 s (1 s settling), 18 s total.
     let model = PlatformModel::lru();
+    let odometry = WheelOdometry::new(&model).unwrap();
     let drives: [([f64; 3], [f64; 3]); 7] = [
         ([10.0, 10.0, 0.0], [0.1, 0.0, 0.0]),
         ([40.0, 12.0, 1.2], [0.4, 0.0, 0.0]),
@@ -307,8 +231,8 @@ fn six_parameter_least_squares_fit_leaves_a_clearly_nonzero_residual() {
         ([18.0, 21.0, 1.9], [0.15, -0.1, 0.1]),
         ([12.0, 50.0, -2.2], [0.0, 0.0, 0.4]),
     ];
-    let mut rows: Vec<[f64; 6]> = Vec::new();
-    let mut rhs: Vec<f64> = Vec::new();
+    let mut fit = SlipFit::default();
+    let mut table_residual_squared = 0.0;
     for (i, (pose, twist)) in drives.iter().enumerate() {
         let mut sim = sim_on(
             Terrain::etna(),
@@ -321,36 +245,30 @@ fn six_parameter_least_squares_fit_leaves_a_clearly_nonzero_residual() {
         for k in 0..2500 {
             sim.step(&cmd, DT);
             if k >= 1000 && k % 10 == 0 {
-                let s = slip_sample(&model, &sim);
-                for (row, slip) in influence_rows(s.nu, s.omega, s.force).iter().zip(s.slip) {
-                    rows.push(*row);
-                    rhs.push(slip);
-                }
+                let s = slip_sample(&odometry, &sim);
+                let table = body_slip(&TABLE_4_1, &s.state);
+                table_residual_squared +=
+                    (0..3).map(|j| (s.slip[j] - table[j]).powi(2)).sum::<f64>();
+                fit.add(&s);
             }
         }
     }
-    let a = DMatrix::from_fn(rows.len(), 6, |r, c| rows[r][c]);
-    let b = DVector::from_vec(rhs);
-    let p = a.clone().svd(true, true).solve(&b, 1e-12).unwrap();
-    let residual = &b - &a * &p;
-    let rms = |v: &DVector<f64>| (v.norm_squared() / v.len() as f64).sqrt();
-    let table = DVector::from_row_slice(&TABLE_4_1);
-    let table_residual = &b - &a * &table;
+    let r = fit.solve().unwrap();
     println!(
         "{} samples: LS fit p = {:?}\n  residual RMS {:.3e} m/s (slip RMS {:.3e} m/s, ratio {:.3}); Table 4.1 residual RMS {:.3e} m/s",
-        b.len(),
-        p.as_slice(),
-        rms(&residual),
-        rms(&b),
-        rms(&residual) / rms(&b),
-        rms(&table_residual)
+        r.rows,
+        r.parameters,
+        r.residual_rms,
+        r.slip_rms,
+        r.residual_rms / r.slip_rms,
+        (table_residual_squared / r.rows as f64).sqrt()
     );
     assert!(
-        rms(&residual) > 0.05 * rms(&b),
+        r.residual_rms > 0.05 * r.slip_rms,
         "the linear model should not explain the simulated slip exactly"
     );
     assert!(
-        rms(&residual) < rms(&b),
+        r.residual_rms < r.slip_rms,
         "the fit should explain part of the slip"
     );
 }

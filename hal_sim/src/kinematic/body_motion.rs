@@ -107,16 +107,7 @@ pub fn integrate_se2(pose: &[f64; 3], twist: &[f64; 3], dt: f64) -> [f64; 3] {
     ]
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(angle: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    let wrapped = (angle + PI).rem_euclid(TAU) - PI;
-    if wrapped <= -PI {
-        wrapped + TAU
-    } else {
-        wrapped
-    }
-}
+pub use etna_model::angle::wrap_angle;
 
 #[cfg(test)]
 mod tests {

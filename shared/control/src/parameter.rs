@@ -67,14 +67,4 @@ pub(crate) fn non_negative(key: &'static str, value: f64) -> Result<(), InvalidP
     }
 }
 
-/// Wraps an angle to (−π, π] (the range of `atan2`).
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::PI;
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    // rem_euclid maps +π to −π; keep the (−π, π] convention of atan2.
-    if w <= -PI {
-        w + 2.0 * PI
-    } else {
-        w
-    }
-}
+pub use etna_model::angle::wrap_angle;

@@ -3,8 +3,10 @@
 //! (§2.2.4). Pinocchio-style: immutable models built once, preallocated data,
 //! algorithms as functions over both, no allocation in the cycle.
 
+pub mod angle;
 pub mod arm;
 pub mod platform;
+pub mod slip;
 pub mod task;
 pub mod wmm;
 

@@ -281,7 +281,7 @@ mod tests {
             let a = wheel_steering_from_parameters(&m, &p);
             let b = wheel_steering(&m, &body_velocity(&p));
             for i in 0..N_WHEELS {
-                let d = (a[i].angle - b[i].angle + PI).rem_euclid(2.0 * PI) - PI;
+                let d = crate::angle::wrap_angle(a[i].angle - b[i].angle);
                 assert!(d.abs() < 1e-12, "wheel {i}: {:?} vs {:?}", a[i], b[i]);
                 assert!((a[i].speed - b[i].speed).abs() < 1e-14);
             }

@@ -1,3 +1,0 @@
-//! Scenario metrics computed from recorded or simulated runs.
-
-pub mod tracking;
