@@ -100,8 +100,7 @@ impl Node for ArmNode {
         cmd.header.flags = flags::VALID;
         cmd.n_joints = JACO2_JOINTS as u32;
         match bus.arm_state.filter(|s| {
-            s.header.is_valid()
-                && ctx.tick.saturating_sub(s.header.tick) <= STATE_TIMEOUT_TICKS
+            s.header.is_fresh_at(ctx.tick, STATE_TIMEOUT_TICKS)
                 && s.n_joints as usize >= JACO2_JOINTS
         }) {
             Some(state) => {

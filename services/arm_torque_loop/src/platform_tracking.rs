@@ -109,10 +109,9 @@ impl PlatformTrackingStage {
         let body_velocity = self
             .pose
             .advance(&state.steering_angle, &state.wheel_speed, 1e-3);
-        let fresh_fix = self
-            .pose
-            .last_fix_tick()
-            .is_some_and(|t| ctx.tick.saturating_sub(t) <= self.timeout_ticks);
+        let fresh_fix = self.pose.last_fix_tick().is_some_and(|t| {
+            etna_contracts::header::is_fresh_tick(t, ctx.tick, self.timeout_ticks)
+        });
         let t = ctx.tick as f64 / 1000.0;
         let desired = bus.trajectory.and_then(|w| {
             let h = if w.dt > 0.0 { w.dt } else { 1e-3 };

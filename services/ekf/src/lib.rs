@@ -66,11 +66,7 @@ impl Node for EkfNode {
                 let dt = (tick - last) as f64 / 1000.0;
                 let gyro = bus
                     .imu
-                    .filter(|i| {
-                        self.use_gyro
-                            && i.header.is_valid()
-                            && tick.saturating_sub(i.header.tick) <= IMU_TIMEOUT_TICKS
-                    })
+                    .filter(|i| self.use_gyro && i.header.is_fresh_at(tick, IMU_TIMEOUT_TICKS))
                     .map(|i| i.angular_velocity[2]);
                 if gyro.is_some() {
                     self.gyro_steps += 1;

@@ -42,9 +42,7 @@ impl LbmpcNode {
 
     /// Pose (x, y, θ) and body velocity (v_x, v_y, ω) of the pose source.
     fn feedback(&self, tick: u64, bus: &Bus) -> Option<([f64; 3], [f64; 3])> {
-        let fresh = |h: &etna_contracts::Header| {
-            h.is_valid() && tick.saturating_sub(h.tick) <= self.timeout_ticks
-        };
+        let fresh = |h: &etna_contracts::Header| h.is_fresh_at(tick, self.timeout_ticks);
         match self.pose_source {
             PoseSource::GroundTruth => bus.ground_truth.filter(|g| fresh(&g.header)).map(|g| {
                 (

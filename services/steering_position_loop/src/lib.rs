@@ -30,7 +30,7 @@ impl SteeringNode {
 }
 
 fn fresh(tick: u64, h: &etna_contracts::Header) -> bool {
-    h.is_valid() && tick.saturating_sub(h.tick) <= COMMAND_TIMEOUT_TICKS
+    h.is_fresh_at(tick, COMMAND_TIMEOUT_TICKS)
 }
 
 impl Node for SteeringNode {

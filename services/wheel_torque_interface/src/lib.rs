@@ -107,7 +107,7 @@ impl WheelNode {
     }
 
     fn fresh(&self, ctx: &StepContext, h: &Header, timeout: u64) -> bool {
-        h.is_valid() && ctx.tick.saturating_sub(h.tick) <= timeout
+        h.is_fresh_at(ctx.tick, timeout)
     }
 
     /// Remark 1 against the steering measured now, not the status' one-tick-old view.

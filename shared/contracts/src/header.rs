@@ -45,6 +45,20 @@ impl Header {
     pub fn is_valid(&self) -> bool {
         self.flags & flags::VALID != 0
     }
+
+    /// The freshness rule every consumer applies to an input at `tick`:
+    /// valid, and computed at most `timeout_ticks` ticks ago
+    /// ([`is_fresh_tick`]).
+    pub fn is_fresh_at(&self, tick: u64, timeout_ticks: u64) -> bool {
+        self.is_valid() && is_fresh_tick(self.tick, tick, timeout_ticks)
+    }
+}
+
+/// A sample of `sample_tick` is fresh at `tick` if it is at most
+/// `timeout_ticks` old. A sample stamped ahead of `tick` (a producer of the
+/// same tick in lockstep) counts as age 0.
+pub fn is_fresh_tick(sample_tick: u64, tick: u64, timeout_ticks: u64) -> bool {
+    tick.saturating_sub(sample_tick) <= timeout_ticks
 }
 
 impl Field for Header {
@@ -73,5 +87,27 @@ impl Field for Header {
             "{{\"seq\":{},\"stamp_ns\":{},\"tick\":{},\"input_stamp_ns\":{},\"source_id\":{},\"flags\":{}}}",
             self.seq, self.stamp_ns, self.tick, self.input_stamp_ns, self.source_id, self.flags
         );
+    }
+}
+
+#[cfg(test)]
+mod freshness_tests {
+    use super::*;
+
+    #[test]
+    fn fresh_means_valid_and_at_most_the_timeout_old() {
+        let h = Header {
+            tick: 100,
+            flags: flags::VALID,
+            ..Header::default()
+        };
+        assert!(h.is_fresh_at(100, 0));
+        assert!(h.is_fresh_at(105, 5));
+        assert!(!h.is_fresh_at(106, 5));
+        // Ahead of the consumer's tick: age 0.
+        assert!(h.is_fresh_at(99, 0));
+        let invalid = Header { flags: 0, ..h };
+        assert!(!invalid.is_fresh_at(100, 5));
+        assert!(is_fresh_tick(7, 9, 2) && !is_fresh_tick(7, 10, 2));
     }
 }
