@@ -3,6 +3,7 @@
 //! machine can beat; the report compares the RTC loops' lateness against it
 //! (architecture brief: "p99 within 1.5× of cyclictest").
 
+use etna_runtime::percentile;
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use std::fs::File;
@@ -61,6 +62,8 @@ pub enum MachineFloor {
     NotInstalled,
     /// Not run (disabled by the caller).
     Skipped,
+    /// Not run because it would measure nothing the run is judged by.
+    NotApplicable(&'static str),
     /// It ran but gave no usable result (e.g. no permission for SCHED_FIFO).
     Failed(String),
     /// The measured distribution.
@@ -81,6 +84,7 @@ impl MachineFloor {
         match self {
             MachineFloor::NotInstalled => NOT_INSTALLED_LINE.to_string(),
             MachineFloor::Skipped => "cyclictest: not run".to_string(),
+            MachineFloor::NotApplicable(why) => format!("cyclictest: not run ({why})"),
             MachineFloor::Failed(reason) => format!("cyclictest failed: {reason}"),
             MachineFloor::Measured(r) => format!(
                 "cyclictest (prio {}, {} µs interval, {} samples): min {} / avg {} / p50 {} / p99 {} / p99.9 {} / max {} µs{}",
@@ -102,6 +106,10 @@ impl MachineFloor {
         }
     }
 }
+
+/// Why cyclictest does not run beside a lockstep graph.
+pub const LOCKSTEP_REASON: &str =
+    "lockstep clock: the graph runs on simulated time, so no wake-up latency is measured against the machine floor";
 
 /// `cyclictest` on `PATH`, if any.
 pub fn find_on_path() -> Option<PathBuf> {
@@ -205,8 +213,9 @@ fn wait_bounded(child: &mut Child, timeout: Duration) -> Option<std::process::Ex
 /// here), then `# Min Latencies:`, `# Avg Latencies:`, `# Max Latencies:`
 /// and `# Histogram Overflows:` (one value per thread).
 ///
-/// Percentiles: the smallest latency `v` with at least `⌈q·N⌉` of the `N`
-/// samples at or below `v`; one among the overflows is reported as the max.
+/// Percentiles follow the project's convention ([`etna_runtime::percentile`]):
+/// the smallest latency `v` with at least `⌈q·N⌉` of the `N` samples at or
+/// below `v`; the overflows count as the max.
 pub fn parse(text: &str, settings: CyclictestSettings) -> Result<CyclictestResult, String> {
     let mut histogram = vec![0u64; settings.histogram_max_us as usize];
     let mut min: Option<u64> = None;
@@ -266,25 +275,27 @@ pub fn parse(text: &str, settings: CyclictestSettings) -> Result<CyclictestResul
     if samples == 0 {
         return Err("cyclictest recorded no samples".into());
     }
-    // q in parts per 10⁵, so the rank ⌈q·N⌉ is exact integer arithmetic.
-    let percentile = |q_per_100k: u64| -> u64 {
-        let rank = (q_per_100k * samples).div_ceil(100_000).max(1);
-        let mut cumulative = 0u64;
-        for (us, &n) in histogram.iter().enumerate() {
-            cumulative += n;
-            if cumulative >= rank {
-                return us as u64;
-            }
+    let mut distribution = percentile::new_histogram();
+    for (us, &n) in histogram.iter().enumerate() {
+        if n > 0 {
+            distribution
+                .record_n(us as u64, n)
+                .map_err(|e| format!("histogram bucket {us} µs: {e}"))?;
         }
-        max_us
-    };
+    }
+    if overflows > 0 {
+        distribution
+            .record_n(max_us.max(u64::from(settings.histogram_max_us)), overflows)
+            .map_err(|e| format!("{overflows} overflows at {max_us} µs: {e}"))?;
+    }
+    let [p50_us, p99_us, p99_9_us, _] = percentile::summary(&distribution);
     Ok(CyclictestResult {
         min_us,
         avg_us,
         max_us,
-        p50_us: percentile(50_000),
-        p99_us: percentile(99_000),
-        p99_9_us: percentile(99_900),
+        p50_us,
+        p99_us,
+        p99_9_us,
         samples,
         overflows,
         histogram,

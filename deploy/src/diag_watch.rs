@@ -82,4 +82,12 @@ impl Hooks for DiagWatch {
             hal.e2e_ns[1] as f64 / 1000.0
         ))
     }
+
+    /// Takes the last summaries and drops the subscriptions, so that the
+    /// supervisor's check after the stop does not find our own diagnostics
+    /// services.
+    fn on_graph_stopped(&mut self) {
+        self.poll();
+        self.close();
+    }
 }

@@ -1,6 +1,6 @@
 //! etna-deploy: starts, watches and stops the etna process graph, measures
 //! the machine floor with cyclictest beside it, and runs scenarios in one
-//! process (`sim`).
+//! process (`sim`). Evaluation of the runs is `etna_evaluation`.
 //!
 //! - [`graph`]: the graph file (schema, validation with file:line, start order);
 //! - [`supervisor`]: the run itself ([`supervisor::run`] → [`supervisor::RunOutcome`]);
@@ -8,15 +8,12 @@
 //! - [`iceoryx`]: dead-node cleanup and service probes;
 //! - [`cli`]: the command line.
 
-pub mod allocation_metrics;
 pub mod cli;
 pub mod cyclictest;
 pub mod diag_watch;
 pub mod graph;
 pub mod iceoryx;
 pub mod progress;
-pub mod results;
 pub mod run_report;
 pub mod sim;
-pub mod slip_metrics;
 pub mod supervisor;

@@ -3,8 +3,8 @@
 //! report with the machine floor beside it.
 
 use crate::cyclictest::MachineFloor;
-use crate::results::{evaluate, ScenarioResults};
-use etna_contracts::Diag;
+use etna_contracts::{Diag, TICK_NS};
+use etna_evaluation::{evaluate, ScenarioResults};
 use etna_scenario::Scenario;
 use etna_telemetry::report::{write_report, CyclictestResult, LatencyBudgets, ReportInput};
 use std::collections::BTreeMap;
@@ -52,6 +52,17 @@ fn floor(c: &MachineFloor) -> Option<CyclictestResult> {
         max_us: r.max_us as f64,
         histogram,
     })
+}
+
+/// Cycle period of every node the scenario configures, by the name its
+/// diagnostics carry, ns: the lateness budget of a SCHED_OTHER process
+/// (see [`etna_telemetry::report`]). The nodes are built exactly as the
+/// graph builds them, so the period is the one they ran at.
+pub fn node_periods_ns(scenario: &Scenario) -> Result<BTreeMap<String, u64>, String> {
+    Ok(crate::sim::build_nodes(scenario)?
+        .iter()
+        .map(|n| (n.name().to_string(), n.period_ticks().max(1) * TICK_NS))
+        .collect())
 }
 
 /// Writes metrics, plots and `report.md` into `out_dir`; returns the scenario results if a recording exists.
@@ -109,16 +120,21 @@ pub fn write_run_results(
         extra.push(("recording".into(), "none was written".into()));
         None
     };
-    if let MachineFloor::NotInstalled = machine_floor {
-        extra.push((
+    match machine_floor {
+        MachineFloor::NotInstalled => extra.push((
             "machine floor".into(),
             "cyclictest not installed (apt-get install rt-tests)".into(),
-        ));
+        )),
+        MachineFloor::NotApplicable(why) => {
+            extra.push(("machine floor".into(), format!("not measured: {why}")))
+        }
+        _ => {}
     }
     let input = ReportInput {
         title: title.to_string(),
         processes: diags,
         cyclictest: floor(machine_floor),
+        periods_ns: node_periods_ns(scenario)?,
         extra,
     };
     write_report(out_dir, &input, &LatencyBudgets::default()).map_err(|e| e.to_string())?;

@@ -3,8 +3,8 @@
 //! (HAL samples of tick k visible at k, node samples from k + 1), as fast as
 //! the machine allows. Writes the same MCAP plus `metrics.json`.
 
-use crate::results::{evaluate, ScenarioResults};
 use etna_contracts::TICK_NS;
+use etna_evaluation::{evaluate, ScenarioResults};
 use etna_hal_sim::node::HalNode;
 use etna_recorder::RecordingSink;
 use etna_runtime::{is_due, Bus, ClockMode, Node, Outbox, Sequences, Stamp, StepContext};
@@ -137,18 +137,7 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
         m.settling_time_s, m.rmse_translation_m, m.rmse_body_x_m, m.rmse_body_y_m, m.rmse_theta_rad, m.max_translation_error_m, m.samples
     );
     if let Some(s) = &r.slip {
-        println!(
-            "slip vs Eq. (4.2)/Table 4.1: flat {:.4} m/s = {:.3} × p2·ν; slope lateral {:.4} vs {:.4} m/s ({:.1} %), longitudinal {:.4} vs {:.4} m/s ({:.1} %); linear-fit residual {:.3} of the slip RMS",
-            s.flat_longitudinal_slip_m_s,
-            s.flat_ratio,
-            s.slope_lateral_slip_m_s,
-            s.slope_lateral_eq_4_2_m_s,
-            100.0 * s.slope_lateral_relative_error,
-            s.slope_longitudinal_slip_m_s,
-            s.slope_longitudinal_eq_4_2_m_s,
-            100.0 * s.slope_longitudinal_relative_error,
-            s.fit_residual_ratio
-        );
+        println!("{}", s.summary_line());
     }
     println!("results in {}", out_dir.display());
 }

@@ -517,3 +517,71 @@ fn dry_run_prints_the_start_order_with_forwarded_options() {
         "dry run started something"
     );
 }
+
+/// Holds an iceoryx2 service, as etna-deploy's diagnostics watch does, from
+/// the first progress call until the graph has stopped.
+struct HoldsAService {
+    name: String,
+    held: Option<(
+        iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+        iceoryx2::service::port_factory::event::PortFactory<iceoryx2::prelude::ipc::Service>,
+    )>,
+    stopped_calls: u32,
+}
+
+impl supervisor::Hooks for HoldsAService {
+    fn on_progress(&mut self, _elapsed: Duration) -> Option<String> {
+        use iceoryx2::prelude::*;
+        if self.held.is_none() && self.stopped_calls == 0 {
+            let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+            let service = node
+                .service_builder(&ServiceName::new(&self.name).unwrap())
+                .event()
+                .open_or_create()
+                .unwrap();
+            self.held = Some((node, service));
+        }
+        None
+    }
+
+    fn on_graph_stopped(&mut self) {
+        self.stopped_calls += 1;
+        self.held = None;
+    }
+}
+
+#[test]
+fn ports_the_caller_drops_when_the_graph_stopped_are_not_reported_as_left_over() {
+    let s = Setup::new();
+    let name = format!("etna/test/deploy/{}/diag_like", std::process::id());
+    let (_, g) = s.graph(0.3, &[process("hal", "hal", "sleep 0.3; exit 0", "")]);
+    let mut hooks = HoldsAService {
+        name: name.clone(),
+        held: None,
+        stopped_calls: 0,
+    };
+    let outcome = supervisor::run(&g, &options(), &mut hooks);
+    assert_eq!(outcome.end, EndReason::Completed, "{outcome}");
+    assert_eq!(hooks.stopped_calls, 1);
+    assert!(!outcome.ipc.remaining_services.contains(&name), "{outcome}");
+    assert!(!format!("{outcome}").contains(&name), "{outcome}");
+    // A service held past the stop is reported, naming it.
+    let mut keeps = HoldsAService {
+        name: name.clone(),
+        held: None,
+        stopped_calls: 0,
+    };
+    struct KeepsIt<'a>(&'a mut HoldsAService);
+    impl supervisor::Hooks for KeepsIt<'_> {
+        fn on_progress(&mut self, elapsed: Duration) -> Option<String> {
+            self.0.on_progress(elapsed)
+        }
+    }
+    let outcome = supervisor::run(&g, &options(), &mut KeepsIt(&mut keeps));
+    assert!(keeps.held.is_some());
+    assert!(outcome.ipc.remaining_services.contains(&name), "{outcome}");
+    assert!(
+        format!("{outcome}").contains("not held by the graph's processes"),
+        "{outcome}"
+    );
+}

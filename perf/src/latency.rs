@@ -1,13 +1,11 @@
-//! Latency distributions: percentiles from an HdrHistogram and the
-//! logarithmic bars the report plots.
+//! Latency distributions: percentiles from an HdrHistogram (the project's
+//! one convention, [`etna_runtime::percentile`]) and the logarithmic bars the
+//! report plots.
 
+pub use etna_runtime::percentile::new_histogram;
+use etna_runtime::percentile::quantile;
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
-
-/// A new histogram for 1 ns .. 100 s at 3 significant digits.
-pub fn new_histogram() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds")
-}
 
 /// Percentiles of one distribution, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
@@ -34,7 +32,7 @@ impl LatencySummary {
         if h.is_empty() {
             return Self::default();
         }
-        let q = |x: f64| h.value_at_quantile(x) as f64;
+        let q = |x: f64| quantile(h, x) as f64;
         Self {
             count: h.len(),
             min_ns: h.min() as f64,

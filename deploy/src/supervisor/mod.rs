@@ -13,7 +13,7 @@ pub use report::{EndReason, ExitCause, ExitKind, ExitReport, IpcReport, RunOutco
 pub use stop_signal::StopSignal;
 
 use crate::cyclictest::{self, CyclictestRun, CyclictestSettings, MachineFloor};
-use crate::graph::{Graph, RestartPolicy, Side};
+use crate::graph::{ClockName, Graph, RestartPolicy, Side};
 use crate::iceoryx;
 use crate::progress::{Progress, ProgressMode};
 use child::{Launch, StopResult, Supervised};
@@ -29,6 +29,11 @@ pub trait Hooks {
         let _ = elapsed;
         None
     }
+
+    /// Called once every process has stopped, before the iceoryx2 check of
+    /// what remains: drop every iceoryx2 port the caller holds here (e.g.
+    /// diagnostics subscriptions), or the check reports its services as left over.
+    fn on_graph_stopped(&mut self) {}
 }
 
 /// Hooks that add nothing.
@@ -49,6 +54,18 @@ pub enum CyclictestMode {
         /// Histogram limit in µs (`-h`).
         histogram_max_us: u32,
     },
+}
+
+/// Why cyclictest does not run beside a graph on `clock`, if it does not:
+/// switched off, or a lockstep graph (simulated time has no wake-up latency
+/// to hold against the machine floor, and cyclictest would only compete for
+/// the CPU).
+pub fn cyclictest_not_run(clock: ClockName, mode: CyclictestMode) -> Option<MachineFloor> {
+    match (mode, clock) {
+        (CyclictestMode::Off, _) => Some(MachineFloor::Skipped),
+        (_, ClockName::Lockstep) => Some(MachineFloor::NotApplicable(cyclictest::LOCKSTEP_REASON)),
+        (CyclictestMode::IfInstalled { .. }, ClockName::Realtime) => None,
+    }
 }
 
 /// Run-time options (graph overrides are applied to the [`Graph`] itself).
@@ -188,6 +205,7 @@ impl<'a> Supervisor<'a> {
         if let Some(run) = cyclictest_run {
             cyclictest_floor = run.finish(Duration::from_secs(2));
         }
+        hooks.on_graph_stopped();
         if cyclictest_floor == MachineFloor::NotInstalled {
             println!("{}", cyclictest::NOT_INSTALLED_LINE);
         }
@@ -383,6 +401,9 @@ impl<'a> Supervisor<'a> {
     }
 
     fn start_cyclictest(&self) -> Result<Option<CyclictestRun>, MachineFloor> {
+        if let Some(floor) = cyclictest_not_run(self.graph.clock, self.options.cyclictest) {
+            return Err(floor);
+        }
         let CyclictestMode::IfInstalled {
             priority,
             histogram_max_us,
@@ -505,5 +526,32 @@ impl<'a> Supervisor<'a> {
                 unexpected: false,
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cyclictest_runs_only_beside_a_realtime_graph() {
+        let on = CyclictestMode::IfInstalled {
+            priority: None,
+            histogram_max_us: 1000,
+        };
+        assert_eq!(cyclictest_not_run(ClockName::Realtime, on), None);
+        assert_eq!(
+            cyclictest_not_run(ClockName::Lockstep, on),
+            Some(MachineFloor::NotApplicable(cyclictest::LOCKSTEP_REASON))
+        );
+        for clock in [ClockName::Realtime, ClockName::Lockstep] {
+            assert_eq!(
+                cyclictest_not_run(clock, CyclictestMode::Off),
+                Some(MachineFloor::Skipped)
+            );
+        }
+        assert!(MachineFloor::NotApplicable(cyclictest::LOCKSTEP_REASON)
+            .summary_line()
+            .starts_with("cyclictest: not run (lockstep clock"));
     }
 }

@@ -196,8 +196,9 @@ pub struct IpcReport {
     /// Sweep after the stop; `alive_of_interest` lists nodes of the graph's
     /// processes that still exist (should be none).
     pub after: NodeSweep,
-    /// Services under `etna/` that still exist after the stop (another
-    /// graph on the machine may own them).
+    /// Services under `etna/` that still exist after the stop, once the
+    /// graph's nodes are gone and etna-deploy dropped its own ports
+    /// ([`super::Hooks::on_graph_stopped`]): another graph on the machine owns them.
     pub remaining_services: Vec<String>,
     /// Errors from iceoryx2 while sweeping.
     pub errors: Vec<String>,
@@ -273,7 +274,7 @@ impl fmt::Display for RunOutcome {
         if !self.ipc.remaining_services.is_empty() {
             writeln!(
                 f,
-                "iceoryx2: services still present (owned by other processes): {}",
+                "iceoryx2: services still present after the stop, not held by the graph's processes: {}",
                 self.ipc.remaining_services.join(", ")
             )?;
         }

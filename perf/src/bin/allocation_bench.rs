@@ -128,11 +128,6 @@ struct FormResult {
     limited: usize,
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
-}
-
 fn run_form(
     model: &PlatformModel,
     name: &'static str,
@@ -181,13 +176,14 @@ fn run_form(
         max_iterations = max_iterations.max(out.iterations);
         limited += out.at_limit.iter().any(|a| *a) as usize;
     }
-    times.sort_by(f64::total_cmp);
+    let q = etna_runtime::percentile::quantiles_of(&times, &[0.5, 0.99, 1.0])
+        .ok_or_else(|| format!("{name}: no finite solve times"))?;
     Ok(FormResult {
         name,
         equations,
-        p50: percentile(&times, 0.5),
-        p99: percentile(&times, 0.99),
-        max: *times.last().expect("at least one case"),
+        p50: q[0],
+        p99: q[1],
+        max: q[2],
         mean_iterations: iterations as f64 / cases.len() as f64,
         max_iterations,
         fallbacks: alloc.fallback_count() - fallbacks_before,

@@ -81,6 +81,10 @@ impl Hooks for Observer {
         self.procs.sample_children(self.me);
         self.watch.on_progress(elapsed)
     }
+
+    fn on_graph_stopped(&mut self) {
+        self.watch.on_graph_stopped();
+    }
 }
 
 const COMMAND_TOPICS: [&str; 3] = [
@@ -290,7 +294,7 @@ fn finish(
     graph: &Graph,
     diags: Vec<Diag>,
     obs: Observer,
-    results: Option<etna_deploy::results::ScenarioResults>,
+    results: Option<etna_evaluation::ScenarioResults>,
     layouts: Vec<Value>,
 ) -> Result<Value, String> {
     let recording = graph.out_dir.join("recording.mcap");

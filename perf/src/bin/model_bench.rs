@@ -87,11 +87,6 @@ struct Stats {
     p99_ns: f64,
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let k = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
-    sorted[k.min(sorted.len() - 1)]
-}
-
 fn time_calls(
     samples: usize,
     batch: usize,
@@ -110,10 +105,11 @@ fn time_calls(
         per_call.push(t0.elapsed().as_nanos() as f64 / batch as f64);
     }
     black_box(sink);
-    per_call.sort_by(f64::total_cmp);
+    let q = etna_runtime::percentile::quantiles_of(&per_call, &[0.5, 0.99])
+        .expect("finite, non-negative call times");
     Stats {
-        median_ns: percentile(&per_call, 50.0),
-        p99_ns: percentile(&per_call, 99.0),
+        median_ns: q[0],
+        p99_ns: q[1],
     }
 }
 

@@ -299,7 +299,7 @@ pub fn write(
     let m = s.metrics();
     s.plot(out_dir)?;
     let value = serde_json::to_value(m).map_err(|e| e.to_string())?;
-    crate::results::write_metrics_block(out_dir, "allocation", &value)?;
+    crate::metrics_file::write_metrics_block(out_dir, "allocation", &value)?;
     Ok(Some(m))
 }
 

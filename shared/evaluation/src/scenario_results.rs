@@ -3,9 +3,11 @@
 //! in-process runner and the process graph both go through this, so their
 //! `metrics.json` are comparable byte for byte.
 
+use crate::allocation::AllocationMetrics;
+use crate::slip::SlipMetrics;
+use crate::tracking::{tracking_errors, TrackingMetrics};
 use etna_control::trajectory::{PlatformTrajectory, Trajectory};
 use etna_telemetry::mcap_reader::{read_recording, Recording};
-use etna_telemetry::metrics::tracking::{tracking_errors, TrackingMetrics};
 use etna_telemetry::plots::{plot_time_series, plot_xy_path};
 use std::path::Path;
 
@@ -43,10 +45,10 @@ pub struct ScenarioResults {
     pub channel_counts: Vec<(String, u64)>,
     /// `true` if the recording had its summary and footer.
     pub complete: bool,
-    /// Slip against Eq. (4.2) when the run shows wheel slip ([`crate::slip_metrics`]).
-    pub slip: Option<crate::slip_metrics::SlipMetrics>,
-    /// Torque-interface metrics of a torque-mode run ([`crate::allocation_metrics`]).
-    pub allocation: Option<crate::allocation_metrics::AllocationMetrics>,
+    /// Slip against Eq. (4.2) when the run shows wheel slip ([`crate::slip`]).
+    pub slip: Option<SlipMetrics>,
+    /// Torque-interface metrics of a torque-mode run ([`crate::allocation`]).
+    pub allocation: Option<AllocationMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -78,8 +80,8 @@ pub fn evaluate(
     metrics
         .write_json(out_dir.join("metrics.json"))
         .map_err(|e| format!("cannot write metrics.json: {e}"))?;
-    let slip = crate::slip_metrics::write(&recording, settle_s, out_dir)?;
-    let allocation = crate::allocation_metrics::write(&recording, platform, out_dir)?;
+    let slip = crate::slip::write(&recording, settle_s, out_dir)?;
+    let allocation = crate::allocation::write(&recording, platform, out_dir)?;
 
     let t_end = track.last().map(|p| p.0).unwrap_or(0.0).min(end);
     let n = (t_end / 0.05).ceil() as usize;
@@ -130,29 +132,4 @@ pub fn evaluate(
         slip,
         allocation,
     })
-}
-
-/// Writes `value` as `<key>_metrics.json` in `out_dir` and adds it as `key`
-/// to the run's `metrics.json` there, when that exists (a block of metrics
-/// beside the tracking ones: `allocation`, `slip`).
-pub fn write_metrics_block(
-    out_dir: &Path,
-    key: &str,
-    value: &serde_json::Value,
-) -> Result<(), String> {
-    let file = format!("{key}_metrics.json");
-    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
-    std::fs::write(out_dir.join(&file), text + "\n")
-        .map_err(|e| format!("cannot write {file}: {e}"))?;
-    let metrics_path = out_dir.join("metrics.json");
-    if let Ok(existing) = std::fs::read_to_string(&metrics_path) {
-        if let Ok(serde_json::Value::Object(mut map)) = serde_json::from_str(&existing) {
-            map.insert(key.into(), value.clone());
-            let text = serde_json::to_string_pretty(&serde_json::Value::Object(map))
-                .map_err(|e| e.to_string())?;
-            std::fs::write(&metrics_path, text + "\n")
-                .map_err(|e| format!("cannot write metrics.json: {e}"))?;
-        }
-    }
-    Ok(())
 }

@@ -2,10 +2,10 @@
 //!
 //! Errors are ξ̃ = ξ − ξ_des (world frame) and, rotated into the body frame by
 //! the robot's heading θ, ᵇξ̃ of Eq. (4.34):
-//! ᵇx̃ = cos θ·x̃ + sin θ·ỹ, ᵇỹ = −sin θ·x̃ + cos θ·ỹ, θ̃ = θ − θ_des wrapped to [−π, π).
+//! ᵇx̃ = cos θ·x̃ + sin θ·ỹ, ᵇỹ = −sin θ·x̃ + cos θ·ỹ, θ̃ = θ − θ_des wrapped to (−π, π].
 
+use etna_model::angle::wrap_angle;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -22,7 +22,7 @@ pub struct TrackingError {
     pub body_x: f64,
     /// Body-frame (cross-track) error ᵇỹ, Eq. (4.34), m.
     pub body_y: f64,
-    /// Heading error θ̃, rad, in [−π, π).
+    /// Heading error θ̃, rad, in (−π, π].
     pub theta: f64,
 }
 
@@ -31,11 +31,6 @@ impl TrackingError {
     pub fn translation(&self) -> f64 {
         self.world_x.hypot(self.world_y)
     }
-}
-
-/// Wraps an angle to [−π, π).
-fn wrap_angle(a: f64) -> f64 {
-    (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
 /// Tracking error ᵇξ̃ of pose `actual` = (x, y, θ) w.r.t. `desired`, Eq. (4.34).
@@ -202,6 +197,7 @@ impl TrackingMetrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     const R: f64 = 3.0;
     const OMEGA: f64 = 0.25;

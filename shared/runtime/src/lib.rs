@@ -8,6 +8,7 @@ pub mod clock;
 pub mod ipc;
 pub mod loop_stats;
 pub mod node;
+pub mod percentile;
 pub mod realtime_setup;
 pub mod shell;
 pub mod shutdown;

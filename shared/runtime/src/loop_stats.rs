@@ -1,6 +1,7 @@
 //! Per-loop timing statistics: wake-up lateness, compute time, overruns and
 //! (HAL) end-to-end latency, summarised into an [`etna_contracts::Diag`].
 
+use crate::percentile;
 use crate::realtime_setup::RtGranted;
 use etna_contracts::samples::diag::{hist_bin, HIST_BINS};
 use etna_contracts::{flags, Diag, FixedName, Sample};
@@ -17,8 +18,8 @@ pub struct Distribution {
 impl Default for Distribution {
     fn default() -> Self {
         Self {
-            // 1 ns .. 100 s at 3 significant digits; allocated once here.
-            hist: Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid bounds"),
+            // Allocated once here.
+            hist: percentile::new_histogram(),
             bins: [0; HIST_BINS],
         }
     }
@@ -36,17 +37,9 @@ impl Distribution {
         self.hist.len()
     }
 
-    /// p50, p99, p99.9 and max in ns (zeros if empty).
+    /// p50, p99, p99.9 and max in ns (zeros if empty; [`percentile`]).
     pub fn summary(&self) -> [u64; 4] {
-        if self.hist.is_empty() {
-            return [0; 4];
-        }
-        [
-            self.hist.value_at_quantile(0.5),
-            self.hist.value_at_quantile(0.99),
-            self.hist.value_at_quantile(0.999),
-            self.hist.max(),
-        ]
+        percentile::summary(&self.hist)
     }
 
     /// The logarithmic bins.

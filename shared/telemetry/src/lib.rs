@@ -6,8 +6,7 @@
 //! - [`foxglove`] holds the Foxglove well-known schemas and encoders so
 //!   that the 3D panel of Foxglove/Lichtblick shows the rover;
 //! - [`report`] writes the latency/jitter report (Markdown + PNG histograms);
-//! - [`plots`] draws path and time-series PNGs;
-//! - [`metrics::tracking`] computes tracking RMSEs.
+//! - [`plots`] draws path and time-series PNGs.
 //!
 //! No IPC here: processes hand their samples to these functions.
 
@@ -15,10 +14,8 @@ mod font;
 pub mod foxglove;
 pub mod mcap_reader;
 pub mod mcap_writer;
-pub mod metrics;
 pub mod plots;
 pub mod report;
 
 pub use mcap_reader::{list_channels, read_recording, ChannelSummary, RecordedMessage, Recording};
 pub use mcap_writer::{ChannelId, McapRecorder, RecorderOptions};
-pub use metrics::tracking::TrackingMetrics;

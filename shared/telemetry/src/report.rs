@@ -1,9 +1,21 @@
 //! Latency/jitter report: Markdown tables (µs) with budget checks, and PNG
 //! histograms of wake-up lateness, compute time and end-to-end latency.
+//!
+//! Wake-up lateness is judged by what a process was granted:
+//! - SCHED_FIFO (the HAL and the RTC loops) against the machine floor: p99 ≤
+//!   [`LatencyBudgets::lateness_p99_vs_cyclictest`] × cyclictest's p99
+//!   (cyclictest runs at the RTC priority, so this is like for like);
+//! - SCHED_OTHER (the OBC services) against its own period: p99 ≤
+//!   [`LatencyBudgets::lateness_p99_fraction_of_period`] × period. The
+//!   scheduler's timer slack and time sharing alone put such a process
+//!   tens of µs late, far above a FIFO floor, and what matters for a 10 Hz
+//!   planner or a 50 Hz controller is that it starts early enough in its
+//!   period to finish within it.
 
 use crate::plots::{plot_log_histogram, HistogramBar, Marker, PlotError};
 use etna_contracts::samples::diag::{hist_bin_lower_ns, HIST_BINS};
 use etna_contracts::Diag;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -57,8 +69,13 @@ pub struct CyclictestResult {
 pub struct LatencyBudgets {
     /// HAL state stamp → command arrival, p99 upper bound, µs.
     pub e2e_p99_us: f64,
-    /// Wake-up lateness p99 may be at most this multiple of cyclictest's p99.
+    /// SCHED_FIFO processes: wake-up lateness p99 may be at most this
+    /// multiple of cyclictest's p99.
     pub lateness_p99_vs_cyclictest: f64,
+    /// SCHED_OTHER processes: wake-up lateness p99 may be at most this
+    /// fraction of the process' own period (a quarter leaves three quarters
+    /// of every period for compute and delivery).
+    pub lateness_p99_fraction_of_period: f64,
 }
 
 impl Default for LatencyBudgets {
@@ -66,6 +83,7 @@ impl Default for LatencyBudgets {
         Self {
             e2e_p99_us: 300.0,
             lateness_p99_vs_cyclictest: 1.5,
+            lateness_p99_fraction_of_period: 0.25,
         }
     }
 }
@@ -79,6 +97,9 @@ pub struct ReportInput {
     pub processes: Vec<Diag>,
     /// cyclictest results, if it was run.
     pub cyclictest: Option<CyclictestResult>,
+    /// Cycle period of each process by its diagnostics name, ns (the
+    /// budget of a SCHED_OTHER process; without it its lateness is n/a).
+    pub periods_ns: BTreeMap<String, u64>,
     /// Further results as key/value lines (tracking RMSE, recorder losses, ...).
     pub extra: Vec<(String, String)>,
 }
@@ -152,19 +173,84 @@ fn sched_label(policy: u32) -> String {
     }
 }
 
-/// Lateness limit per process: the multiple of cyclictest's p99, µs.
-fn lateness_limit_us(input: &ReportInput, budgets: &LatencyBudgets) -> Option<f64> {
-    input
-        .cyclictest
-        .as_ref()
-        .map(|c| c.p99_us * budgets.lateness_p99_vs_cyclictest)
+/// Granted SCHED_FIFO.
+fn is_fifo(diag: &Diag) -> bool {
+    diag.sched_policy == 1
 }
 
-/// Status of the lateness budget of one process.
+/// The lateness budget of one process: its p99 limit in µs and how it was
+/// derived, or why there is none.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LatenessBudget {
+    /// p99 ≤ `limit_us`.
+    Limit {
+        /// The p99 limit, µs.
+        limit_us: f64,
+        /// How it follows from the budgets, e.g. "1.5 × cyclictest p99 22.0".
+        basis: String,
+    },
+    /// Not checkable, with the reason shown in the report.
+    NotApplicable(&'static str),
+}
+
+impl LatenessBudget {
+    fn limit_us(&self) -> Option<f64> {
+        match self {
+            Self::Limit { limit_us, .. } => Some(*limit_us),
+            Self::NotApplicable(_) => None,
+        }
+    }
+
+    fn text(&self) -> String {
+        match self {
+            Self::Limit { limit_us, basis } => format!("≤ {limit_us:.1} ({basis})"),
+            Self::NotApplicable(why) => (*why).into(),
+        }
+    }
+}
+
+/// The lateness budget of `diag`: SCHED_FIFO against cyclictest, SCHED_OTHER
+/// against its own period (see the module docs).
+pub fn lateness_budget(
+    diag: &Diag,
+    input: &ReportInput,
+    budgets: &LatencyBudgets,
+) -> LatenessBudget {
+    if is_fifo(diag) {
+        return match &input.cyclictest {
+            Some(c) => LatenessBudget::Limit {
+                limit_us: c.p99_us * budgets.lateness_p99_vs_cyclictest,
+                basis: format!(
+                    "{} × cyclictest p99 {:.1}",
+                    budgets.lateness_p99_vs_cyclictest, c.p99_us
+                ),
+            },
+            None => LatenessBudget::NotApplicable("no cyclictest"),
+        };
+    }
+    match input.periods_ns.get(diag.process.as_str()) {
+        Some(&period_ns) if period_ns > 0 => {
+            let period_us = period_ns as f64 / 1000.0;
+            LatenessBudget::Limit {
+                limit_us: period_us * budgets.lateness_p99_fraction_of_period,
+                basis: format!(
+                    "{} × period {period_us:.1}, SCHED_OTHER",
+                    budgets.lateness_p99_fraction_of_period
+                ),
+            }
+        }
+        _ => LatenessBudget::NotApplicable("SCHED_OTHER, period unknown"),
+    }
+}
+
+/// Status of the lateness budget of one process (n/a without cycles).
 pub fn lateness_status(diag: &Diag, input: &ReportInput, budgets: &LatencyBudgets) -> BudgetStatus {
+    if diag.cycles == 0 {
+        return BudgetStatus::NotApplicable;
+    }
     BudgetStatus::check(
         diag.lateness_ns[1] as f64 / 1000.0,
-        lateness_limit_us(input, budgets),
+        lateness_budget(diag, input, budgets).limit_us(),
     )
 }
 
@@ -221,7 +307,6 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
         input.title.as_str()
     };
     let _ = writeln!(md, "# {title}\n");
-    let lateness_limit = lateness_limit_us(input, budgets);
     let mut failures = 0usize;
 
     let _ = writeln!(md, "## Processes\n");
@@ -251,13 +336,6 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
     }
 
     let _ = writeln!(md, "\n## Wake-up lateness [µs]\n");
-    let budget_text = match (lateness_limit, &input.cyclictest) {
-        (Some(limit), Some(c)) => format!(
-            "≤ {:.1} ({} × cyclictest p99 {:.1})",
-            limit, budgets.lateness_p99_vs_cyclictest, c.p99_us
-        ),
-        _ => "no cyclictest".into(),
-    };
     let _ = writeln!(
         md,
         "| process | p50 | p99 | p99.9 | max | budget p99 | status |"
@@ -266,6 +344,7 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
     for d in &input.processes {
         let status = lateness_status(d, input, budgets);
         failures += usize::from(status == BudgetStatus::Fail);
+        let budget_text = lateness_budget(d, input, budgets).text();
         let l = d.lateness_ns;
         let _ = writeln!(
             md,
@@ -408,17 +487,18 @@ pub fn write_report(
     })?;
     let mut histograms = Vec::new();
     let mut files = histogram_files(input).into_iter();
-    let lateness_limit = lateness_limit_us(input, budgets);
-    let lateness_label = format!(
-        "budget p99 ≤ {} × cyclictest p99",
-        budgets.lateness_p99_vs_cyclictest
-    );
-    let lateness_marker = lateness_limit.map(|x| Marker {
-        x,
-        label: &lateness_label,
-    });
     for d in &input.processes {
         let name = d.process.as_str();
+        let lateness_label = match lateness_budget(d, input, budgets) {
+            LatenessBudget::Limit { basis, .. } => format!("budget p99 ≤ {basis}"),
+            LatenessBudget::NotApplicable(_) => String::new(),
+        };
+        let lateness_marker = lateness_budget(d, input, budgets)
+            .limit_us()
+            .map(|x| Marker {
+                x,
+                label: &lateness_label,
+            });
         for (bins, what, x_label, marker) in [
             (
                 &d.lateness_hist,
@@ -550,6 +630,7 @@ mod tests {
                 max_us: 75.0,
                 histogram: vec![(0, 3), (1, 50), (4, 9_000), (22, 90), (75, 1)],
             }),
+            periods_ns: BTreeMap::new(),
             extra: vec![
                 ("tracking RMSE (translation)".into(), "0.031 m".into()),
                 ("recorder losses etna/hal/state".into(), "0".into()),
@@ -630,6 +711,86 @@ mod tests {
         );
         assert!(md.contains("| no cyclictest | n/a |"), "{md}");
         assert!(!md.contains("cyclictest.png"));
+    }
+
+    /// An OBC process at SCHED_OTHER with lateness p99 `p99_ns`.
+    fn obc(name: &str, p99_ns: u64) -> Diag {
+        Diag {
+            sched_policy: 0,
+            priority: 0,
+            ..diag(name, [60_000, p99_ns, p99_ns, p99_ns], [5_000; 4], None)
+        }
+    }
+
+    #[test]
+    fn sched_other_processes_are_held_to_a_fraction_of_their_own_period() {
+        let mut input = input();
+        input.processes.truncate(1); // hal_sim, FIFO: 30 µs ≤ 1.5 × 22 µs
+                                     // lbmpc at 50 Hz: 2.5 ms ≤ 0.25 × 20 ms; planner at 10 Hz: 30 ms > 25 ms;
+                                     // ekf at 1 kHz: 180 µs ≤ 250 µs; the recorder has no period.
+        input.processes.extend([
+            obc("lbmpc", 2_500_000),
+            obc("planner", 30_000_000),
+            obc("ekf", 180_000),
+            obc("recorder", 900_000),
+        ]);
+        input.periods_ns = [
+            ("lbmpc", 20_000_000),
+            ("planner", 100_000_000),
+            ("ekf", 1_000_000),
+        ]
+        .into_iter()
+        .map(|(n, p)| (n.to_string(), p))
+        .collect();
+        let b = LatencyBudgets::default();
+        let status: Vec<BudgetStatus> = input
+            .processes
+            .iter()
+            .map(|d| lateness_status(d, &input, &b))
+            .collect();
+        use BudgetStatus::*;
+        assert_eq!(status, [Pass, Pass, Fail, Pass, NotApplicable]);
+        assert_eq!(
+            lateness_budget(&input.processes[1], &input, &b),
+            LatenessBudget::Limit {
+                limit_us: 5_000.0,
+                basis: "0.25 × period 20000.0, SCHED_OTHER".into()
+            }
+        );
+        let md = render_markdown(&input, &b);
+        assert!(
+            md.contains("| lbmpc | 60.0 | 2500.0 | 2500.0 | 2500.0 | ≤ 5000.0 (0.25 × period 20000.0, SCHED_OTHER) | PASS |"),
+            "{md}"
+        );
+        assert!(
+            md.contains(
+                "| recorder | 60.0 | 900.0 | 900.0 | 900.0 | SCHED_OTHER, period unknown | n/a |"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("FAIL: 1 budget(s) exceeded."), "{md}");
+        // The FIFO floor does not apply to them: without cyclictest only the
+        // FIFO process becomes n/a.
+        input.cyclictest = None;
+        input.processes[2] = obc("planner", 20_000_000);
+        assert_eq!(
+            lateness_status(&input.processes[0], &input, &b),
+            NotApplicable
+        );
+        let md = render_markdown(&input, &b);
+        assert!(md.contains("PASS: 0 budget(s) exceeded."), "{md}");
+    }
+
+    #[test]
+    fn a_process_without_cycles_has_no_lateness_budget() {
+        let mut d = obc("recorder", 0);
+        d.cycles = 0;
+        let mut input = input();
+        input.periods_ns.insert("recorder".into(), 1_000_000);
+        assert_eq!(
+            lateness_status(&d, &input, &LatencyBudgets::default()),
+            BudgetStatus::NotApplicable
+        );
     }
 
     #[test]
