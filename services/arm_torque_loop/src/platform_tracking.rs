@@ -112,10 +112,9 @@ impl PlatformTrackingStage {
             &state.wheel_speed,
             etna_contracts::TICK_S,
         );
-        let fresh_fix = self
-            .pose
-            .last_fix_tick()
-            .is_some_and(|t| ctx.tick.saturating_sub(t) <= self.timeout_ticks);
+        let fresh_fix = self.pose.last_fix_tick().is_some_and(|t| {
+            etna_contracts::header::is_fresh_tick(t, ctx.tick, self.timeout_ticks)
+        });
         let t = etna_contracts::seconds_from_ticks(ctx.tick);
         let desired = bus.trajectory.and_then(|w| {
             let h = if w.dt > 0.0 {

@@ -3,9 +3,11 @@
 //! (§2.2.4). Pinocchio-style: immutable models built once, preallocated data,
 //! algorithms as functions over both, no allocation in the cycle.
 
+pub mod angle;
 pub mod arm;
 pub mod gravity;
 pub mod platform;
+pub mod slip;
 pub mod task;
 pub mod wmm;
 
