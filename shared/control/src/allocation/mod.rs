@@ -21,8 +21,8 @@ pub mod box_qp;
 pub mod config;
 pub mod cost;
 pub mod fallback;
+pub mod full;
 pub mod mode_switch;
-pub mod qp;
 pub mod reduced;
 pub mod simplified;
 pub mod weights;
@@ -178,16 +178,16 @@ impl AllocationModel {
                     ),
                     BodyForm::Full => {
                         let n_a =
-                            qp::acting_projector(&constraint_matrix(&self.platform, steering));
-                        let (acting, passive) = qp::wrench_targets(&n_a, &tau, c.passive_target);
-                        let w = qp::FullWeights {
+                            full::acting_projector(&constraint_matrix(&self.platform, steering));
+                        let (acting, passive) = full::wrench_targets(&n_a, &tau, c.passive_target);
+                        let w = full::FullWeights {
                             q_f,
                             q_parallel: Vector3::from(c.q_parallel),
                             q_perp: Vector3::from(c.q_perp),
                         };
                         (
                             AllocationForm::Full,
-                            qp::full_cost(&b, &n_a, &acting, &passive, &w),
+                            full::full_cost(&b, &n_a, &acting, &passive, &w),
                         )
                     }
                 }
@@ -215,8 +215,8 @@ impl AllocationModel {
                     BodyForm::Simplified => tau,
                     BodyForm::Full => {
                         let n_a =
-                            qp::acting_projector(&constraint_matrix(&self.platform, steering));
-                        let (a, p) = qp::wrench_targets(&n_a, &tau, self.config.passive_target);
+                            full::acting_projector(&constraint_matrix(&self.platform, steering));
+                        let (a, p) = full::wrench_targets(&n_a, &tau, self.config.passive_target);
                         a + p
                     }
                 };

@@ -367,7 +367,7 @@ fn full_form_equals_simplified_where_remark_3_says_so() {
 
         // τ⊥_des = 0 in (3.6) equals the simplified form fed τ_des = N_A τ_des (Remark 3).
         full.passive_target = PassiveTarget::Zero;
-        let n = qp::acting_projector(&constraint_matrix(&m, &phi));
+        let n = full::acting_projector(&constraint_matrix(&m, &phi));
         let acting: [f64; 3] = (n * tau).into();
         let a = WheelForceAllocator::new(&m, &simple).unwrap().solve(
             &WrenchDemand::Body(acting),
@@ -434,13 +434,13 @@ fn acting_projector_is_the_null_space_projector_for_consistent_steering() {
         let phi = steering_from_icr(&m, beta, kappa);
         let a = constraint_matrix(&m, &phi);
         let exact = etna_model::platform::constraints::null_space_projector(&a, 1e-9).projector;
-        assert!((qp::acting_projector(&a) - exact).amax() < 1e-9);
+        assert!((full::acting_projector(&a) - exact).amax() < 1e-9);
     }
     // 1° off: I − A⁺A with a tight tolerance collapses, the nearest-consistent projector does not.
     let mut phi = steering_from_icr(&m, 0.3, 0.5);
     phi[2] += 1f64.to_radians();
     let a = constraint_matrix(&m, &phi);
-    let n = qp::acting_projector(&a);
+    let n = full::acting_projector(&a);
     assert!((n.trace() - 1.0).abs() < 1e-12 && (n * n - n).amax() < 1e-12);
     let s = velocity_basis(0.3, 0.5).normalize();
     assert!(
