@@ -5,6 +5,12 @@
 //! joint) of `revolute`, `continuous`, `prismatic` and `fixed` joints. Fixed
 //! joints are merged: the child link's inertia is added to the body of its
 //! parent and the link stays available as a frame.
+//!
+//! Massless links are accepted as Pinocchio accepts them: a link without
+//! `<inertial>`, or with `<mass value="0"/>` (vendor descriptions have them
+//! for `world`, fixed base links, `ee_link`, `tool0`), contributes nothing.
+//! Refused is only what leaves the joint-space inertia matrix M singular: a
+//! movable joint whose subtree carries neither mass nor rotational inertia.
 
 use super::model::{ArmModel, Frame, Joint, JointKind, JointLimits, STANDARD_GRAVITY};
 use super::spatial::{Inertia, Pose};
@@ -284,8 +290,6 @@ fn build(file: &Path, text: &str, tip: Option<&str>) -> Result<ArmModel, Vec<Con
     let mut frames: Vec<Frame> = Vec::new();
     // Per link: owning joint (None = base) and pose in that joint's frame.
     let mut owner: Vec<(Option<usize>, Pose)> = vec![(None, Pose::identity()); robot.links.len()];
-    // Massless moving bodies whose subtree carries no inertial make M singular.
-    let mut body_has_inertial: Vec<bool> = Vec::new();
     let mut depth = vec![0usize; robot.links.len()];
     let mut stack = vec![root];
     let mut order = Vec::new();
@@ -297,10 +301,7 @@ fn build(file: &Path, text: &str, tip: Option<&str>) -> Result<ArmModel, Vec<Con
         if present {
             let y = pose.act_inertia(&link_inertia(&link.inertial));
             match own {
-                Some(k) => {
-                    inertias[k] = inertias[k].add(&y);
-                    body_has_inertial[k] = true;
-                }
+                Some(k) => inertias[k] = inertias[k].add(&y),
                 None => base_inertia = base_inertia.add(&y),
             }
         }
@@ -343,7 +344,6 @@ fn build(file: &Path, text: &str, tip: Option<&str>) -> Result<ArmModel, Vec<Con
                         limits,
                     });
                     inertias.push(Inertia::zero());
-                    body_has_inertial.push(false);
                     owner[c] = (Some(joints.len() - 1), Pose::identity());
                     depth[c] = depth[l] + 1;
                 }
@@ -358,23 +358,27 @@ fn build(file: &Path, text: &str, tip: Option<&str>) -> Result<ArmModel, Vec<Con
         .enumerate()
         .all(|(i, j)| j.parent.is_none_or(|p| p < i)));
 
-    // A moving body with neither an inertial nor a massive descendant.
-    let mut subtree_mass: Vec<f64> = inertias.iter().map(|y| y.mass).collect();
+    // Column k of M is zero when nothing moved by joint k has mass or
+    // rotational inertia (Pinocchio would factorise a singular M).
+    let mut subtree_content: Vec<f64> = inertias
+        .iter()
+        .map(|y| y.mass + y.rotational.trace())
+        .collect();
     for i in (0..joints.len()).rev() {
         if let Some(p) = joints[i].parent {
-            subtree_mass[p] += subtree_mass[i];
+            subtree_content[p] += subtree_content[i];
         }
     }
     for (k, j) in joints.iter().enumerate() {
-        if !body_has_inertial[k] && subtree_mass[k] <= 0.0 {
+        if subtree_content[k] <= 0.0 {
             let link = &robot.joints[robot.joints.iter().position(|u| u.name == j.name).unwrap()]
                 .child
                 .link;
             errors.push(at(
-                "link",
-                link,
+                "joint",
+                &j.name,
                 format!(
-                    "link `{link}` (moved by joint `{}`) has no <inertial> and nothing with mass beyond it: the inertia matrix would be singular",
+                    "joint `{}` moves only massless links (`{link}` and everything beyond it have no mass and no inertia): the inertia matrix M would be singular",
                     j.name
                 ),
             ));
@@ -465,13 +469,14 @@ fn link_inertia(inertial: &urdf_rs::Inertial) -> Inertia {
     Inertia::from_com(inertial.mass.value, frame.translation, ic)
 }
 
-/// Physical consistency of an inertial: m > 0, inertia about the COM
-/// positive definite and its principal moments satisfying the triangle
-/// inequality (I₁ + I₂ ≥ I₃).
+/// Physical consistency of an inertial: m ≥ 0; for m > 0 the inertia about
+/// the COM positive definite with principal moments satisfying the triangle
+/// inequality (I₁ + I₂ ≥ I₃); for a massless link (m = 0) only positive
+/// semi-definite, since vendor files write zeros or placeholder moments there.
 fn check_inertial(inertial: &urdf_rs::Inertial) -> Result<(), String> {
     let m = inertial.mass.value;
-    if !m.is_finite() || m <= 0.0 {
-        return Err(format!("<mass value> must be finite and > 0, got {m}"));
+    if !m.is_finite() || m < 0.0 {
+        return Err(format!("<mass value> must be finite and ≥ 0, got {m}"));
     }
     let pose_ok = inertial
         .origin
@@ -488,6 +493,15 @@ fn check_inertial(inertial: &urdf_rs::Inertial) -> Result<(), String> {
     }
     let eig = SymmetricEigen::new(t).eigenvalues;
     let scale = t.trace().abs().max(f64::MIN_POSITIVE);
+    if m == 0.0 {
+        if eig.iter().any(|&e| e < -1e-12 * scale) {
+            return Err(format!(
+                "<inertia> of a massless link is not positive semi-definite (principal moments {:.6e}, {:.6e}, {:.6e})",
+                eig[0], eig[1], eig[2]
+            ));
+        }
+        return Ok(());
+    }
     if eig.iter().any(|&e| e <= 1e-12 * scale) || t.trace() <= 0.0 {
         return Err(format!(
             "<inertia> is not positive definite (principal moments {:.6e}, {:.6e}, {:.6e})",
