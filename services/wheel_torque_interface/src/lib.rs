@@ -10,7 +10,9 @@
 //! In both modes the command is zero while the measured steering is not
 //! consistent with the setpoints (Remark 1), when the command is stale,
 //! when the measured steering state is older than `state_timeout_s`, or when
-//! the wrench is not finite; each case is counted. Mode selection and the
+//! the wrench is not finite; each case is counted. Before the first command
+//! of either mode has ever arrived the output is zero too, but nothing is
+//! stale yet: those ticks are not counted as faults. Mode selection and the
 //! bumpless transfer: see `etna_control::allocation::mode_switch`
 //! (`[wheels] mode`, `switching`, `transfer_s`).
 
@@ -30,7 +32,8 @@ use etna_scenario::Scenario;
 
 /// Counter slots of [`WheelNode::counters`].
 pub mod counter {
-    /// Ticks without a fresh command for the active mode.
+    /// Ticks without a fresh command for the active mode, once a first
+    /// command (of either mode) has been seen.
     pub const STALE_COMMAND: usize = 0;
     /// Ticks gated by inconsistent steering (Remark 1).
     pub const GATED: usize = 1;
@@ -70,6 +73,9 @@ pub struct WheelNode {
     switching: ModeSwitching,
     mode: DriveMode,
     transfer: BumplessTransfer,
+    /// A velocity command or wrench has arrived at least once: from then on
+    /// a missing one is stale.
+    command_seen: bool,
     counts: [u64; 8],
 }
 
@@ -97,6 +103,7 @@ impl WheelNode {
             switching: w.switching,
             mode: w.mode,
             transfer: BumplessTransfer::new(ticks(w.transfer_s)),
+            command_seen: false,
             counts: [0; 8],
         })
     }
@@ -236,6 +243,8 @@ impl Node for WheelNode {
             return;
         };
         let cmd_timeout = self.command_timeout_ticks;
+        self.command_seen |= bus.velocity_cmd.is_some_and(|v| v.header.is_valid())
+            || bus.platform_wrench.is_some_and(|w| w.header.is_valid());
         let velocity_fresh = bus
             .velocity_cmd
             .is_some_and(|v| self.fresh(ctx, &v.header, cmd_timeout));
@@ -278,8 +287,11 @@ impl Node for WheelNode {
                     DriveMode::Torque => self.torque_target(ctx, bus, &state, &steering),
                 };
                 if target.is_none() {
-                    self.counts[counter::STALE_COMMAND] += 1;
-                    cmd.header.flags |= flags::STALE_INPUT | flags::SAFE_STATE;
+                    cmd.header.flags |= flags::SAFE_STATE;
+                    if self.command_seen {
+                        self.counts[counter::STALE_COMMAND] += 1;
+                        cmd.header.flags |= flags::STALE_INPUT;
+                    }
                 }
                 target
             }
