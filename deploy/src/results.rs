@@ -5,7 +5,7 @@
 
 use etna_control::trajectory::{PlatformTrajectory, Trajectory};
 use etna_telemetry::mcap_reader::{read_recording, Recording};
-use etna_telemetry::metrics::tracking::{tracking_errors, TrackingMetrics};
+use etna_telemetry::metrics::tracking::{tracking_errors, ReferenceTimes, TrackingMetrics};
 use etna_telemetry::plots::{plot_time_series, plot_xy_path};
 use std::path::Path;
 
@@ -32,6 +32,21 @@ pub fn ground_truth_track(recording: &Recording) -> Result<Vec<(f64, f64, f64, f
     }
     track.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(track)
+}
+
+/// The reference time τ(t) the tracking controller reported on
+/// `etna/obc/tracking` (τ = t for a run without tracking samples, e.g. a
+/// whole-body controller's).
+pub fn reference_times(recording: &Recording) -> ReferenceTimes {
+    let pairs = recording
+        .on_topic("etna/obc/tracking")
+        .filter_map(|m| {
+            let v: serde_json::Value = serde_json::from_slice(&m.payload).ok()?;
+            let tick = v.pointer("/header/tick")?.as_f64()?;
+            Some((tick * 1e-3, v.pointer("/reference_time")?.as_f64()?))
+        })
+        .collect();
+    ReferenceTimes::new(pairs)
 }
 
 /// What a scenario run produced.
@@ -67,9 +82,11 @@ pub fn evaluate(
         ));
     }
     let end = trajectory.duration();
+    let tau = reference_times(&recording);
     let reference = |t: f64| {
-        (t <= end + 1e-9).then(|| {
-            let r = trajectory.sample(t);
+        let tau = tau.at(t);
+        (tau <= end + 1e-9).then(|| {
+            let r = trajectory.sample(tau);
             (r.x, r.y, r.theta)
         })
     };
@@ -81,7 +98,7 @@ pub fn evaluate(
     let slip = crate::slip_metrics::write(&recording, settle_s, out_dir)?;
     let allocation = crate::allocation_metrics::write(&recording, platform, out_dir)?;
 
-    let t_end = track.last().map(|p| p.0).unwrap_or(0.0).min(end);
+    let t_end = tau.at(track.last().map(|p| p.0).unwrap_or(0.0)).min(end);
     let n = (t_end / 0.05).ceil() as usize;
     let ref_path: Vec<(f64, f64)> = (0..=n)
         .map(|i| {

@@ -6,12 +6,28 @@
 //! controller instead (Assumption 7, Eq. 3.54 with (3.83)–(3.85)); with
 //! `"passivity_torque"` or `"platform_impedance"` the whole-body controller
 //! drives the platform and this node publishes nothing. Stale feedback or no reference → zero command.
+//!
+//! The node owns the reference clock τ (`etna_control::trajectory::ReferenceClock`):
+//! with `[controller] pre_steering` and `reference_time_scaling` (both on by
+//! default, a departure from the thesis) the reference is sampled at τ, which
+//! starts once the steering is consistent with the first command and holds
+//! while Remark 1 holds the wheels, read from `etna/rtc/steering_status`. τ
+//! and s = dτ/dt go out in the tracking sample; the planner publishes its
+//! window from there.
 
-use etna_contracts::{flags, Sample, SourceId, TrackingStatus, VelocityCmd};
+use etna_contracts::{flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
+use etna_control::trajectory::{ReferenceClock, ReferenceClockOptions, SteeringGate};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{window_reference, ControllerKind, PoseSource, Scenario};
+
+fn reference_clock_options(s: &Scenario) -> ReferenceClockOptions {
+    ReferenceClockOptions {
+        pre_steering: s.controller.pre_steering,
+        time_scaling: s.controller.reference_time_scaling,
+    }
+}
 
 /// The tracking controller node.
 pub struct LbmpcNode {
@@ -21,6 +37,9 @@ pub struct LbmpcNode {
     pose_source: PoseSource,
     period: u64,
     timeout_ticks: u64,
+    reference_clock: ReferenceClock,
+    /// Tick of the first command computed from a reference.
+    first_command_tick: Option<u64>,
     stale: u64,
     no_reference: u64,
 }
@@ -35,16 +54,38 @@ impl LbmpcNode {
             pose_source: s.controller.pose_source,
             period: u64::from(1000 / s.controller.rate_hz),
             timeout_ticks: (s.controller.pose_timeout_s * 1000.0).round() as u64,
+            reference_clock: ReferenceClock::new(reference_clock_options(s), 1000.0),
+            first_command_tick: None,
             stale: 0,
             no_reference: 0,
         })
     }
 
+    fn fresh(&self, tick: u64, h: &Header) -> bool {
+        h.is_valid() && tick.saturating_sub(h.tick) <= self.timeout_ticks
+    }
+
+    /// Remark 1 as the steering loop reports it. "After the first command"
+    /// needs one controller period: the status must come from a steering
+    /// step that had the command.
+    fn steering_gate(&self, tick: u64, bus: &Bus) -> SteeringGate {
+        match bus.steering_status.filter(|s| self.fresh(tick, &s.header)) {
+            Some(s) => SteeringGate {
+                consistent: s.consistent != 0,
+                after_first_command: self
+                    .first_command_tick
+                    .is_some_and(|t| s.header.tick >= t + self.period),
+            },
+            None => SteeringGate {
+                consistent: false,
+                after_first_command: false,
+            },
+        }
+    }
+
     /// Pose (x, y, θ) and body velocity (v_x, v_y, ω) of the pose source.
     fn feedback(&self, tick: u64, bus: &Bus) -> Option<([f64; 3], [f64; 3])> {
-        let fresh = |h: &etna_contracts::Header| {
-            h.is_valid() && tick.saturating_sub(h.tick) <= self.timeout_ticks
-        };
+        let fresh = |h: &Header| self.fresh(tick, h);
         match self.pose_source {
             PoseSource::GroundTruth => bus.ground_truth.filter(|g| fresh(&g.header)).map(|g| {
                 (
@@ -71,7 +112,12 @@ impl Node for LbmpcNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::trajectory, Topic::pose, Topic::ground_truth])
+        TopicSet::of(&[
+            Topic::trajectory,
+            Topic::pose,
+            Topic::ground_truth,
+            Topic::steering_status,
+        ])
     }
     fn outputs(&self) -> TopicSet {
         TopicSet::of(&[Topic::velocity_cmd, Topic::tracking])
@@ -84,13 +130,20 @@ impl Node for LbmpcNode {
         if self.kind.in_whole_body_controller() {
             return;
         }
-        let t = ctx.tick as f64 / 1000.0;
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID;
         let window = bus.trajectory;
         let sample = |t: f64| window.as_ref().and_then(|w| window_reference(w, t));
-        let reference = sample(t);
         let feedback = self.feedback(ctx.tick, bus);
+        // The clock holds without a command; whether there is one is asked at the τ so far.
+        let gate = self.steering_gate(ctx.tick, bus);
+        let tracking = feedback.is_some() && sample(self.reference_clock.tau()).is_some();
+        let clock = self.reference_clock.step(ctx.tick, tracking, gate);
+        let t = clock.tau;
+        let reference = sample(t);
+        if reference.is_some() && feedback.is_some() && self.first_command_tick.is_none() {
+            self.first_command_tick = Some(ctx.tick);
+        }
         match (reference, feedback) {
             (Some(r), Some((p, body_velocity)))
                 if self.kind == ControllerKind::PassivityVelocity =>
@@ -107,6 +160,8 @@ impl Node for LbmpcNode {
                 status.u_cmd = [cmd.velocity[0], cmd.velocity[2]];
                 status.v_des = r.v;
                 status.omega_des = r.omega;
+                status.reference_time = clock.tau;
+                status.time_scaling = clock.scaling;
                 out.tracking = Some(status);
             }
             (Some(r), Some((p, _))) => {
@@ -120,6 +175,8 @@ impl Node for LbmpcNode {
                 status.u_cmd = u.u;
                 status.v_des = r.v;
                 status.omega_des = r.omega;
+                status.reference_time = clock.tau;
+                status.time_scaling = clock.scaling;
                 out.tracking = Some(status);
             }
             (None, _) => {

@@ -1,5 +1,11 @@
 //! Node of the OBC planner: publishes a window of the reference trajectory
 //! (TRAJECTORY_POINTS samples from now) at its rate.
+//!
+//! "Now" is the tick time, or, when the tracking controller owns the
+//! reference clock (`[controller] pre_steering` / `reference_time_scaling`
+//! with the NLC or the velocity-level passivity controller), the newest
+//! reference time τ of `etna/obc/tracking` (0 before the first one): τ only
+//! advances by the controller's steps, so it stays inside the window.
 
 use etna_contracts::{flags, Sample, SourceId, Trajectory as TrajectorySample, TRAJECTORY_POINTS};
 use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
@@ -12,6 +18,7 @@ pub struct PlannerNode {
     period: u64,
     dt: f64,
     trajectory_id: u32,
+    follows_reference_time: bool,
 }
 
 impl PlannerNode {
@@ -22,6 +29,9 @@ impl PlannerNode {
             period: u64::from(1000 / s.planner.rate_hz),
             dt: s.planner.window_dt_s,
             trajectory_id: 1,
+            follows_reference_time: (s.controller.pre_steering
+                || s.controller.reference_time_scaling)
+                && !s.controller.kind.in_whole_body_controller(),
         })
     }
 }
@@ -37,7 +47,11 @@ impl Node for PlannerNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::EMPTY
+        if self.follows_reference_time {
+            TopicSet::of(&[Topic::tracking])
+        } else {
+            TopicSet::EMPTY
+        }
     }
     fn outputs(&self) -> TopicSet {
         TopicSet::of(&[Topic::trajectory])
@@ -46,9 +60,15 @@ impl Node for PlannerNode {
         self.period
     }
 
-    fn step(&mut self, ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+    fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         let mut w = TrajectorySample::zeroed();
-        let t0 = ctx.tick as f64 / 1000.0;
+        let t0 = if self.follows_reference_time {
+            bus.tracking
+                .filter(|s| s.header.is_valid())
+                .map_or(0.0, |s| s.reference_time)
+        } else {
+            ctx.tick as f64 / 1000.0
+        };
         let fill = fill_window(
             &self.trajectory,
             t0,

@@ -112,6 +112,13 @@ pub struct ControllerSection {
     pub impedance: PlatformImpedanceConfig,
     /// Feedback older than this is stale (zero command, fault counted), s.
     pub pose_timeout_s: f64,
+    /// Start the reference clock τ only once the steering is consistent
+    /// with the first reference (departure from the thesis, see
+    /// `etna_control::trajectory::ReferenceClock`). Default on.
+    pub pre_steering: bool,
+    /// Hold τ while Remark 1 holds the wheels (departure from the thesis).
+    /// Default on.
+    pub reference_time_scaling: bool,
 }
 
 impl Default for ControllerSection {
@@ -124,6 +131,8 @@ impl Default for ControllerSection {
             passivity: PassivityTrackingConfig::default(),
             impedance: PlatformImpedanceConfig::default(),
             pose_timeout_s: 0.2,
+            pre_steering: true,
+            reference_time_scaling: true,
         }
     }
 }

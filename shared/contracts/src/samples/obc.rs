@@ -55,8 +55,9 @@ sample! {
 }
 
 sample! {
-    /// Tracking controller status: reference, errors (4.34) and inputs (4.44)–(4.45).
-    pub struct TrackingStatus = "etna.TrackingStatus", size 136 {
+    /// Tracking controller status: reference, errors (4.34) and inputs
+    /// (4.44)–(4.45), and the reference clock (τ, s) the reference was taken at.
+    pub struct TrackingStatus = "etna.TrackingStatus", size 152 {
         /// ξ_des = (x, y, θ).
         reference: [f64; 3] => "m, m, rad",
         /// Body-frame error ᵇξ̃, Eq. (4.34).
@@ -69,6 +70,11 @@ sample! {
         v_des: f64 => "m/s",
         /// ω_des.
         omega_des: f64 => "rad/s",
+        /// Reference time τ: ξ_des = ξ_des(τ) (the scenario time when pre-steering
+        /// and reference time scaling are off).
+        reference_time: f64 => "s",
+        /// Time scaling s = dτ/dt of the last step: 0 while the reference is held.
+        time_scaling: f64 => "",
     }
 }
 

@@ -73,6 +73,41 @@ pub fn tracking_errors(
         .collect()
 }
 
+/// The reference time τ(t) of a run, from the `(t, τ)` pairs of its tracking
+/// samples (`reference_time` of `etna/obc/tracking`): with pre-steering or
+/// reference time scaling the controller tracks ξ_des(τ), not ξ_des(t), and
+/// is evaluated against what it tracked. Linear between samples; outside
+/// them τ runs at rate 1 (never below 0); without samples τ = t.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReferenceTimes {
+    samples: Vec<(f64, f64)>,
+}
+
+impl ReferenceTimes {
+    /// From `(t, τ)` pairs in any order.
+    pub fn new(mut samples: Vec<(f64, f64)>) -> Self {
+        samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Self { samples }
+    }
+
+    /// τ at time `t`, s.
+    pub fn at(&self, t: f64) -> f64 {
+        let (Some(&(t0, tau0)), Some(&(t1, tau1))) = (self.samples.first(), self.samples.last())
+        else {
+            return t;
+        };
+        if t <= t0 {
+            return (tau0 - (t0 - t)).max(0.0);
+        }
+        if t >= t1 {
+            return tau1 + (t - t1);
+        }
+        let k = self.samples.partition_point(|s| s.0 <= t);
+        let ((ta, a), (tb, b)) = (self.samples[k - 1], self.samples[k]);
+        a + (b - a) * (t - ta) / (tb - ta)
+    }
+}
+
 /// RMSEs of a tracking run. Fields are declared in alphabetical order so that
 /// serde output has sorted keys too; [`TrackingMetrics::to_json`] is the
 /// byte-stable form for `metrics.json`.
@@ -280,6 +315,28 @@ mod tests {
         assert_eq!(m.samples, 301); // t = 5.00 ..= 8.00
         let none = TrackingMetrics::compute(&[], reference, 0.0);
         assert_eq!((none.samples, none.rmse_translation_m), (0, 0.0));
+    }
+
+    #[test]
+    fn reference_times_interpolate_and_run_on_outside_the_samples() {
+        assert_eq!(ReferenceTimes::default().at(3.5), 3.5);
+        // Held at 0 for 2 s (pre-steering), then running, held again at 4–5 s.
+        let times = ReferenceTimes::new(vec![(4.0, 2.0), (1.0, 0.0), (2.0, 0.0), (5.0, 2.0)]);
+        assert_eq!(times.at(0.5), 0.0);
+        assert_eq!(times.at(1.5), 0.0);
+        assert_eq!(times.at(3.0), 1.0);
+        assert_eq!(times.at(4.5), 2.0);
+        assert_eq!(times.at(6.5), 3.5);
+        // A run whose τ is the scenario time evaluates as before.
+        let gt = ground_truth(0.1, -0.05, 0.02, 2.0, 30.0);
+        let identity = ReferenceTimes::new(
+            (0..=300)
+                .map(|k| (0.1 * k as f64, 0.1 * k as f64))
+                .collect(),
+        );
+        let scaled = TrackingMetrics::compute(&gt, |t| reference(identity.at(t)), 2.0);
+        let plain = TrackingMetrics::compute(&gt, reference, 2.0);
+        assert!((scaled.rmse_translation_m - plain.rmse_translation_m).abs() < 1e-9);
     }
 
     #[test]
