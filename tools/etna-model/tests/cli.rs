@@ -191,3 +191,16 @@ fn eval_wmm_and_bad_arguments() {
         "{err}"
     );
 }
+
+#[test]
+fn check_accepts_a_vendor_style_urdf_with_massless_links() {
+    let urdf = repo_file("shared/model/tests/urdf/ur_style_massless_links.urdf");
+    let out = run(&["check", "--urdf", urdf.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("4 joints"), "{stdout}");
+}
