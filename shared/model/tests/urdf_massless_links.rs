@@ -16,8 +16,10 @@ fn text() -> String {
 
 /// The same robot with every `<mass value="0"/>` inertial deleted.
 fn without_massless_inertials(text: &str) -> String {
-    let mut out = String::new();
-    let mut rest = text;
+    // The header comment mentions <inertial>: start at the robot element.
+    let robot = text.find("<robot").unwrap();
+    let mut out = text[..robot].to_string();
+    let mut rest = &text[robot..];
     while let Some(start) = rest.find("<inertial>") {
         let end = start + rest[start..].find("</inertial>").unwrap() + "</inertial>".len();
         out.push_str(&rest[..start]);
@@ -44,7 +46,8 @@ fn vendor_style_massless_links_are_accepted_and_contribute_nothing() {
     assert_eq!(model.frames[model.tip].name, "tool0");
     assert_eq!(model.base_name, "world");
     let stripped = without_massless_inertials(&text());
-    assert_eq!(stripped.matches("<inertial>").count(), 3, "{stripped}");
+    // Three massive links, plus the mention in the header comment.
+    assert_eq!(stripped.matches("<inertial>").count(), 4, "{stripped}");
     let reference = ArmModel::from_urdf_str(Path::new("stripped.urdf"), &stripped, None).unwrap();
     for q in [[0.0; 4], [0.3, -1.1, 0.7, 2.0], [-2.5, 0.4, -1.9, -0.6]] {
         let m = mass_matrix(&model, &q);
