@@ -1,5 +1,11 @@
 //! Node of the OBC planner: publishes a window of the reference trajectory
 //! (TRAJECTORY_POINTS samples from now) at its rate.
+//!
+//! "Now" is the tick time, or, when the tracking controller owns the
+//! reference clock (`[controller] pre_steering` / `reference_time_scaling`
+//! with the NLC or the velocity-level passivity controller), the newest
+//! reference time τ of `etna/obc/tracking` (0 before the first one): τ only
+//! advances by the controller's steps, so it stays inside the window.
 
 use etna_contracts::{flags, Sample, SourceId, Trajectory as TrajectorySample, TRAJECTORY_POINTS};
 use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
@@ -15,6 +21,7 @@ pub struct PlannerNode {
     period: u64,
     dt: f64,
     trajectory_id: u32,
+    follows_reference_time: bool,
 }
 
 impl PlannerNode {
@@ -29,11 +36,16 @@ impl PlannerNode {
                 .error_at("window_dt_s", "[planner] `window_dt_s` must be > 0")
                 .to_string());
         }
+        // The tracking controller owns the reference clock; the planner only
+        // needs to know whether it runs one.
+        let controller: etna_control::tracking_controller::ControllerSection =
+            s.section("controller").parse().map_err(|e| e.to_string())?;
         Ok(Self {
             trajectory: s.trajectory.clone(),
             period,
             dt: config.window_dt_s,
             trajectory_id: 1,
+            follows_reference_time: controller.follows_reference_clock(),
         })
     }
 }
@@ -49,7 +61,11 @@ impl Node for PlannerNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::EMPTY
+        if self.follows_reference_time {
+            TopicSet::of(&[Topic::tracking])
+        } else {
+            TopicSet::EMPTY
+        }
     }
     fn outputs(&self) -> TopicSet {
         TopicSet::of(&[Topic::trajectory])
@@ -58,9 +74,15 @@ impl Node for PlannerNode {
         self.period
     }
 
-    fn step(&mut self, ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
+    fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         let mut w = TrajectorySample::zeroed();
-        let t0 = etna_contracts::seconds_from_ticks(ctx.tick);
+        let t0 = if self.follows_reference_time {
+            bus.tracking
+                .filter(|s| s.header.is_valid())
+                .map_or(0.0, |s| s.reference_time)
+        } else {
+            etna_contracts::seconds_from_ticks(ctx.tick)
+        };
         let fill = fill_window(
             &self.trajectory,
             t0,

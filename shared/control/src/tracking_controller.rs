@@ -68,6 +68,13 @@ pub struct ControllerSection {
     pub impedance: PlatformImpedanceConfig,
     /// Feedback older than this is stale (zero command, fault counted), s.
     pub pose_timeout_s: f64,
+    /// Start the reference clock τ only once the steering is consistent
+    /// with the first reference (departure from the thesis, see
+    /// [`crate::trajectory::ReferenceClock`]). Default on.
+    pub pre_steering: bool,
+    /// Hold τ while Remark 1 holds the wheels (departure from the thesis).
+    /// Default on.
+    pub reference_time_scaling: bool,
 }
 
 impl Default for ControllerSection {
@@ -80,11 +87,20 @@ impl Default for ControllerSection {
             passivity: PassivityTrackingConfig::default(),
             impedance: PlatformImpedanceConfig::default(),
             pose_timeout_s: 0.2,
+            pre_steering: true,
+            reference_time_scaling: true,
         }
     }
 }
 
 impl ControllerSection {
+    /// Whether the tracking controller (`lbmpc`) runs the reference clock τ
+    /// that the planner then follows: pre-steering or time scaling on, and
+    /// a controller that `lbmpc` runs.
+    pub fn follows_reference_clock(&self) -> bool {
+        (self.pre_steering || self.reference_time_scaling) && !self.kind.in_whole_body_controller()
+    }
+
     /// Checks the gains and the timeout (the rate is checked against the
     /// HAL tick rate by the service).
     pub fn validate(&self) -> Result<(), InvalidParameter> {
