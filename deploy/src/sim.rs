@@ -94,7 +94,7 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
     let scenario = etna_scenario::load_or_default(Some(&opts.scenario), opts.trajectory.as_deref())
         .map_err(|e| e.to_string())?;
     let ticks = match opts.duration_s {
-        Some(d) if d.is_finite() && d > 0.0 => (d * 1000.0).round() as u64,
+        Some(d) if d.is_finite() && d > 0.0 => etna_contracts::ticks_from_seconds(d),
         Some(d) => return Err(format!("--duration must be > 0, got {d}")),
         None => scenario.ticks(),
     };

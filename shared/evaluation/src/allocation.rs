@@ -132,7 +132,7 @@ pub fn series(
             * (0..4)
                 .map(|i| vw[i] * vw[i] * force[i] * force[i])
                 .sum::<f64>();
-        s.t.push(k as f64 * 1e-3);
+        s.t.push(etna_contracts::seconds_from_ticks(k as u64));
         s.force.push(force);
         s.wheel_velocity.push(vw);
         s.fx_desired.push(fx_des);
@@ -147,7 +147,7 @@ impl AllocationSeries {
     /// The summary metrics.
     pub fn metrics(&self) -> AllocationMetrics {
         let n = self.t.len();
-        let dt = 1e-3;
+        let dt = etna_contracts::TICK_S;
         let mean = |v: &[f64]| {
             if v.is_empty() {
                 0.0
@@ -210,7 +210,7 @@ impl AllocationSeries {
             .iter()
             .zip(&self.power)
             .map(|(t, p)| {
-                e += p * 1e-3;
+                e += p * etna_contracts::TICK_S;
                 (*t, e)
             })
             .collect()

@@ -30,7 +30,7 @@ pub fn ground_truth_track(recording: &Recording) -> Result<Vec<(f64, f64, f64, f
                 m.sequence
             ));
         };
-        track.push((stamp * 1e-3, x, y, theta));
+        track.push((stamp * etna_contracts::TICK_S, x, y, theta));
     }
     track.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(track)
@@ -45,7 +45,10 @@ pub fn reference_times(recording: &Recording) -> ReferenceTimes {
         .filter_map(|m| {
             let v: serde_json::Value = serde_json::from_slice(&m.payload).ok()?;
             let tick = v.pointer("/header/tick")?.as_f64()?;
-            Some((tick * 1e-3, v.pointer("/reference_time")?.as_f64()?))
+            Some((
+                tick * etna_contracts::TICK_S,
+                v.pointer("/reference_time")?.as_f64()?,
+            ))
         })
         .collect();
     ReferenceTimes::new(pairs)

@@ -183,7 +183,7 @@ fn samples(recording: &Recording, settle_s: f64) -> Result<Vec<SlipSample>, Stri
                 m.sequence
             ));
         };
-        if (tick as f64) * 1e-3 < settle_s {
+        if etna_contracts::seconds_from_ticks(tick) < settle_s {
             continue;
         }
         let Some((speed, steer)) = wheels.get(&tick) else {
