@@ -449,13 +449,13 @@ fn an_input_marked_optional_is_accepted() {
     let f = Fixture::new();
     let g = f
         .load(&controller_without_planner(
-            "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\"]",
+            "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\", \"etna/rtc/steering_status\"]",
         ))
         .unwrap();
     assert_eq!(g.processes.len(), 2);
     // An entry that is not an input of the process, or no service at all, is refused.
     let err = f.refuse(&controller_without_planner(
-        "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\", \"etna/rtc/steering_ref\", \"etna/obc/posse\"]",
+        "optional_inputs = [\"etna/obc/trajectory\", \"etna/obc/pose\", \"etna/rtc/steering_status\", \"etna/rtc/steering_ref\", \"etna/obc/posse\"]",
     ));
     assert_error(
         &err,
@@ -475,7 +475,8 @@ fn a_binary_etna_does_not_know_declares_what_it_publishes() {
     let g = f
         .load(&format!(
             "{}\n[[process]]\nname = \"localiser\"\nbinary = \"svc\"\nside = \"obc\"\n\
-             inputs = [\"etna/hal/imu\"]\noutputs = [\"etna/obc/pose\", \"etna/obc/trajectory\"]\n",
+             inputs = [\"etna/hal/imu\"]\n\
+             outputs = [\"etna/obc/pose\", \"etna/obc/trajectory\", \"etna/rtc/steering_status\"]\n",
             controller_without_planner("")
         ))
         .unwrap();
