@@ -531,13 +531,15 @@ impl RoundTrip for EtnaGenericPorts {
         self.receive(i, deadline)
     }
 
-    /// The echo is a node whose output is its input.
+    /// The echo is a node whose output is its input: it publishes the bus
+    /// slot itself, as (a)'s pong publishes what it received, so that (b)
+    /// times the ports and not a node's copy of its input into its output.
     fn pong(&mut self, i: u64, deadline: u64) -> Result<()> {
         self.receive(i, deadline)?;
-        if let Some(b) = &self.slot {
-            self.out = *b;
-        }
-        self.publish(None, i)
+        let mut slot = self.slot.take();
+        let r = self.publish(slot.as_mut(), i);
+        self.slot = slot;
+        r
     }
 }
 

@@ -275,7 +275,7 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
                 if let Some(s) = p {
                     if vis.admits(producer, s.header().tick) {
                         if newer(s, slot) {
-                            *slot = Some(*s);
+                            store(slot, s);
                             changed = true;
                         }
                         *p = None;
@@ -326,7 +326,7 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
         }
         if vis.admits(producer, sample.header().tick) {
             if newer(sample, slot) {
-                *slot = Some(*sample);
+                store(slot, sample);
                 *changed = true;
             }
         } else if let Some(free) = self.pending.iter_mut().find(|p| p.is_none()) {
@@ -336,6 +336,16 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
             self.refuse("held-back queue full (a producer ran ahead)".into());
         }
         true
+    }
+}
+
+/// Copies `sample` into `slot` in place: `*slot = Some(*sample)` builds the
+/// `Option` in a temporary first, a second copy of the whole sample (4 KiB
+/// for the largest) on every receive.
+fn store<T: Copy>(slot: &mut Option<T>, sample: &T) {
+    match slot {
+        Some(current) => *current = *sample,
+        None => *slot = Some(*sample),
     }
 }
 

@@ -1,9 +1,12 @@
-//! Best-effort real-time setup: SCHED_FIFO priority, CPU affinity, mlockall.
+//! Best-effort real-time setup: SCHED_FIFO priority, CPU affinity, mlockall,
+//! and a zero CPU wake-up latency request (PM QoS) for real-time processes.
 //! What was granted is printed in one line and reported in the diagnostics.
 
 use nix::sched::{sched_setaffinity, CpuSet};
 use nix::sys::mman::{mlockall, MlockAllFlags};
 use nix::unistd::Pid;
+use std::io::Write;
+use std::sync::OnceLock;
 
 /// What a process asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -25,6 +28,33 @@ pub struct RtGranted {
     pub cpu: Option<usize>,
     /// mlockall succeeded.
     pub mlocked: bool,
+    /// The zero wake-up latency request (`/dev/cpu_dma_latency`) is held.
+    pub wake_latency_held: bool,
+}
+
+/// The PM QoS device: while a process keeps it open with 0 written, no CPU
+/// enters an idle state whose exit latency exceeds 0 µs.
+const CPU_DMA_LATENCY: &str = "/dev/cpu_dma_latency";
+
+/// The open request; the kernel drops it when the process exits.
+static WAKE_LATENCY_REQUEST: OnceLock<std::fs::File> = OnceLock::new();
+
+/// Asks the kernel to keep every CPU out of deep idle states, as cyclictest
+/// does by default: waking from a halted (virtual) CPU costs tens of µs
+/// before the thread runs, which made the executor's lateness p50 about
+/// twice cyclictest's on the 2-core VM. Held for the process' lifetime.
+fn hold_zero_wake_latency() -> Result<(), String> {
+    if WAKE_LATENCY_REQUEST.get().is_some() {
+        return Ok(());
+    }
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .open(CPU_DMA_LATENCY)
+        .map_err(|e| format!("{CPU_DMA_LATENCY} refused ({e})"))?;
+    file.write_all(&0i32.to_ne_bytes())
+        .map_err(|e| format!("{CPU_DMA_LATENCY} write refused ({e})"))?;
+    let _ = WAKE_LATENCY_REQUEST.set(file);
+    Ok(())
 }
 
 /// Applies `request` to the calling thread/process as far as permitted and
@@ -57,6 +87,12 @@ pub fn apply(process: &str, request: &RtRequest) -> RtGranted {
             Err(e) => notes.push(format!("SCHED_FIFO {prio} refused ({e:?})")),
         }
     }
+    if granted.fifo_priority.is_some() {
+        match hold_zero_wake_latency() {
+            Ok(()) => granted.wake_latency_held = true,
+            Err(e) => notes.push(e),
+        }
+    }
     if request.mlock {
         match mlockall(MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE) {
             Ok(()) => granted.mlocked = true,
@@ -81,6 +117,11 @@ pub fn apply(process: &str, request: &RtRequest) -> RtGranted {
     } else {
         format!("; {}", notes.join("; "))
     };
-    eprintln!("{process}: real-time setup: {sched}, {cpu}, {mlock}{refused}");
+    let wake = if granted.wake_latency_held {
+        ", cpu wake-up latency 0"
+    } else {
+        ""
+    };
+    eprintln!("{process}: real-time setup: {sched}, {cpu}, {mlock}{wake}{refused}");
     granted
 }
