@@ -37,6 +37,7 @@ fn lockstep_graph_twice_and_in_process_run_agree() {
             leftovers.is_empty(),
             "iceoryx2 resources left behind by {run}: {leftovers:?}"
         );
+        recorder_reports_its_cycles(&out);
         outs.push(out);
     }
     let sim = dir.path().join("in_process");
@@ -197,4 +198,20 @@ fn a_csv_trajectory_gives_the_same_metrics_in_the_graph_and_in_process() {
         m["samples"].as_u64().unwrap() > 0,
         "metrics evaluated no samples: {m}"
     );
+}
+
+/// The recorder's row of `report.md` counts the cycles it worked (it showed
+/// 0 before it published loop statistics like every other process).
+fn recorder_reports_its_cycles(out: &std::path::Path) {
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report.md written");
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("| recorder |"))
+        .unwrap_or_else(|| panic!("no recorder row in report.md:\n{report}"));
+    let cycles: u64 = row
+        .split('|')
+        .nth(2)
+        .and_then(|c| c.trim().parse().ok())
+        .unwrap_or_else(|| panic!("recorder row without a cycle count: {row}"));
+    assert!(cycles > 0, "the recorder reports 0 cycles: {row}");
 }

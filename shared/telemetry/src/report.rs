@@ -73,8 +73,9 @@ pub struct LatencyBudgets {
     /// multiple of cyclictest's p99.
     pub lateness_p99_vs_cyclictest: f64,
     /// SCHED_OTHER processes: wake-up lateness p99 may be at most this
-    /// fraction of the process' own period (a quarter leaves three quarters
-    /// of every period for compute and delivery).
+    /// fraction of the process' own period. At 1 a loop that is late by
+    /// less than a period at p99 still steps once per period there (its
+    /// realtime release skips, never bursts); more means skipped steps.
     pub lateness_p99_fraction_of_period: f64,
 }
 
@@ -83,7 +84,7 @@ impl Default for LatencyBudgets {
         Self {
             e2e_p99_us: 300.0,
             lateness_p99_vs_cyclictest: 1.5,
-            lateness_p99_fraction_of_period: 0.25,
+            lateness_p99_fraction_of_period: 1.0,
         }
     }
 }
@@ -726,11 +727,11 @@ mod tests {
     fn sched_other_processes_are_held_to_a_fraction_of_their_own_period() {
         let mut input = input();
         input.processes.truncate(1); // hal_sim, FIFO: 30 µs ≤ 1.5 × 22 µs
-                                     // lbmpc at 50 Hz: 2.5 ms ≤ 0.25 × 20 ms; planner at 10 Hz: 30 ms > 25 ms;
-                                     // ekf at 1 kHz: 180 µs ≤ 250 µs; the recorder has no period.
+                                     // lbmpc at 50 Hz: 2.5 ms ≤ 20 ms; planner at 10 Hz: 130 ms > 100 ms;
+                                     // ekf at 1 kHz: 180 µs ≤ 1 ms; the recorder has no period.
         input.processes.extend([
             obc("lbmpc", 2_500_000),
-            obc("planner", 30_000_000),
+            obc("planner", 130_000_000),
             obc("ekf", 180_000),
             obc("recorder", 900_000),
         ]);
@@ -753,13 +754,13 @@ mod tests {
         assert_eq!(
             lateness_budget(&input.processes[1], &input, &b),
             LatenessBudget::Limit {
-                limit_us: 5_000.0,
-                basis: "0.25 × period 20000.0, SCHED_OTHER".into()
+                limit_us: 20_000.0,
+                basis: "1 × period 20000.0, SCHED_OTHER".into()
             }
         );
         let md = render_markdown(&input, &b);
         assert!(
-            md.contains("| lbmpc | 60.0 | 2500.0 | 2500.0 | 2500.0 | ≤ 5000.0 (0.25 × period 20000.0, SCHED_OTHER) | PASS |"),
+            md.contains("| lbmpc | 60.0 | 2500.0 | 2500.0 | 2500.0 | ≤ 20000.0 (1 × period 20000.0, SCHED_OTHER) | PASS |"),
             "{md}"
         );
         assert!(
