@@ -34,7 +34,7 @@ pub fn period_ticks(rate_hz: u32) -> u64 {
 
 /// `true` if `rate_hz` runs on a whole number of ticks.
 pub fn rate_divides_tick_rate(rate_hz: u32) -> bool {
-    rate_hz != 0 && TICK_RATE_HZ % rate_hz == 0
+    rate_hz != 0 && TICK_RATE_HZ.is_multiple_of(rate_hz)
 }
 
 #[cfg(test)]

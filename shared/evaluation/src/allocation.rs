@@ -132,7 +132,7 @@ pub fn series(
             * (0..4)
                 .map(|i| vw[i] * vw[i] * force[i] * force[i])
                 .sum::<f64>();
-        s.t.push(etna_contracts::seconds_from_ticks(k as u64));
+        s.t.push(etna_contracts::seconds_from_ticks(k));
         s.force.push(force);
         s.wheel_velocity.push(vw);
         s.fx_desired.push(fx_des);
