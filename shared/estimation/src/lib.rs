@@ -1,5 +1,7 @@
-//! Pose estimation: wheel odometry with IMU yaw rate (v1); slip model and EKF later (4.1).
+//! Pose estimation: wheel odometry with IMU yaw rate (v1), IPEM calibration of
+//! the body-slip model (§4.1.2); EKF later (4.1).
 
+pub mod ipem;
 pub mod odometry_pose;
 pub mod pose_between_fixes;
 

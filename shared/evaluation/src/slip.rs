@@ -6,8 +6,8 @@
 //! recorded wheel speeds and steering angles, nominal LRU geometry) minus the
 //! true body velocity (ground truth), rotated into the driving frame of
 //! Eq. (4.3)–(4.4) (x⃗ along the measured translational velocity). The forces
-//! of (4.2) are the gravity components m g_b in that frame, g_b from the
-//! recorded roll and pitch. Model and fit: [`etna_model::slip`].
+//! of (4.2) are the gravity components in that frame from the recorded roll
+//! and pitch. Model, driving frame and fit: [`etna_model::slip`].
 //!
 //! Samples are split by the chassis tilt: *flat* (< 0.5°), where (4.2)
 //! reduces to v_x⃗,slip = p2 ν, and *slope* (> 14°, the PEL's 15° ramp),
@@ -20,7 +20,7 @@
 //! simulator's odometry is exact, and then there is nothing to compare).
 
 use etna_model::platform::WheelOdometry;
-use etna_model::slip::{body_slip, SlipFit, SlipObservation, TABLE_4_1};
+use etna_model::slip::{body_slip, Attitude, SlipFit, SlipObservation, TABLE_4_1};
 use etna_model::{PlatformModel, N_WHEELS};
 use etna_telemetry::mcap_reader::Recording;
 use serde::Serialize;
@@ -190,18 +190,15 @@ fn samples(recording: &Recording, settle_s: f64) -> Result<Vec<SlipSample>, Stri
             continue;
         };
         let measured = odometry.estimate(steer, speed).velocity;
-        let (sr, cr) = rpy[0].sin_cos();
-        let (sp, cp) = rpy[1].sin_cos();
-        // Direction of gravity in the body frame (roll-pitch-yaw); only the
-        // force ratios of (4.2) matter, so its magnitude does not enter.
-        let gravity_body = [sp, -sr * cp, -cr * cp];
-        let observation = SlipObservation::new(measured, actual, gravity_body);
+        let attitude = Attitude::new(rpy[0], rpy[1]);
+        // The simulated chassis lies in the wheel plane: ρ̄ = 0.
+        let observation = SlipObservation::from_attitude(measured, actual, &attitude, 0.0);
         if observation.state.nu < MIN_SPEED {
             continue;
         }
         out.push(SlipSample {
             observation,
-            tilt: (cr * cp).clamp(-1.0, 1.0).acos(),
+            tilt: attitude.tilt(),
             // Downhill in the driving frame is along the horizontal gravity component.
             downhill_y: observation.state.force[1].signum(),
         });
