@@ -40,13 +40,33 @@ fn recover(truth: [f64; 6], seed: u64, jacobian: JacobianMethod) -> Calibration 
         cal.p, cal.std, cal.variance_factor
     );
     within_tolerance(&truth, &cal);
+    // The covariance is honest: every error within 5 standard deviations.
+    for j in 0..6 {
+        assert!(
+            (cal.p[j] - truth[j]).abs() < 5.0 * cal.std[j],
+            "{}: error {:.2e} vs std {:.2e}",
+            PARAMETER_NAMES[j],
+            cal.p[j] - truth[j],
+            cal.std[j]
+        );
+    }
+    // The endpoints fit to the noise level after calibration (start and end
+    // noise of 1 cm, heading noise of 2 mrad over up to 40 m).
+    let (mut before, mut after) = (0.0, 0.0);
+    for d in &cal.drives {
+        let b = d.error_before[0].hypot(d.error_before[1]);
+        let a = d.error_after[0].hypot(d.error_after[1]);
+        assert!(a < 0.15, "drive {}: {b:.3} m -> {a:.3} m", d.name);
+        before += b;
+        after += a;
+    }
+    assert!(after < 0.05 * before, "{before:.3} m -> {after:.3} m");
     cal
 }
 
 #[test]
 fn table_4_1_is_recovered_with_the_analytic_jacobian() {
     let cal = recover(TABLE_4_1, 1, JacobianMethod::Analytic);
-    // The endpoints fit to the noise level after calibration.
     for d in &cal.drives {
         let after = d.error_after[0].hypot(d.error_after[1]);
         let before = d.error_before[0].hypot(d.error_before[1]);
@@ -64,12 +84,22 @@ fn a_sandy_parameter_set_is_recovered() {
 }
 
 #[test]
-fn a_firm_parameter_set_with_the_numeric_jacobian_is_recovered() {
-    recover(
-        [0.9, 0.02, 0.1, -0.02, 0.01, 0.03],
+fn a_firm_parameter_set_is_recovered_alike_with_the_numeric_and_the_analytic_jacobian() {
+    let truth = [0.9, 0.02, 0.1, -0.02, 0.01, 0.03];
+    let numeric = recover(
+        truth,
         11,
         JacobianMethod::Numeric {
             epsilon: DEFAULT_EPSILON,
         },
     );
+    let analytic = recover(truth, 11, JacobianMethod::Analytic);
+    for (j, name) in PARAMETER_NAMES.iter().enumerate() {
+        assert!(
+            (numeric.p[j] - analytic.p[j]).abs() < 1e-3 * analytic.std[j],
+            "{name}: numeric {} analytic {}",
+            numeric.p[j],
+            analytic.p[j]
+        );
+    }
 }

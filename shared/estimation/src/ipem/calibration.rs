@@ -20,9 +20,17 @@ use serde::Serialize;
 type Normal = SMatrix<f64, N_SLIP_PARAMS, N_SLIP_PARAMS>;
 type ParamVector = SVector<f64, N_SLIP_PARAMS>;
 
-/// Eigenvalues of the column-scaled normal matrix below this fraction of the
-/// largest count as zero (a condition number of 1e5 of the scaled Jacobian).
-pub const RANK_TOLERANCE: f64 = 1e-10;
+/// A direction u (‖u‖ = 1) of parameter space is unobservable when a change
+/// of p along it by 1 moves the weighted endpoints by less than one
+/// standard deviation of their noise: uᵀ Hᵀ W H u < 1. The slip parameters
+/// are all well below 1 (Table 4.1: |p| ≤ 0.64), so such a direction is
+/// determined no better than ±1 — not at all. Levelled ground that is only
+/// nearly level, for example, leaves p1 excited by round-off only.
+pub const OBSERVABILITY_THRESHOLD: f64 = 1.0;
+
+/// Eigenvalues of the weighted normal matrix below this fraction of the
+/// largest count as zero whatever their size (numerical rank).
+pub const RANK_TOLERANCE: f64 = 1e-12;
 
 /// A parameter takes part in an unobservable direction when its component
 /// in the (unit) null-space eigenvector exceeds this.
@@ -155,28 +163,17 @@ pub fn validate_drive(drive: &CalibrationDrive, options: &IpemOptions) -> Result
     Ok(())
 }
 
-/// The column scaling D = sqrt(diag N) (1 for zero columns) and the scaled
-/// normal matrix D⁻¹ N D⁻¹; refuses a rank-deficient N, naming the
-/// parameters of its null space.
-fn scaled_normal(normal: &Normal) -> Result<(ParamVector, Normal), IpemError> {
-    let largest = (0..N_SLIP_PARAMS)
-        .map(|j| normal[(j, j)])
-        .fold(0.0f64, f64::max);
-    let d = ParamVector::from_fn(|j, _| {
-        let x = normal[(j, j)];
-        if x > 0.0 && x > 1e-300 * largest {
-            x.sqrt()
-        } else {
-            1.0
-        }
-    });
-    let scaled = Normal::from_fn(|i, j| normal[(i, j)] / (d[i] * d[j]));
-    let eig = scaled.symmetric_eigen();
+/// Refuses a normal matrix Hᵀ W H with unobservable directions
+/// ([`OBSERVABILITY_THRESHOLD`], [`RANK_TOLERANCE`]), naming the parameters
+/// that take part in them.
+fn check_observability(normal: &Normal) -> Result<(), IpemError> {
+    let eig = normal.symmetric_eigen();
     let lambda_max = eig.eigenvalues.max();
     let mut rank = 0;
     let mut unobservable = Vec::new();
     for k in 0..N_SLIP_PARAMS {
-        if eig.eigenvalues[k] > RANK_TOLERANCE * lambda_max && lambda_max > 0.0 {
+        let lambda = eig.eigenvalues[k];
+        if lambda >= OBSERVABILITY_THRESHOLD && lambda > RANK_TOLERANCE * lambda_max {
             rank += 1;
             continue;
         }
@@ -191,6 +188,15 @@ fn scaled_normal(normal: &Normal) -> Result<(ParamVector, Normal), IpemError> {
         unobservable.sort_unstable();
         return Err(IpemError::RankDeficient { rank, unobservable });
     }
+    Ok(())
+}
+
+/// The column scaling D = sqrt(diag N) and the scaled normal matrix
+/// D⁻¹ N D⁻¹ (better conditioned for the Cholesky factorisation).
+fn scaled_normal(normal: &Normal) -> Result<(ParamVector, Normal), IpemError> {
+    check_observability(normal)?;
+    let d = ParamVector::from_fn(|j, _| normal[(j, j)].sqrt());
+    let scaled = Normal::from_fn(|i, j| normal[(i, j)] / (d[i] * d[j]));
     Ok((d, scaled))
 }
 

@@ -31,9 +31,10 @@ pub enum IpemError {
         min_ratio: f64,
     },
     /// The stacked Jacobian of (4.17) does not have full column rank: some
-    /// parameters (or combinations) are not observable from these drives.
+    /// parameters (or combinations) are not observable from these drives
+    /// (see [`crate::ipem::calibration::OBSERVABILITY_THRESHOLD`]).
     RankDeficient {
-        /// Numerical rank of the stacked, column-scaled Jacobian.
+        /// Number of observable directions of the weighted normal matrix.
         rank: usize,
         /// Indices (0 = p1) of the parameters involved in the unobservable directions.
         unobservable: Vec<usize>,

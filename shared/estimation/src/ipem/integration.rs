@@ -117,6 +117,22 @@ impl Iterator for ResampledSteps<'_> {
     }
 }
 
+/// The state transition matrix Φ(t, τ) of Eq. (4.27) from the positions
+/// at t (`at_t`) and at τ (`at_tau`).
+pub fn state_transition(at_t: &Pose2, at_tau: &Pose2) -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::new(
+        1.0,
+        0.0,
+        -(at_t[1] - at_tau[1]),
+        0.0,
+        1.0,
+        at_t[0] - at_tau[0],
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
 fn params_vector(p: &BodySlipParams) -> SVector<f64, N_SLIP_PARAMS> {
     SVector::from_row_slice(&p.p)
 }
@@ -311,5 +327,127 @@ impl ResampledDrive {
         epsilon: f64,
     ) -> (Pose2, ParameterJacobian) {
         propagate_with_numeric_jacobian(start, || self.steps.iter().copied(), p, epsilon)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_model::slip::rotation_z;
+
+    fn sample(t: f64, twist: [f64; 3], pitch: f64) -> OdometrySample {
+        OdometrySample {
+            t,
+            twist,
+            attitude: Attitude::new(0.0, pitch),
+            rho_bar: 0.0,
+        }
+    }
+
+    #[test]
+    fn transition_matrix_by_hand() {
+        let phi = state_transition(&[3.0, 5.0, 0.4], &[1.0, 1.5, -0.2]);
+        let want = nalgebra::Matrix3::new(1.0, 0.0, -3.5, 0.0, 1.0, 2.0, 0.0, 0.0, 1.0);
+        assert_eq!(phi, want);
+    }
+
+    #[test]
+    fn straight_flat_drive_jacobian_by_hand() {
+        // v̄ = (0.2, 0, 0) for 50 s on level ground, p = 0: L = 10 m.
+        // x_end = L (1 − p2) → ∂x/∂p2 = −L; θ(t) = −p5 ν t → ∂θ/∂p5 = −L and
+        // y_end = ∫ ν sin θ dt → ∂y/∂p5 = −L²/2. Nothing else moves.
+        let samples = [
+            sample(0.0, [0.2, 0.0, 0.0], 0.0),
+            sample(50.0, [0.2, 0.0, 0.0], 0.0),
+        ];
+        let (end, h) = parameter_jacobian(&samples, &[0.0; 3], &BodySlipParams::ZERO);
+        assert!(
+            (end[0] - 10.0).abs() < 1e-12 && end[1] == 0.0 && end[2] == 0.0,
+            "{end:?}"
+        );
+        let mut want = ParameterJacobian::zeros();
+        want[(0, 1)] = -10.0;
+        want[(1, 4)] = -50.0;
+        want[(2, 4)] = -10.0;
+        assert!((h - want).abs().max() < 1e-9, "{h}");
+        // Uphill (pitch −0.1): ∂x/∂p1 = −tan(0.1) L.
+        let up = [
+            sample(0.0, [0.2, 0.0, 0.0], -0.1),
+            sample(50.0, [0.2, 0.0, 0.0], -0.1),
+        ];
+        let (_, h) = parameter_jacobian(&up, &[0.0; 3], &BodySlipParams::ZERO);
+        assert!((h[(0, 0)] + 0.1f64.tan() * 10.0).abs() < 1e-9, "{h}");
+    }
+
+    #[test]
+    fn the_one_pass_sums_equal_eq_4_30_literally() {
+        // A curved crab-and-turn drive on a varying slope: the running sums
+        // against −Σ Φ(t_end, τ) R_z(θ(τ)) C(τ) h with Φ of (4.27).
+        let samples: Vec<OdometrySample> = (0..=300)
+            .map(|k| {
+                let t = 0.1 * k as f64;
+                OdometrySample {
+                    t,
+                    twist: [
+                        0.2 * (0.1 * t).cos(),
+                        0.1 * (0.07 * t).sin(),
+                        0.05 * (0.2 * t).sin(),
+                    ],
+                    attitude: Attitude::new(0.1 * (0.3 * t).sin(), -0.15 * (0.11 * t).cos()),
+                    rho_bar: 0.03 * (0.05 * t).sin(),
+                }
+            })
+            .collect();
+        let p = BodySlipParams::TABLE_4_1;
+        let (end, h) = parameter_jacobian_with_step(&samples, &[1.0, -2.0, 0.3], &p, 0.01);
+        let pv = SVector::<f64, 6>::from_row_slice(&p.p);
+        let mut pose = [1.0, -2.0, 0.3];
+        let mut trajectory = Vec::new();
+        for step in ResampledSteps::new(&samples, 0.01) {
+            let before = pose;
+            let (_, theta_mid) = advance(&mut pose, &step, &pv);
+            let mid = [
+                0.5 * (before[0] + pose[0]),
+                0.5 * (before[1] + pose[1]),
+                theta_mid,
+            ];
+            trajectory.push((mid, step));
+        }
+        assert_eq!(pose, end);
+        let mut literal = ParameterJacobian::zeros();
+        for (mid, step) in &trajectory {
+            literal -= state_transition(&end, mid) * rotation_z(mid[2]) * step.influence * step.dt;
+        }
+        assert!(
+            (h - literal).abs().max() < 1e-9 * h.abs().max(),
+            "{h}\n{literal}"
+        );
+    }
+
+    #[test]
+    fn resampling_does_not_depend_on_the_sample_period() {
+        // The same smooth profile sampled at 50 Hz and at 200 Hz (and at
+        // an irregular rate) integrates to the same end pose within 1 mm.
+        let profile = |t: f64| [0.2, 0.05 * (0.3 * t).sin(), 0.08 * (0.1 * t).cos()];
+        let at = |times: Vec<f64>| -> Vec<OdometrySample> {
+            times
+                .into_iter()
+                .map(|t| sample(t, profile(t), -0.1 * (0.05 * t).sin()))
+                .collect()
+        };
+        let fine = at((0..=12000).map(|k| k as f64 * 0.005).collect());
+        let coarse = at((0..=3000).map(|k| k as f64 * 0.02).collect());
+        let mut irregular: Vec<f64> = (0..=4000)
+            .map(|k| k as f64 * 0.015 + 0.004 * ((k % 3) as f64))
+            .collect();
+        irregular.retain(|t| *t <= 60.0);
+        irregular.push(60.0);
+        let irregular = at(irregular);
+        let p = BodySlipParams::TABLE_4_1;
+        let a = integrate_end_pose(&fine, &[0.0; 3], &p, 0.01);
+        for other in [&coarse, &irregular] {
+            let b = integrate_end_pose(other, &[0.0; 3], &p, 0.01);
+            assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 1e-3, "{a:?} vs {b:?}");
+        }
     }
 }

@@ -22,7 +22,7 @@ pub mod synthetic;
 
 pub use calibration::{
     calibrate, endpoint_error, validate_drive, wrap_angle, Calibration, DriveFit, IterationStep,
-    RANK_TOLERANCE,
+    OBSERVABILITY_THRESHOLD, RANK_TOLERANCE,
 };
 pub use drive::{odometry_path_length, validate_samples, CalibrationDrive, OdometrySample};
 pub use error::IpemError;

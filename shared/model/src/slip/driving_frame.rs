@@ -177,3 +177,76 @@ impl ForceRatios {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-14
+    }
+
+    #[test]
+    fn the_twist_rotates_onto_the_driving_direction() {
+        // β = 30°: v̄ = 0.3 (cos 30°, sin 30°) → (ν, 0) = (0.3, 0), Eq. (4.5)–(4.6).
+        let b = 30f64.to_radians();
+        let twist = [0.3 * b.cos(), 0.3 * b.sin(), 0.1];
+        let frame = DrivingFrame::of_twist(&twist, 0.0);
+        assert!(close(frame.beta, b));
+        let v = frame.twist_to_driving(&twist);
+        assert!(close(v[0], 0.3) && close(v[1], 0.0) && v[2] == 0.1, "{v:?}");
+        let back = frame.twist_from_driving(&v);
+        assert!((0..3).all(|i| close(back[i], twist[i])), "{back:?}");
+        // Reversing: β = π, ν stays positive.
+        let rev = DrivingFrame::of_twist(&[-0.2, 0.0, 0.0], 0.0);
+        assert!(close(rev.beta, std::f64::consts::PI));
+        assert!(close(rev.twist_to_driving(&[-0.2, 0.0, 0.0])[0], 0.2));
+        // Standstill: β = 0.
+        assert_eq!(DrivingFrame::of_twist(&[0.0, 0.0, 0.3], 0.0).beta, 0.0);
+    }
+
+    #[test]
+    fn gravity_ratios_by_hand() {
+        // Uphill, nose up 0.2 rad (pitch −0.2): F_x⃗/F_z⃗ = tan 0.2 > 0.
+        let up =
+            DrivingFrame::of_twist(&[0.2, 0.0, 0.0], 0.0).gravity_ratios(&Attitude::new(0.0, -0.2));
+        assert!(
+            close(up.longitudinal, 0.2f64.tan()) && close(up.lateral, 0.0),
+            "{up:?}"
+        );
+        // Crab to the left (β = 90°) with roll 0.1: x⃗ is the body y axis,
+        // y⃗ = −x_body. g_b = (0, −sin 0.1, −cos 0.1): F_x⃗/F_z⃗ = tan 0.1.
+        let crab =
+            DrivingFrame::of_twist(&[0.0, 0.2, 0.0], 0.0).gravity_ratios(&Attitude::new(0.1, 0.0));
+        assert!(close(crab.longitudinal, 0.1f64.tan()), "{crab:?}");
+        assert!(close(crab.lateral, 0.0), "{crab:?}");
+        // Level body, wheel plane rolled by ρ̄ = 0.1 (Eq. 4.3):
+        // R_x(ρ̄) (0, 0, −1) = (0, sin ρ̄, −cos ρ̄) → F_y⃗/F_z⃗ = −tan ρ̄,
+        // the same as a body rolled by −ρ̄ lying in the wheel plane.
+        let bogie = DrivingFrame::of_twist(&[0.2, 0.0, 0.0], 0.1).gravity_ratios(&Attitude::LEVEL);
+        assert!(close(bogie.lateral, -(0.1f64.tan())), "{bogie:?}");
+        let rolled =
+            DrivingFrame::of_twist(&[0.2, 0.0, 0.0], 0.0).gravity_ratios(&Attitude::new(-0.1, 0.0));
+        assert!(close(bogie.lateral, rolled.lateral));
+    }
+
+    #[test]
+    fn attitude_round_trips_through_the_gravity_direction() {
+        let a = Attitude::new(0.3, -0.2);
+        let g = a.gravity_direction_body();
+        let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        assert!(close(n, 1.0));
+        let b = Attitude::from_gravity_direction(g.map(|x| 9.81 * x));
+        assert!(close(a.roll, b.roll) && close(a.pitch, b.pitch), "{b:?}");
+        assert!(close(Attitude::new(0.0, 0.25).tilt(), 0.25));
+    }
+
+    #[test]
+    fn rotations_are_those_of_eq_4_3() {
+        let rz = rotation_z(0.5);
+        assert!(close(rz[(0, 1)], -(0.5f64.sin())) && close(rz[(1, 0)], 0.5f64.sin()));
+        let rx = rotation_x(0.5);
+        assert!(close(rx[(1, 2)], -(0.5f64.sin())) && close(rx[(2, 1)], 0.5f64.sin()));
+        assert_eq!(rx[(0, 0)], 1.0);
+    }
+}

@@ -57,3 +57,46 @@ pub fn slip_aware_velocity(
     let s = slip_velocity(measured, attitude, rho_bar, params);
     [measured[0] - s[0], measured[1] - s[1], measured[2] - s[2]]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn car_like_uphill_by_hand() {
+        // ν = 0.2 straight uphill, pitch −0.1: v_x⃗,slip = (p1 tan 0.1 + p2) ν,
+        // ω_slip = p5 ν (no lateral force), p6 ω̄ = 0.
+        let p = BodySlipParams::TABLE_4_1;
+        let v = slip_aware_velocity(&[0.2, 0.0, 0.0], &Attitude::new(0.0, -0.1), 0.0, &p);
+        let sx = (0.6367 * 0.1f64.tan() + 0.1089) * 0.2;
+        assert!((v[0] - (0.2 - sx)).abs() < 1e-15, "{v:?}");
+        assert!(v[1].abs() < 1e-15);
+        assert!((v[2] + 0.0061 * 0.2).abs() < 1e-15, "{v:?}");
+    }
+
+    #[test]
+    fn crab_like_slip_is_rotated_back_into_the_body_frame() {
+        // Crab to the left on flat ground: x⃗ = body y, so the rolling
+        // resistance p2 ν acts along body y: v = (0, 0.2 − p2 0.2, −p5 0.2).
+        let p = BodySlipParams::TABLE_4_1;
+        let v = slip_aware_velocity(&[0.0, 0.2, 0.0], &Attitude::LEVEL, 0.0, &p);
+        assert!(v[0].abs() < 1e-15, "{v:?}");
+        assert!((v[1] - (0.2 - 0.1089 * 0.2)).abs() < 1e-15, "{v:?}");
+        assert!((v[2] + 0.0061 * 0.2).abs() < 1e-15, "{v:?}");
+        // Across a lateral slope (roll 0.2 while crabbing, so the slope is
+        // along the driving direction): F_x⃗/F_z⃗ = tan 0.2 → p1 acts too.
+        let c = body_influence_matrix(&[0.0, 0.2, 0.0], &Attitude::new(0.2, 0.0), 0.0);
+        assert!((c[(1, 0)] - 0.2f64.tan() * 0.2).abs() < 1e-15, "{c}");
+        assert!(
+            (c[(1, 1)] - 0.2).abs() < 1e-15 && c[(0, 0)].abs() < 1e-15,
+            "{c}"
+        );
+    }
+
+    #[test]
+    fn zero_parameters_leave_the_odometry_unchanged() {
+        let m = [0.13, -0.07, 0.2];
+        let v = slip_aware_velocity(&m, &Attitude::new(0.1, 0.2), 0.05, &BodySlipParams::ZERO);
+        assert_eq!(v, m);
+    }
+}

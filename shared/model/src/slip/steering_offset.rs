@@ -62,3 +62,38 @@ impl SteeringOffsetConfig {
         std::array::from_fn(|i| measured[i] - self.offset(torque[i]))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saturated_linear_spring_by_hand() {
+        let c = SteeringOffsetConfig {
+            stiffness_nm_per_rad: 200.0,
+            max_offset_rad: 0.05,
+        };
+        assert_eq!(c.offset(5.0), 0.025);
+        assert_eq!(c.offset(-5.0), -0.025);
+        assert_eq!(c.offset(50.0), 0.05);
+        assert_eq!(c.offset(-50.0), -0.05);
+        let a = c.compensate(&[0.1, 0.2, -0.3, 0.0], &[5.0, 50.0, -5.0, 0.0]);
+        assert_eq!(a, [0.1 - 0.025, 0.2 - 0.05, -0.3 + 0.025, 0.0]);
+        assert!(c.validate().is_ok());
+        assert!(SteeringOffsetConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn bad_spring_parameters_are_refused() {
+        let bad = SteeringOffsetConfig {
+            stiffness_nm_per_rad: 0.0,
+            ..SteeringOffsetConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("stiffness_nm_per_rad"));
+        let bad = SteeringOffsetConfig {
+            max_offset_rad: f64::NAN,
+            ..SteeringOffsetConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("max_offset_rad"));
+    }
+}
