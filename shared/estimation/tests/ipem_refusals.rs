@@ -101,6 +101,16 @@ fn non_finite_endpoints_and_samples_are_refused_by_name() {
     );
 
     let mut drives = c.drives.clone();
+    for s in &mut drives[0].samples {
+        s.twist = [0.0; 3];
+    }
+    let (_, m) = refuse(&drives);
+    assert!(
+        m.contains("drive `a`") && m.contains("does not move"),
+        "{m}"
+    );
+
+    let mut drives = c.drives.clone();
     drives[1].endpoint_std[2] = 0.0;
     let (_, m) = refuse(&drives);
     assert!(

@@ -151,8 +151,13 @@ pub fn validate_drive(drive: &CalibrationDrive, options: &IpemOptions) -> Result
         )));
     }
     let path = drive.odometry_path_length();
+    if path <= 0.0 {
+        return Err(invalid(
+            "the odometry path length is 0: the drive does not move".into(),
+        ));
+    }
     let displacement = drive.measured_displacement();
-    if displacement < options.min_displacement_ratio * path || path == 0.0 {
+    if displacement < options.min_displacement_ratio * path {
         return Err(IpemError::LoopClosure {
             drive: drive.label(),
             displacement_m: displacement,

@@ -140,6 +140,26 @@ mod tests {
     use crate::slip::params::TABLE_4_1;
 
     #[test]
+    fn influence_matrix_by_hand() {
+        // Eq. (4.29) with ν = 0.2, ω = 0.1, F_x⃗/F_z⃗ = 0.5, F_y⃗/F_z⃗ = −0.25.
+        let c = influence_matrix(
+            0.2,
+            0.1,
+            &ForceRatios {
+                longitudinal: 0.5,
+                lateral: -0.25,
+            },
+        );
+        #[rustfmt::skip]
+        let want = InfluenceMatrix::from_row_slice(&[
+            0.1, 0.2, 0.0,   0.0,   0.0, 0.0,
+            0.0, 0.0, -0.05, 0.0,   0.0, 0.0,
+            0.0, 0.0, 0.0,   -0.05, 0.2, 0.1,
+        ]);
+        assert_eq!(c, want);
+    }
+
+    #[test]
     fn eq_4_2_by_hand() {
         // F/F_z = (0.5, −0.25): v_x = (p1·0.5 + p2)·0.2, v_y = p3·(−0.25)·0.2,
         // ω = (p4·(−0.25) + p5)·0.2 + p6·0.1.
