@@ -29,7 +29,7 @@ pub use error::IpemError;
 pub use integration::{
     integrate_end_pose, numeric_parameter_jacobian, parameter_jacobian,
     parameter_jacobian_with_step, predict_end_pose, propagate, propagate_with_jacobian,
-    propagate_with_numeric_jacobian, ParameterJacobian, Pose2, ResampledDrive, ResampledSteps,
-    StepInput,
+    propagate_with_numeric_jacobian, state_transition, ParameterJacobian, Pose2, ResampledDrive,
+    ResampledSteps, StepInput,
 };
 pub use options::{IpemOptions, JacobianMethod, DEFAULT_EPSILON};
