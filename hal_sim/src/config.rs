@@ -235,6 +235,31 @@ impl Default for ArmConfig {
     }
 }
 
+/// The terrain names that are built in (`Terrain::pel()`, `etna()`, `flat`);
+/// anything else is a terrain file.
+pub const BUILT_IN_TERRAINS: [&str; 3] = ["pel", "etna", "flat"];
+
+/// `[simulator.kinematic]`: what the kinematic core adds to flat ground.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KinematicConfig {
+    /// Terrain under the rover: a built-in name (`pel`, `etna`, `flat`) or a
+    /// terrain file (`config/terrain/*.toml`, relative to the scenario). The
+    /// planar motion stays horizontal; the terrain gives the attitude (roll,
+    /// pitch) and the height of the body. `None`: flat ground at z = 0.
+    pub terrain: Option<String>,
+}
+
+/// `[simulator.body_slip]`: the kinematic core moves the body exactly with
+/// the slip of Eq. (4.2), v = v̄ − v_slip(v̄, p, F) (Eq. 4.1), so that a
+/// calibration can be checked against known parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySlipConfig {
+    /// p1 … p6 of Eq. (4.2): p1, p2, p3 (–), p4, p5 (rad/m), p6 (–).
+    pub p: [f64; 6],
+}
+
 /// Everything `hal_sim` needs besides the platform model.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -261,6 +286,10 @@ pub struct SimConfig {
     pub encoders: EncoderConfig,
     /// Arm joints.
     pub arm: ArmConfig,
+    /// Terrain of the kinematic core.
+    pub kinematic: KinematicConfig,
+    /// Exact Eq. (4.2) body slip of the kinematic core (none if absent).
+    pub body_slip: Option<BodySlipConfig>,
     /// Extension point: the `[physics]` table, passed through unparsed to the
     /// physics core (which parses it with its own `deny_unknown_fields`
     /// struct). Ignored by the kinematic core.
@@ -280,6 +309,8 @@ impl Default for SimConfig {
             vo: VoConfig::default(),
             encoders: EncoderConfig::default(),
             arm: ArmConfig::default(),
+            kinematic: KinematicConfig::default(),
+            body_slip: None,
             physics: None,
         }
     }
@@ -313,7 +344,15 @@ impl SimConfig {
             .and_then(|table| table.get_mut("terrain"))
         {
             // A terrain file is relative to the scenario, built-ins stay names.
-            if !matches!(terrain.as_str(), "pel" | "etna" | "flat") {
+            if !BUILT_IN_TERRAINS.contains(&terrain.as_str()) {
+                *terrain = section
+                    .resolve(Path::new(terrain.as_str()))
+                    .display()
+                    .to_string();
+            }
+        }
+        if let Some(terrain) = config.kinematic.terrain.as_mut() {
+            if !BUILT_IN_TERRAINS.contains(&terrain.as_str()) {
                 *terrain = section
                     .resolve(Path::new(terrain.as_str()))
                     .display()
@@ -466,6 +505,35 @@ impl SimConfig {
         }
         for &limit in &a.torque_limits {
             positive("torque_limits", limit)?;
+        }
+        let kinematic_only = |key: &str, what: &str| {
+            err(
+                key,
+                format!(
+                    "`{key}` ({what}) is a key of the kinematic simulator; the physics \
+                     simulator has its own contact-model slip and `physics.terrain`"
+                ),
+            )
+        };
+        if let Some(slip) = &self.body_slip {
+            if self.kind == SimulatorKind::Physics {
+                return kinematic_only("body_slip", "exact Eq. (4.2) slip");
+            }
+            finite("body_slip", &slip.p)?;
+        }
+        if let Some(terrain) = &self.kinematic.terrain {
+            if self.kind == SimulatorKind::Physics {
+                return kinematic_only("kinematic", "its terrain");
+            }
+            if !BUILT_IN_TERRAINS.contains(&terrain.as_str()) && !Path::new(terrain).exists() {
+                return err(
+                    "terrain",
+                    format!(
+                        "`kinematic.terrain` = {terrain:?} is neither a built-in ({}) nor an existing file",
+                        BUILT_IN_TERRAINS.join(", ")
+                    ),
+                );
+            }
         }
         Ok(())
     }

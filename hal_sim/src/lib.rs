@@ -24,9 +24,8 @@ pub fn build_simulator(
     config: &config::SimConfig,
 ) -> Result<Box<dyn RobotSimulator>, String> {
     match config.kind {
-        config::SimulatorKind::Kinematic => {
-            Ok(Box::new(kinematic::KinematicSim::new(platform, config)))
-        }
+        config::SimulatorKind::Kinematic => kinematic::KinematicSim::from_config(platform, config)
+            .map(|s| Box::new(s) as Box<dyn RobotSimulator>),
         config::SimulatorKind::Physics => {
             physics::PhysicsSim::new(platform, config, std::path::Path::new("[simulator]"))
                 .map(|s| Box::new(s) as Box<dyn RobotSimulator>)

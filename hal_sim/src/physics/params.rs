@@ -4,7 +4,7 @@
 //! loop) are placeholders, marked as such.
 
 use super::terrain::Terrain;
-use super::terrain_file::load_terrain;
+use super::terrain_file::named_terrain;
 use super::wrench_schedule::{ScheduledWrench, WrenchSchedule, WrenchTarget};
 use etna_config::ConfigError;
 use etna_model::arm::{ArmModel, Pose};
@@ -377,7 +377,7 @@ impl PhysicsParams {
                 ));
             }
         }
-        if !matches!(self.terrain.as_str(), "pel" | "etna" | "flat")
+        if !crate::config::BUILT_IN_TERRAINS.contains(&self.terrain.as_str())
             && !Path::new(&self.terrain).exists()
         {
             return Err(ConfigError::at_key(
@@ -420,12 +420,7 @@ impl PhysicsParams {
 
     /// The terrain this configuration names (built-in or loaded from its file).
     pub fn build_terrain(&self) -> Result<Terrain, ConfigError> {
-        match self.terrain.as_str() {
-            "pel" => Ok(Terrain::pel()),
-            "etna" => Ok(Terrain::etna()),
-            "flat" => Ok(Terrain::flat(Terrain::pel().default_soil)),
-            path => load_terrain(&PathBuf::from(path)),
-        }
+        named_terrain(&self.terrain)
     }
 
     /// The scripted wrench schedule.

@@ -218,6 +218,17 @@ pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
     })
 }
 
+/// The terrain `name` names: a built-in (`pel`, `etna`, `flat` on the PEL
+/// soil) or a terrain file.
+pub fn named_terrain(name: &str) -> Result<Terrain, ConfigError> {
+    match name {
+        "pel" => Ok(Terrain::pel()),
+        "etna" => Ok(Terrain::etna()),
+        "flat" => Ok(Terrain::flat(Terrain::pel().default_soil)),
+        path => load_terrain(Path::new(path)),
+    }
+}
+
 /// Loads a terrain description from a file.
 pub fn load_terrain(path: &Path) -> Result<Terrain, ConfigError> {
     let text = std::fs::read_to_string(path)

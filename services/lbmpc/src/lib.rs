@@ -5,7 +5,9 @@
 //! it runs the velocity-interface variant of the passivity-based tracking
 //! controller instead (Assumption 7, Eq. 3.54 with (3.83)–(3.85)); with
 //! `"passivity_torque"` or `"platform_impedance"` the whole-body controller
-//! drives the platform and this node publishes nothing. Stale feedback or no reference → zero command.
+//! drives the platform and this node publishes nothing; with
+//! `"velocity_profile"` it plays `[controller.velocity_profile]` open loop
+//! on the reference clock (calibration drives, §4.1.3). Stale feedback or no reference → zero command.
 //!
 //! The node owns the reference clock τ (`etna_control::trajectory::ReferenceClock`):
 //! with `[controller] pre_steering` and `reference_time_scaling` (both on by
@@ -20,6 +22,7 @@ use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
 use etna_control::trajectory::{ReferenceClock, ReferenceClockOptions, SteeringGate};
+use etna_control::velocity_profile::VelocityProfile;
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{window_reference, Scenario};
 
@@ -49,6 +52,8 @@ pub struct LbmpcNode {
     period: u64,
     timeout_ticks: u64,
     reference_clock: ReferenceClock,
+    /// The open-loop profile of `kind = "velocity_profile"`.
+    profile: Option<VelocityProfile>,
     /// Tick of the first command computed from a reference.
     first_command_tick: Option<u64>,
     stale: u64,
@@ -64,6 +69,12 @@ impl LbmpcNode {
             .map_err(|e| e.to_string())?;
         let period = etna_scenario::period_ticks(&section, "rate_hz", controller.rate_hz)
             .map_err(|e| e.to_string())?;
+        let profile = match (&controller.kind, &controller.velocity_profile) {
+            (ControllerKind::VelocityProfile, Some(p)) => Some(
+                VelocityProfile::load(&section.resolve(&p.path)).map_err(|e| e.to_string())?,
+            ),
+            _ => None,
+        };
         Ok(Self {
             kind: controller.kind,
             nlc: KanayamaNlc::new(&controller.nlc).map_err(|e| e.to_string())?,
@@ -75,6 +86,7 @@ impl LbmpcNode {
                 reference_clock_options(&controller),
                 f64::from(etna_contracts::TICK_RATE_HZ),
             ),
+            profile,
             first_command_tick: None,
             stale: 0,
             no_reference: 0,
@@ -122,6 +134,36 @@ impl LbmpcNode {
 }
 
 impl LbmpcNode {
+    /// `kind = "velocity_profile"`: the profile's command at τ, open loop; τ
+    /// pre-steers and holds while Remark 1 holds the wheels, as for a
+    /// trajectory. Zero after the profile's end.
+    fn play_profile(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        let Some(profile) = &self.profile else {
+            return;
+        };
+        let playing = self.reference_clock.tau() < profile.duration();
+        let gate = self.steering_gate(ctx.tick, bus);
+        let clock = self.reference_clock.step(ctx.tick, playing, gate);
+        let velocity = if playing {
+            profile.command(clock.tau)
+        } else {
+            [0.0; 3]
+        };
+        self.first_command_tick.get_or_insert(ctx.tick);
+        let mut cmd = VelocityCmd::zeroed();
+        cmd.header.flags = flags::VALID;
+        cmd.velocity = velocity;
+        let mut status = TrackingStatus::zeroed();
+        status.header.flags = flags::VALID;
+        status.u_cmd = [velocity[0], velocity[2]];
+        status.v_des = velocity[0];
+        status.omega_des = velocity[2];
+        status.reference_time = clock.tau;
+        status.time_scaling = clock.scaling;
+        out.tracking = Some(status);
+        out.velocity_cmd = Some(cmd);
+    }
+
     /// The counters so far.
     pub fn counter_values(&self) -> TrackingCounters {
         TrackingCounters {
@@ -158,6 +200,10 @@ impl Node for LbmpcNode {
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         if self.kind.in_whole_body_controller() {
+            return;
+        }
+        if self.profile.is_some() {
+            self.play_profile(ctx, bus, out);
             return;
         }
         let mut cmd = VelocityCmd::zeroed();

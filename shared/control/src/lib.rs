@@ -15,6 +15,7 @@ pub mod platform_tracking;
 pub mod steering;
 pub mod tracking_controller;
 pub mod trajectory;
+pub mod velocity_profile;
 pub mod wheel_velocity;
 
 pub use arm_pd::{JointPd, JointPdConfig, JointPdOutput, JACO2_JOINTS};

@@ -7,6 +7,7 @@ use crate::nlc::NlcConfig;
 use crate::parameter::InvalidParameter;
 use crate::platform_impedance::PlatformImpedanceConfig;
 use crate::platform_tracking::PassivityTrackingConfig;
+use crate::velocity_profile::VelocityProfileConfig;
 use serde::Deserialize;
 
 /// Where the tracking controller takes its pose feedback from.
@@ -40,6 +41,9 @@ pub enum ControllerKind {
     /// interface, in the whole-body controller: body wrench to the wheel
     /// interface, fixed steering (Exp. 3.1, 3.2).
     PlatformImpedance,
+    /// Open-loop body velocity commands from `[controller.velocity_profile]`
+    /// (calibration drives, §4.1.3), in `lbmpc`, wheels in velocity mode.
+    VelocityProfile,
 }
 
 impl ControllerKind {
@@ -66,6 +70,8 @@ pub struct ControllerSection {
     pub passivity: PassivityTrackingConfig,
     /// Gains of the platform impedance (Exp. 3.1, 3.2).
     pub impedance: PlatformImpedanceConfig,
+    /// The profile `kind = "velocity_profile"` plays.
+    pub velocity_profile: Option<VelocityProfileConfig>,
     /// Feedback older than this is stale (zero command, fault counted), s.
     pub pose_timeout_s: f64,
     /// Start the reference clock τ only once the steering is consistent
@@ -86,6 +92,7 @@ impl Default for ControllerSection {
             nlc: NlcConfig::default(),
             passivity: PassivityTrackingConfig::default(),
             impedance: PlatformImpedanceConfig::default(),
+            velocity_profile: None,
             pose_timeout_s: 0.2,
             pre_steering: true,
             reference_time_scaling: true,
@@ -107,6 +114,12 @@ impl ControllerSection {
         self.nlc.validate()?;
         self.passivity.validate()?;
         self.impedance.validate()?;
+        if self.kind == ControllerKind::VelocityProfile && self.velocity_profile.is_none() {
+            return Err(InvalidParameter::new(
+                "kind",
+                "`velocity_profile` needs `[controller.velocity_profile] path = \"….csv\"`".into(),
+            ));
+        }
         if !(self.pose_timeout_s.is_finite() && self.pose_timeout_s > 0.0) {
             return Err(InvalidParameter::new(
                 "pose_timeout_s",

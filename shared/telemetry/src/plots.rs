@@ -151,6 +151,117 @@ where
         .map_err(|e| fail(path, e))
 }
 
+/// How an [`XyLayer`] is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum XyStyle {
+    /// A solid line.
+    Line,
+    /// A dashed line.
+    Dashed,
+    /// A thin line (context, e.g. a true path under estimates).
+    Thin,
+    /// Markers at the points (no line), e.g. measured poses.
+    Markers,
+}
+
+/// One layer of [`plot_xy_layers`]: points (m) with a label (empty: not in
+/// the legend), a style and a palette colour.
+#[derive(Debug, Clone, Copy)]
+pub struct XyLayer<'a> {
+    /// Legend label ("" leaves it out).
+    pub label: &'a str,
+    /// Points (x, y), m.
+    pub points: &'a [(f64, f64)],
+    /// Style.
+    pub style: XyStyle,
+    /// Index into the palette (blue, red, green, orange, purple, cyan; 6: grey, 7: black).
+    pub color: usize,
+}
+
+fn layer_color(i: usize) -> RGBColor {
+    match i {
+        6 => RGBColor(150, 150, 150),
+        7 => BLACK,
+        _ => PALETTE[i % PALETTE.len()],
+    }
+}
+
+/// Plots planar layers (paths, markers) with equal scales on both axes (m).
+pub fn plot_xy_layers(
+    path: impl AsRef<Path>,
+    layers: &[XyLayer<'_>],
+    title: &str,
+) -> Result<(), PlotError> {
+    let path = path.as_ref();
+    let all = || layers.iter().flat_map(|l| finite(l.points));
+    let (Some(xr), Some(yr)) = (
+        padded_range(all().map(|p| p.0)),
+        padded_range(all().map(|p| p.1)),
+    ) else {
+        return Err(fail(path, "no finite point to plot"));
+    };
+    let span = (xr.end - xr.start).max(yr.end - yr.start);
+    let xc = 0.5 * (xr.start + xr.end);
+    let yc = 0.5 * (yr.start + yr.end);
+    let xr = xc - 0.5 * span..xc + 0.5 * span;
+    let yr = yc - 0.5 * span..yc + 0.5 * span;
+    let (label_x, label_y, margin, caption) = (50, 70, 15, 40);
+    let side = 700;
+    let size = (
+        side + label_y + 2 * margin,
+        side + label_x + caption + 2 * margin,
+    );
+    let root = open(path, size)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (font::FAMILY, CAPTION_SIZE))
+        .margin(margin)
+        .x_label_area_size(label_x)
+        .y_label_area_size(label_y)
+        .build_cartesian_2d(xr, yr)
+        .map_err(|e| fail(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style((font::FAMILY, LABEL_SIZE))
+        .draw()
+        .map_err(|e| fail(path, e))?;
+    let mut labelled = false;
+    for layer in layers {
+        let color = layer_color(layer.color);
+        let points: Vec<(f64, f64)> = finite(layer.points).collect();
+        let points = points.into_iter();
+        let drawn = match layer.style {
+            XyStyle::Line => chart.draw_series(LineSeries::new(points, color.stroke_width(2))),
+            XyStyle::Thin => chart.draw_series(LineSeries::new(points, color.stroke_width(1))),
+            XyStyle::Dashed => chart.draw_series(DashedLineSeries::new(
+                points,
+                8,
+                5,
+                color.stroke_width(2),
+            )),
+            XyStyle::Markers => chart.draw_series(
+                points.map(|p| Cross::new(p, 6, color.stroke_width(2))),
+            ),
+        }
+        .map_err(|e| fail(path, e))?;
+        if !layer.label.is_empty() {
+            labelled = true;
+            let style = layer.style;
+            drawn.label(layer.label).legend(move |(x, y)| match style {
+                XyStyle::Markers => {
+                    PathElement::new(vec![(x + 5, y - 5), (x + 15, y + 5)], color.stroke_width(2))
+                }
+                _ => PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)),
+            });
+        }
+    }
+    if labelled {
+        draw_legend(&mut chart, path)?;
+    }
+    root.present().map_err(|e| fail(path, e))
+}
+
 /// Plots named time series `(t [s], value)` on one axis.
 pub fn plot_time_series(
     path: impl AsRef<Path>,
