@@ -607,6 +607,25 @@ mod tests {
     }
 
     #[test]
+    fn body_slip_and_kinematic_terrain_parse_and_are_refused_on_the_physics_core() {
+        let text = "[kinematic]\nterrain = \"etna\"\n[body_slip]\np = [0.6, 0.1, 0.2, 0.0, 0.0, 0.07]\n";
+        let parsed = SimConfig::from_toml_str(Path::new("s.toml"), text).unwrap();
+        assert_eq!(parsed.kinematic.terrain.as_deref(), Some("etna"));
+        assert_eq!(parsed.body_slip.unwrap().p[5], 0.07);
+        let physics = format!("kind = \"physics\"\n{text}");
+        let err = SimConfig::from_toml_str(Path::new("s.toml"), &physics).unwrap_err();
+        assert_eq!(err.line, Some(4), "{err}");
+        assert!(err.reason.contains("contact-model slip"), "{err}");
+        let err = SimConfig::from_toml_str(Path::new("s.toml"), "[body_slip]\np = [0.6, 0.1]\n")
+            .unwrap_err();
+        assert_eq!(err.line, Some(2), "{err}");
+        let err = SimConfig::from_toml_str(Path::new("s.toml"), "[kinematic]\nterrain = \"mars\"\n")
+            .unwrap_err();
+        assert_eq!(err.line, Some(2), "{err}");
+        assert!(err.reason.contains("built-in"), "{err}");
+    }
+
+    #[test]
     fn unknown_kind_is_refused() {
         let err = SimConfig::from_toml_str(Path::new("s.toml"), "kind = \"ode\"\n").unwrap_err();
         assert_eq!(err.line, Some(1), "{err}");

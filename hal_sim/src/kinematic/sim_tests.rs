@@ -278,3 +278,105 @@ fn invalid_dt_leaves_the_state_unchanged() {
         assert_eq!(*sim.state(), before);
     }
 }
+
+fn slip_config(terrain: Option<&str>, p: [f64; 6]) -> SimConfig {
+    SimConfig {
+        kinematic: crate::config::KinematicConfig {
+            terrain: terrain.map(str::to_string),
+        },
+        body_slip: Some(crate::config::BodySlipConfig { p }),
+        ..SimConfig::default()
+    }
+}
+
+#[test]
+fn body_slip_on_flat_ground_loses_p2_of_the_speed_and_turns_by_p5_per_metre() {
+    let model = PlatformModel::lru();
+    let p = etna_model::slip::TABLE_4_1;
+    let mut sim = KinematicSim::from_config(&model, &slip_config(None, p)).unwrap();
+    let v_bar = 0.3;
+    let cmd = wheel_commands(&model, [v_bar, 0.0, 0.0]);
+    for _ in 0..1000 {
+        sim.step(&cmd, DT);
+    }
+    // Eq. (4.2) on level ground, driving straight: v_x,slip = p2 ν, ω_slip = p5 ν.
+    let s = *sim.state();
+    assert!((sim.wheel_odometry_velocity()[0] - v_bar).abs() < 1e-12);
+    let [vx, vy, w] = s.body_velocity;
+    assert!((vx - v_bar * (1.0 - p[1])).abs() < 1e-12, "v_x {vx}");
+    assert!(vy.abs() < 1e-12);
+    assert!((w + p[4] * v_bar).abs() < 1e-12, "ω {w}");
+    assert_eq!(s.orientation_rpy[..2], [0.0, 0.0]);
+}
+
+#[test]
+fn body_slip_uphill_on_the_pel_ramp_adds_p1_tan_slope_and_the_attitude_is_the_terrains() {
+    let model = PlatformModel::lru();
+    let p = [0.6, 0.1, 0.25, 0.0, 0.0, 0.0];
+    let mut config = slip_config(Some("pel"), p);
+    config.initial_pose.x = 8.0;
+    config.initial_pose.y = 2.5;
+    let mut sim = KinematicSim::from_config(&model, &config).unwrap();
+    let gamma = 15f64.to_radians();
+    // On the ramp, facing uphill: nose up by the slope (pitch −γ), height from the plane.
+    let s = *sim.state();
+    assert!((s.orientation_rpy[1] + gamma).abs() < 1e-9, "{:?}", s.orientation_rpy);
+    assert!((s.position[2] - 1.0 * gamma.tan()).abs() < 1e-9);
+    let v_bar = 0.2;
+    let cmd = wheel_commands(&model, [v_bar, 0.0, 0.0]);
+    for _ in 0..500 {
+        sim.step(&cmd, DT);
+    }
+    // F_x⃗/F_z⃗ = tan γ uphill: v_x = v̄ (1 − p1 tan γ − p2), horizontal motion along +x.
+    let s = *sim.state();
+    let expected = v_bar * (1.0 - p[0] * gamma.tan() - p[1]);
+    assert!((s.body_velocity[0] - expected).abs() < 1e-9, "{:?}", s.body_velocity);
+    assert!(s.position[0] > 8.0 && (s.position[1] - 2.5).abs() < 1e-9);
+    assert!((s.position[2] - (s.position[0] - 7.0) * gamma.tan()).abs() < 1e-9);
+    // Across the slope (facing +y) the left side is down (roll −γ): F_y⃗/F_z⃗ = −tan γ,
+    // v_y,slip = −p3 tan γ ν, so the body slides left (downhill) at p3 tan γ ν.
+    let mut config = slip_config(Some("pel"), p);
+    config.initial_pose = crate::config::InitialPose {
+        x: 8.5,
+        y: 1.0,
+        theta: std::f64::consts::FRAC_PI_2,
+    };
+    let mut sim = KinematicSim::from_config(&model, &config).unwrap();
+    for _ in 0..500 {
+        sim.step(&cmd, DT);
+    }
+    let s = *sim.state();
+    assert!((s.orientation_rpy[0] + gamma).abs() < 1e-9, "{:?}", s.orientation_rpy);
+    let slip = etna_model::slip::slip_velocity(
+        &[v_bar, 0.0, 0.0],
+        &etna_model::slip::Attitude::new(-gamma, 0.0),
+        0.0,
+        &etna_model::slip::BodySlipParams::new(p),
+    );
+    assert!((slip[1].abs() - p[2] * gamma.tan() * v_bar).abs() < 1e-9, "{slip:?}");
+    assert!((s.body_velocity[1] + slip[1]).abs() < 1e-9, "{:?}", s.body_velocity);
+    assert!(s.body_velocity[1] > 0.0, "slides downhill: {:?}", s.body_velocity);
+}
+
+#[test]
+fn without_body_slip_a_terrain_changes_only_attitude_and_height() {
+    let model = PlatformModel::lru();
+    let cmd = wheel_commands(&model, [0.3, 0.1, 0.05]);
+    let flat = SimConfig::default();
+    let mut on_terrain = SimConfig::default();
+    on_terrain.kinematic.terrain = Some("etna".into());
+    let mut a = KinematicSim::from_config(&model, &flat).unwrap();
+    let mut b = KinematicSim::from_config(&model, &on_terrain).unwrap();
+    for _ in 0..3000 {
+        a.step(&cmd, DT);
+        b.step(&cmd, DT);
+    }
+    let (sa, sb) = (a.state(), b.state());
+    assert_eq!(sa.position[..2], sb.position[..2]);
+    assert_eq!(sa.orientation_rpy[2], sb.orientation_rpy[2]);
+    assert_eq!(sa.body_velocity, sb.body_velocity);
+    let at = b.terrain().unwrap().pose_at([sb.position[0], sb.position[1], sb.orientation_rpy[2]]);
+    assert_eq!(sb.orientation_rpy[..2], [at.roll, at.pitch]);
+    assert_eq!(sb.position[2], at.height);
+    assert!(at.roll.abs() + at.pitch.abs() > 0.01, "the etna map is not level there");
+}

@@ -13,7 +13,7 @@ use serde::Deserialize;
 
 /// The shipped Jaco2 description, built in so that the default needs no file lookup.
 const LRU2_URDF: &str = include_str!("../../../config/robots/j2n6s300.urdf");
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Platform body beyond [`etna_model::PlatformModel`] (mass, yaw inertia, wheel layout come from there).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]

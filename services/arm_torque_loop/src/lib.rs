@@ -64,7 +64,9 @@ impl ArmNode {
             ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
                 Some(PlatformTrackingStage::new(&s.platform, &controller)?)
             }
-            ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
+            ControllerKind::Nlc
+            | ControllerKind::PassivityVelocity
+            | ControllerKind::VelocityProfile => None,
         };
         Ok(Self {
             pd,

@@ -117,7 +117,7 @@ impl ControllerSection {
         if self.kind == ControllerKind::VelocityProfile && self.velocity_profile.is_none() {
             return Err(InvalidParameter::new(
                 "kind",
-                "`velocity_profile` needs `[controller.velocity_profile] path = \"….csv\"`".into(),
+                "`velocity_profile` needs `[controller.velocity_profile] path = \"….csv\"`",
             ));
         }
         if !(self.pose_timeout_s.is_finite() && self.pose_timeout_s > 0.0) {

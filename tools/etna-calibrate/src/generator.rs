@@ -92,11 +92,13 @@ pub struct DriveDesign {
 
 const STRAIGHT: f64 = f64::INFINITY;
 
-fn car(length: f64, radius: f64) -> Segment {
+/// A car-like segment (radius ∞: straight).
+pub fn car(length: f64, radius: f64) -> Segment {
     Segment::Car { length, radius }
 }
 
-fn crab(length: f64, direction_deg: f64) -> Segment {
+/// A crab-like segment.
+pub fn crab(length: f64, direction_deg: f64) -> Segment {
     Segment::Crab {
         length,
         direction_deg,
@@ -395,7 +397,7 @@ pub fn campaign_text(options: &CampaignOptions, drives: &[PlacedDrive]) -> Strin
     );
     for d in drives {
         text.push_str(&format!(
-            "\n[[drive]]   # {:.1} m, along {:+.1}°, across {:.1}°\nname = \"{}\"\nprofile = \"{}/{}.csv\"\nstart = [{:.2}, {:.2}, {:.1}]\nweight = {}\n",
+            "\n[[drive]]   # {:.1} m, along {:+.1}°, across {:.1}°\nname = \"{}\"\nprofile = \"{}/{}.csv\"\nstart = [{:.2}, {:.2}, {:.1}]\nweight = {:.1}\n",
             d.length,
             d.grades.along.atan().to_degrees(),
             d.grades.across.atan().to_degrees(),
