@@ -159,11 +159,11 @@ pub fn thesis_drives() -> Vec<DriveDesign> {
             "t_long_mixed",
             Mixed,
             vec![
-                car(10.0, STRAIGHT),
+                car(9.0, STRAIGHT),
                 car(8.0, -8.0),
                 car(8.0, STRAIGHT),
                 car(7.0, 9.0),
-                car(7.0, STRAIGHT),
+                car(6.0, STRAIGHT),
             ],
         ),
     ];

@@ -95,10 +95,10 @@ enum Command {
         #[arg(long, value_delimiter = ',', num_args = 6)]
         p: Option<Vec<f64>>,
         /// 1σ endpoint position noise, m.
-        #[arg(long, default_value_t = 0.02)]
+        #[arg(long, default_value_t = 0.01)]
         position_noise: f64,
         /// 1σ endpoint heading noise, deg.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.1)]
         heading_noise_deg: f64,
         /// Seed of the endpoint noise.
         #[arg(long, default_value_t = 7)]

@@ -4,7 +4,7 @@
 //! and the CLI's refusals and `--json` shape.
 //!
 //! Test-sized campaign (the debug profile must stay well under a minute):
-//! eight drives of 6–14 m at 0.5 m/s, car-like and crab-like, placed by the
+//! nine drives of 7–14 m at 0.5 m/s, car-like and crab-like, placed by the
 //! campaign generator where their effect dominates, endpoints measured with
 //! 5 mm / 0.1° noise. The full 19-drive campaign runs by hand
 //! (`deploy/scenarios/calibration_campaign.toml`).
@@ -36,7 +36,8 @@ fn test_drives() -> Vec<DriveDesign> {
         d("across", Purpose::Across, vec![car(8.0, STRAIGHT)]),
         d("flat", Purpose::Flat, vec![car(8.0, STRAIGHT)]),
         d("crab_across", Purpose::Across, vec![crab(7.0, 90.0)]),
-        d("left", Purpose::Flat, vec![car(8.0, 4.0)]),
+        d("left", Purpose::Flat, vec![car(9.0, 3.0)]),
+        d("right", Purpose::Flat, vec![car(9.0, -3.5)]),
         d("slope_right", Purpose::Across, vec![car(8.0, -5.0)]),
         d(
             "mixed",
