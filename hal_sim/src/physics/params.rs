@@ -4,7 +4,7 @@
 //! loop) are placeholders, marked as such.
 
 use super::terrain::Terrain;
-use super::terrain_file::load_terrain;
+use super::terrain_file::named_terrain;
 use super::wrench_schedule::{ScheduledWrench, WrenchSchedule, WrenchTarget};
 use etna_config::ConfigError;
 use etna_model::arm::{ArmModel, Pose};
@@ -13,7 +13,7 @@ use serde::Deserialize;
 
 /// The shipped Jaco2 description, built in so that the default needs no file lookup.
 const LRU2_URDF: &str = include_str!("../../../config/robots/j2n6s300.urdf");
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Platform body beyond [`etna_model::PlatformModel`] (mass, yaw inertia, wheel layout come from there).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -377,7 +377,7 @@ impl PhysicsParams {
                 ));
             }
         }
-        if !matches!(self.terrain.as_str(), "pel" | "etna" | "flat")
+        if !crate::config::BUILT_IN_TERRAINS.contains(&self.terrain.as_str())
             && !Path::new(&self.terrain).exists()
         {
             return Err(ConfigError::at_key(
@@ -420,12 +420,7 @@ impl PhysicsParams {
 
     /// The terrain this configuration names (built-in or loaded from its file).
     pub fn build_terrain(&self) -> Result<Terrain, ConfigError> {
-        match self.terrain.as_str() {
-            "pel" => Ok(Terrain::pel()),
-            "etna" => Ok(Terrain::etna()),
-            "flat" => Ok(Terrain::flat(Terrain::pel().default_soil)),
-            path => load_terrain(&PathBuf::from(path)),
-        }
+        named_terrain(&self.terrain)
     }
 
     /// The scripted wrench schedule.
