@@ -1,7 +1,10 @@
-//! Pose estimation: wheel odometry with IMU yaw rate (v1); slip model and EKF later (4.1).
+//! Pose estimation (§4.1): the pose EKF of Fig. 4.1, online slip-parameter
+//! adaption (See+13 style), and the wheel-odometry pose integrators.
 
+pub mod ekf;
 pub mod odometry_pose;
 pub mod pose_between_fixes;
+
 
 pub use odometry_pose::{
     se2_body_displacement, OdometryPoseConfig, OdometryPoseEstimator, PoseEstimate, YawRateSource,
