@@ -26,6 +26,8 @@ macro_rules! for_each_topic {
             pose: $crate::Pose = "etna/obc/pose", Node;
             trajectory: $crate::Trajectory = "etna/obc/trajectory", Node;
             tracking: $crate::TrackingStatus = "etna/obc/tracking", Node;
+            ekf_status: $crate::EkfStatus = "etna/obc/ekf_status", Node;
+            slip: $crate::SlipEstimate = "etna/obc/slip", Node;
         }
     };
 }

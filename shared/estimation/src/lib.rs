@@ -4,6 +4,7 @@
 pub mod ekf;
 pub mod odometry_pose;
 pub mod pose_between_fixes;
+pub mod slip_adaption;
 
 
 pub use odometry_pose::{

@@ -1,6 +1,7 @@
 //! Sample types, grouped by the side that publishes them.
 
 pub mod diag;
+pub mod estimation;
 pub mod hal;
 pub mod nn;
 pub mod obc;

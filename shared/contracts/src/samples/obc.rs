@@ -14,7 +14,7 @@ sample! {
 
 sample! {
     /// Estimated platform pose ξ, Eq. (2.1), with body velocity.
-    pub struct Pose = "etna.Pose", size 168 {
+    pub struct Pose = "etna.Pose", size 224 {
         /// (x, y, θ) in the world frame.
         pose: [f64; 3] => "m, m, rad",
         /// (v_x, v_y, ω) in the body frame.
@@ -23,6 +23,12 @@ sample! {
         covariance: [f64; 9] => "m^2, rad^2",
         /// Residual norm of the wheel-odometry least squares, Eq. (2.9).
         odometry_residual: f64 => "m/s",
+        /// Height z in the world frame.
+        position_z: f64 => "m",
+        /// Attitude (roll, pitch, yaw θ), Z-Y-X Euler angles.
+        attitude_rpy: [f64; 3] => "rad",
+        /// Variances of the body velocity (v_x, v_y, ω).
+        velocity_variance: [f64; 3] => "m^2/s^2, m^2/s^2, rad^2/s^2",
     }
 }
 
