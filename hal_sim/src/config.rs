@@ -165,7 +165,7 @@ impl Default for GroundTruthConfig {
 /// Visual odometry (stereo VO of the LRU, §2.1.2), see
 /// [`crate::sensors::VisualOdometry`]. Noise and dropout values are
 /// placeholders of the order of a stereo VO on rough terrain.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VoConfig {
     /// Publish VO at all.
@@ -180,6 +180,22 @@ pub struct VoConfig {
     pub rotation_noise: f64,
     /// Probability that a frame loses tracking, –.
     pub dropout_probability: f64,
+    /// Fault injection: time windows [t0, t1) (s) in which every frame loses
+    /// tracking (the next delta after the window spans it).
+    pub dropouts: Vec<[f64; 2]>,
+    /// Fault injection: outlier deltas.
+    pub outliers: Vec<VoOutlier>,
+}
+
+/// An injected VO outlier: the first valid delta at or after `t` (s) is
+/// off by `jump_m` (m) along the body x axis of its interval start.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VoOutlier {
+    /// Time, s.
+    pub t: f64,
+    /// Jump, m.
+    pub jump_m: f64,
 }
 
 impl Default for VoConfig {
@@ -191,6 +207,8 @@ impl Default for VoConfig {
             translation_noise_per_metre: 0.02,
             rotation_noise: 0.002,
             dropout_probability: 0.03,
+            dropouts: Vec::new(),
+            outliers: Vec::new(),
         }
     }
 }
@@ -428,6 +446,22 @@ impl SimConfig {
                 "dropout_probability",
                 format!("`vo.dropout_probability` must be in [0, 1), got {p}"),
             );
+        }
+        for w in &self.vo.dropouts {
+            if !(w[0].is_finite() && w[1].is_finite() && 0.0 <= w[0] && w[0] < w[1]) {
+                return err(
+                    "dropouts",
+                    format!("`vo.dropouts` windows must be [t0, t1] with 0 ≤ t0 < t1, got {w:?}"),
+                );
+            }
+        }
+        for o in &self.vo.outliers {
+            if !(o.t.is_finite() && o.t >= 0.0 && o.jump_m.is_finite()) {
+                return err(
+                    "outliers",
+                    format!("`vo.outliers` need a finite t ≥ 0 and jump_m, got {o:?}"),
+                );
+            }
         }
         finite("gyro_bias", &i.gyro_bias)?;
         finite("accel_bias", &i.accel_bias)?;

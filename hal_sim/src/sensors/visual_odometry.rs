@@ -6,8 +6,11 @@
 //! A dropout reports `valid = false` and keeps the reference frame, so the
 //! next successful delta spans the whole gap (as a keyframe-based VO does
 //! after re-localising against its last keyframe).
+//!
+//! Fault injection for tests: `dropouts` windows in which tracking is lost,
+//! and `outliers`, deltas off by a jump (a wrong feature match).
 
-use crate::config::VoConfig;
+use crate::config::{VoConfig, VoOutlier};
 use crate::simulator::RobotState;
 use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -38,6 +41,9 @@ pub struct VisualOdometry {
     rng: ChaCha8Rng,
     config: VoConfig,
     reference: Option<(u64, Vector3<f64>, Rotation3<f64>)>,
+    /// `config.outliers` by time, and how many of them have been injected.
+    outliers: Vec<VoOutlier>,
+    injected: usize,
 }
 
 fn rotation(rpy: &[f64; 3]) -> Rotation3<f64> {
@@ -49,10 +55,14 @@ impl VisualOdometry {
     pub fn new(config: &VoConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(VO_STREAM);
+        let mut outliers = config.outliers.clone();
+        outliers.sort_by(|a, b| a.t.total_cmp(&b.t));
         Self {
             rng,
-            config: *config,
+            config: config.clone(),
             reference: None,
+            outliers,
+            injected: 0,
         }
     }
 
@@ -72,7 +82,9 @@ impl VisualOdometry {
         // Draw order fixed (dropout, then six noises) for determinism.
         let dropout = self.rng.random::<f64>() < self.config.dropout_probability;
         let noise: [f64; 6] = std::array::from_fn(|_| self.normal());
-        if dropout {
+        let t = tick as f64 * etna_contracts::TICK_S;
+        let in_window = self.config.dropouts.iter().any(|w| w[0] <= t && t < w[1]);
+        if dropout || in_window {
             return Some(VoReading {
                 interval_ticks: tick - t0,
                 delta_position: [0.0; 3],
@@ -87,10 +99,17 @@ impl VisualOdometry {
             self.config.translation_noise + self.config.translation_noise_per_metre * dp.norm();
         let sigma_r = self.config.rotation_noise;
         self.reference = Some((tick, p, r));
+        let jump = match self.outliers.get(self.injected) {
+            Some(o) if o.t <= t => {
+                self.injected += 1;
+                o.jump_m
+            }
+            _ => 0.0,
+        };
         Some(VoReading {
             interval_ticks: tick - t0,
             delta_position: [
-                dp.x + sigma_t * noise[0],
+                dp.x + sigma_t * noise[0] + jump,
                 dp.y + sigma_t * noise[1],
                 dp.z + sigma_t * noise[2],
             ],
@@ -183,6 +202,48 @@ mod tests {
         let se = (p * (1.0 - p) / n as f64).sqrt();
         assert!((rate - p).abs() < 5.0 * se, "dropout rate {rate} vs {p}");
         assert!(after_gap_ok > 0);
+    }
+
+    #[test]
+    fn injected_dropout_windows_and_outliers() {
+        let config = VoConfig {
+            translation_noise: 0.0,
+            translation_noise_per_metre: 0.0,
+            rotation_noise: 0.0,
+            dropout_probability: 0.0,
+            dropouts: vec![[1.0, 2.0]],
+            outliers: vec![VoOutlier {
+                t: 3.0,
+                jump_m: 1.0,
+            }],
+            ..VoConfig::default()
+        };
+        let mut vo = VisualOdometry::new(&config, 3);
+        vo.sample(0, &moving_state(0.0));
+        let mut last_valid = 0;
+        for k in 1..=60u64 {
+            let tick = k * 71;
+            let t = tick as f64 * 1e-3;
+            let r = vo.sample(tick, &moving_state(t)).unwrap();
+            assert_eq!(r.valid, !(1.0..2.0).contains(&t), "t = {t}");
+            if r.valid {
+                assert_eq!(r.interval_ticks, tick - last_valid);
+                // Only the first frame at or after 3 s jumps.
+                let truth_dx = {
+                    let mut quiet = config.clone();
+                    quiet.outliers.clear();
+                    quiet.dropouts.clear();
+                    let mut v = VisualOdometry::new(&quiet, 3);
+                    v.sample(last_valid, &moving_state(last_valid as f64 * 1e-3));
+                    v.sample(tick, &moving_state(t)).unwrap().delta_position[0]
+                };
+                let jump = r.delta_position[0] - truth_dx;
+                let first_after = t >= 3.0 && t - 0.071 < 3.0;
+                let expected = if first_after { 1.0 } else { 0.0 };
+                assert!((jump - expected).abs() < 1e-12, "t = {t}: jump {jump}");
+                last_valid = tick;
+            }
+        }
     }
 
     #[test]

@@ -16,7 +16,6 @@ duration_s = 1.0
 kind = "figure_eight"
 [estimator]
 rate_hz = 100
-use_gyro = false
 "#;
 
 fn ctx(tick: u64) -> StepContext {
@@ -83,11 +82,13 @@ fn publishes_nothing_before_the_first_fix_then_starts_at_it() {
             published.push((tick, p.pose));
         }
     }
-    assert_eq!(
-        published,
-        [(30, [1.0, 2.0, 0.5]), (40, [1.0, 2.0, 0.5])],
-        "expected the fix at ticks 30 and 40"
-    );
+    let ticks: Vec<u64> = published.iter().map(|(t, _)| *t).collect();
+    assert_eq!(ticks, [30, 40], "expected publications at ticks 30 and 40");
+    for (tick, pose) in &published {
+        for (a, b) in pose.iter().zip([1.0, 2.0, 0.5]) {
+            assert!((a - b).abs() < 1e-12, "tick {tick}: {pose:?}, not the fix");
+        }
+    }
 }
 
 #[test]
@@ -100,4 +101,27 @@ fn a_bad_estimator_section_is_refused_with_its_line() {
         e.contains("`rate_hz` = 300 must divide the tick rate, 1000 Hz"),
         "{e}"
     );
+    // A mask naming a component the input does not measure, in its sub-table.
+    let text = format!("{SCENARIO}two_d_mode = false\n[estimator.vo]\ngate_probability = 0.99\nmask = [\"vx\", \"yaw\"]\n");
+    let s = Scenario::parse(Path::new("estimator.toml"), &text).unwrap();
+    let e = EkfNode::from_scenario(&s).err().expect("refused");
+    assert!(e.starts_with("estimator.toml:12:"), "{e}");
+    assert!(e.contains("`vo.mask`: Yaw is not measured"), "{e}");
+    // A noise that is not positive, at its line.
+    let text = format!("{SCENARIO}[estimator.wheel_odometry]\nvelocity_std = -1.0\n");
+    let s = Scenario::parse(Path::new("estimator.toml"), &text).unwrap();
+    let e = EkfNode::from_scenario(&s).err().expect("refused");
+    assert!(e.starts_with("estimator.toml:10:"), "{e}");
+    assert!(
+        e.contains("`wheel_odometry.velocity_std`: must be finite and > 0"),
+        "{e}"
+    );
+    // Non-finite slip parameters.
+    let text = SCENARIO.replace(
+        "rate_hz = 100",
+        "rate_hz = 100\nslip_params = [0.1, nan, 0, 0, 0, 0]",
+    );
+    let s = Scenario::parse(Path::new("estimator.toml"), &text).unwrap();
+    let e = EkfNode::from_scenario(&s).err().expect("refused");
+    assert!(e.starts_with("estimator.toml:9:"), "{e}");
 }

@@ -42,7 +42,7 @@ sample! {
         reserved: u32 => "",
         /// Squared Mahalanobis distance d² = yᵀ S⁻¹ y of the last measurement.
         mahalanobis: [f64; EKF_INPUTS] => "",
-        /// Gate χ²_m(p) on d² (inf: no gate, 0: input off).
+        /// Gate χ²_m(p) on d² (−1: no gate, 0: input off).
         gate: [f64; EKF_INPUTS] => "",
         /// Last wheel-odometry innovation (v_x, v_y, v_z), body frame.
         innovation_wo: [f64; 3] => "m/s",
