@@ -95,6 +95,8 @@ fn lockstep_graph_twice_and_in_process_run_agree() {
         "etna/obc/pose",
         "etna/obc/trajectory",
         "etna/obc/tracking",
+        "etna/obc/ekf_status",
+        "etna/obc/slip",
     ] {
         let (pa, pb, pc) = (&a[topic], &b[topic], &c[topic]);
         assert!(!pa.is_empty(), "{topic} not recorded");

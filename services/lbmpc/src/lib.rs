@@ -18,6 +18,9 @@
 use etna_contracts::{flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
+use etna_control::slip_compensation::{
+    compensate, SlipCompensationConfig, SlipCompensationMode, SlipInput,
+};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
 use etna_control::trajectory::{ReferenceClock, ReferenceClockOptions, SteeringGate};
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
@@ -53,6 +56,8 @@ pub struct LbmpcNode {
     first_command_tick: Option<u64>,
     stale: u64,
     no_reference: u64,
+    slip_mode: SlipCompensationMode,
+    slip_config: SlipCompensationConfig,
 }
 
 impl LbmpcNode {
@@ -78,6 +83,8 @@ impl LbmpcNode {
             first_command_tick: None,
             stale: 0,
             no_reference: 0,
+            slip_mode: controller.slip_compensation,
+            slip_config: controller.slip,
         })
     }
 
@@ -142,12 +149,17 @@ impl Node for LbmpcNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::of(&[
+        let inputs = TopicSet::of(&[
             Topic::trajectory,
             Topic::pose,
             Topic::ground_truth,
             Topic::steering_status,
-        ])
+        ]);
+        if self.slip_mode == SlipCompensationMode::Off {
+            inputs
+        } else {
+            inputs.with(Topic::slip)
+        }
     }
     fn outputs(&self) -> TopicSet {
         TopicSet::of(&[Topic::velocity_cmd, Topic::tracking])
@@ -217,6 +229,17 @@ impl Node for LbmpcNode {
                 self.stale += 1;
                 cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
             }
+        }
+        if self.slip_mode != SlipCompensationMode::Off && cmd.header.flags & flags::SAFE_STATE == 0 {
+            let timeout = etna_contracts::ticks_from_seconds(self.slip_config.timeout_s);
+            let slip = bus
+                .slip
+                .filter(|s| s.header.is_fresh_at(ctx.tick, timeout))
+                .map(|s| SlipInput {
+                    v_slip: s.v_slip_enhanced,
+                    total_slip: s.slip_ratio,
+                });
+            cmd.velocity = compensate(self.slip_mode, &self.slip_config, cmd.velocity, slip.as_ref());
         }
         out.velocity_cmd = Some(cmd);
     }

@@ -12,6 +12,7 @@ pub mod nlc;
 pub mod parameter;
 pub mod platform_impedance;
 pub mod platform_tracking;
+pub mod slip_compensation;
 pub mod steering;
 pub mod tracking_controller;
 pub mod trajectory;

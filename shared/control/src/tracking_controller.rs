@@ -7,6 +7,7 @@ use crate::nlc::NlcConfig;
 use crate::parameter::InvalidParameter;
 use crate::platform_impedance::PlatformImpedanceConfig;
 use crate::platform_tracking::PassivityTrackingConfig;
+use crate::slip_compensation::{SlipCompensationConfig, SlipCompensationMode};
 use serde::Deserialize;
 
 /// Where the tracking controller takes its pose feedback from.
@@ -75,6 +76,11 @@ pub struct ControllerSection {
     /// Hold τ while Remark 1 holds the wheels (departure from the thesis).
     /// Default on.
     pub reference_time_scaling: bool,
+    /// Slip compensation of the velocity command from `etna/obc/slip`
+    /// (Fig. 4.7, Eq. 4.32): off (default), compensate or traction.
+    pub slip_compensation: SlipCompensationMode,
+    /// Its limits (`[controller.slip]`).
+    pub slip: SlipCompensationConfig,
 }
 
 impl Default for ControllerSection {
@@ -89,6 +95,8 @@ impl Default for ControllerSection {
             pose_timeout_s: 0.2,
             pre_steering: true,
             reference_time_scaling: true,
+            slip_compensation: SlipCompensationMode::Off,
+            slip: SlipCompensationConfig::default(),
         }
     }
 }
@@ -107,6 +115,7 @@ impl ControllerSection {
         self.nlc.validate()?;
         self.passivity.validate()?;
         self.impedance.validate()?;
+        self.slip.validate()?;
         if !(self.pose_timeout_s.is_finite() && self.pose_timeout_s > 0.0) {
             return Err(InvalidParameter::new(
                 "pose_timeout_s",
