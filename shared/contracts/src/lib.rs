@@ -19,6 +19,7 @@ pub use header::{flags, Header};
 pub use ids::SourceId;
 pub use sample::{RangeCheck, Sample, SampleError};
 pub use samples::diag::{Diag, LockstepAck};
+pub use samples::estimation::{slip_flags, EkfStatus, SlipEstimate, EKF_INPUTS};
 pub use samples::hal::{
     arm_mode, drive_mode, ArmCmd, ArmState, GroundTruth, Imu, PlatformState, SteeringCmd,
     VisualOdometry, WheelCmd,

@@ -1,9 +1,12 @@
-//! Pose estimation: wheel odometry with IMU yaw rate (v1), IPEM calibration of
-//! the body-slip model (§4.1.2); EKF later (4.1).
+//! Pose estimation (§4.1): the pose EKF of Fig. 4.1, online slip-parameter
+//! adaption (See+13 style), IPEM calibration of the body-slip model
+//! (§4.1.2), and the wheel-odometry pose integrators.
 
+pub mod ekf;
 pub mod ipem;
 pub mod odometry_pose;
 pub mod pose_between_fixes;
+pub mod slip_adaption;
 
 pub use odometry_pose::{
     se2_body_displacement, OdometryPoseConfig, OdometryPoseEstimator, PoseEstimate, YawRateSource,
