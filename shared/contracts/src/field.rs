@@ -2,6 +2,7 @@
 //! finiteness check. The recorder writes every channel as `json` with a
 //! `jsonschema`, so every field kind must describe itself.
 
+use crate::json_read::{number, JsonValue};
 use iceoryx2::prelude::ZeroCopySend;
 use std::fmt::Write;
 
@@ -13,6 +14,9 @@ pub trait Field: Copy {
     fn schema(unit: &str, doc: &str) -> serde_json::Value;
     /// Appends the JSON encoding of the value.
     fn write_json(&self, out: &mut String);
+    /// Reads the value back from its JSON encoding, bit for bit (a
+    /// non-finite float, recorded as `null`, reads back as NaN).
+    fn read_json(v: &JsonValue<'_>) -> Result<Self, String>;
     /// `false` if any floating-point element is NaN or infinite.
     fn all_finite(&self) -> bool {
         true
@@ -67,6 +71,13 @@ fn write_float(value: f64, out: &mut String) {
     }
 }
 
+fn read_float(v: &JsonValue<'_>) -> Result<f64, String> {
+    match v {
+        JsonValue::Null => Ok(f64::NAN),
+        v => number(v),
+    }
+}
+
 impl Field for f64 {
     fn zero() -> Self {
         0.0
@@ -76,6 +87,9 @@ impl Field for f64 {
     }
     fn write_json(&self, out: &mut String) {
         write_float(*self, out);
+    }
+    fn read_json(v: &JsonValue<'_>) -> Result<Self, String> {
+        read_float(v)
     }
     fn all_finite(&self) -> bool {
         self.is_finite()
@@ -94,6 +108,10 @@ impl Field for f32 {
     }
     fn write_json(&self, out: &mut String) {
         write_float(f64::from(*self), out);
+    }
+    fn read_json(v: &JsonValue<'_>) -> Result<Self, String> {
+        // Written as the f64 of the f32, which converts back exactly.
+        read_float(v).map(|x| x as f32)
     }
     fn all_finite(&self) -> bool {
         self.is_finite()
@@ -114,6 +132,9 @@ macro_rules! integer_field {
             }
             fn write_json(&self, out: &mut String) {
                 let _ = write!(out, "{self}");
+            }
+            fn read_json(v: &JsonValue<'_>) -> Result<Self, String> {
+                number(v)
             }
         }
     )*};
@@ -145,6 +166,19 @@ impl<T: Field, const N: usize> Field for [T; N] {
             v.write_json(out);
         }
         out.push(']');
+    }
+    fn read_json(v: &JsonValue<'_>) -> Result<Self, String> {
+        let JsonValue::Array(items) = v else {
+            return Err(format!("expected an array of {N}, found {}", v.kind()));
+        };
+        if items.len() != N {
+            return Err(format!("expected {N} elements, found {}", items.len()));
+        }
+        let mut out = [T::zero(); N];
+        for (i, (slot, item)) in out.iter_mut().zip(items).enumerate() {
+            *slot = T::read_json(item).map_err(|e| format!("[{i}]: {e}"))?;
+        }
+        Ok(out)
     }
     fn all_finite(&self) -> bool {
         T::all_finite_slice(self)
@@ -200,6 +234,17 @@ impl Field for FixedName {
     }
     fn write_json(&self, out: &mut String) {
         out.push_str(&serde_json::Value::String(self.as_str().to_string()).to_string());
+    }
+    fn read_json(v: &JsonValue<'_>) -> Result<Self, String> {
+        match v {
+            JsonValue::String(s) if s.len() <= Self::CAPACITY => Ok(Self::new(s)),
+            JsonValue::String(s) => Err(format!(
+                "name of {} bytes, at most {}",
+                s.len(),
+                Self::CAPACITY
+            )),
+            other => Err(format!("expected a string, found {}", other.kind())),
+        }
     }
 }
 

@@ -88,6 +88,27 @@ impl Field for Header {
             self.seq, self.stamp_ns, self.tick, self.input_stamp_ns, self.source_id, self.flags
         );
     }
+    fn read_json(v: &crate::json_read::JsonValue<'_>) -> Result<Self, String> {
+        use crate::json_read::number;
+        let field = |name: &str| {
+            v.get(name)
+                .ok_or_else(|| format!("header: missing `{name}`"))
+        };
+        let read = |name: &str| {
+            field(name).and_then(|f| number::<u64>(f).map_err(|e| format!("header.{name}: {e}")))
+        };
+        let read32 = |name: &str| {
+            field(name).and_then(|f| number::<u32>(f).map_err(|e| format!("header.{name}: {e}")))
+        };
+        Ok(Self {
+            seq: read("seq")?,
+            stamp_ns: read("stamp_ns")?,
+            tick: read("tick")?,
+            input_stamp_ns: read("input_stamp_ns")?,
+            source_id: read32("source_id")?,
+            flags: read32("flags")?,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@
 pub mod field;
 pub mod header;
 pub mod ids;
+pub mod json_read;
 pub mod sample;
 pub mod samples;
 pub mod services;

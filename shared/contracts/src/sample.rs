@@ -43,6 +43,10 @@ pub trait Sample: Copy + Send + Sync + std::fmt::Debug + 'static + RangeCheck {
     fn json_schema() -> serde_json::Value;
     /// Appends the JSON encoding of the sample to `out`.
     fn write_json(&self, out: &mut String);
+    /// Reads a sample back from its JSON encoding ([`Sample::write_json`])
+    /// bit for bit; the field that does not fit is named. Not validated: a
+    /// recorded invalid sample reads back as it was (non-finite floats as NaN).
+    fn read_json(value: &crate::json_read::JsonValue<'_>) -> Result<Self, SampleError>;
     /// Name of the first field holding NaN or ±Inf, if any.
     fn first_non_finite(&self) -> Option<&'static str>;
 
@@ -57,6 +61,16 @@ pub trait Sample: Copy + Send + Sync + std::fmt::Debug + 'static + RangeCheck {
             });
         }
         self.check_ranges()
+    }
+
+    /// [`Sample::read_json`] of a JSON text.
+    fn from_json(text: &str) -> Result<Self, SampleError> {
+        let value = crate::json_read::JsonValue::parse(text).map_err(|reason| SampleError {
+            type_name: Self::TYPE_NAME,
+            field: "",
+            reason: format!("not JSON: {reason}"),
+        })?;
+        Self::read_json(&value)
     }
 
     /// The JSON encoding as a new string.
@@ -154,6 +168,35 @@ macro_rules! sample {
                     <$ty as $crate::field::Field>::write_json(&self.$field, out);
                 )*
                 out.push('}');
+            }
+            fn read_json(
+                value: &$crate::json_read::JsonValue<'_>,
+            ) -> Result<Self, $crate::sample::SampleError> {
+                fn read<T: $crate::field::Field>(
+                    value: &$crate::json_read::JsonValue<'_>,
+                    field: &'static str,
+                ) -> Result<T, $crate::sample::SampleError> {
+                    let fail = |reason: String| $crate::sample::SampleError {
+                        type_name: $type_name,
+                        field,
+                        reason,
+                    };
+                    let v = value
+                        .get(field)
+                        .ok_or_else(|| fail("missing".to_string()))?;
+                    T::read_json(v).map_err(fail)
+                }
+                if !matches!(value, $crate::json_read::JsonValue::Object(_)) {
+                    return Err($crate::sample::SampleError {
+                        type_name: $type_name,
+                        field: "",
+                        reason: format!("expected an object, found {}", value.kind()),
+                    });
+                }
+                Ok(Self {
+                    header: read(value, "header")?,
+                    $( $field: read(value, stringify!($field))?, )*
+                })
             }
             fn first_non_finite(&self) -> Option<&'static str> {
                 $(
