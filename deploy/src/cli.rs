@@ -33,6 +33,24 @@ enum Command {
         #[arg(long, value_parser = existing_file)]
         trajectory: Option<PathBuf>,
     },
+    /// Re-run nodes on a recording's inputs (lockstep) and compare their
+    /// outputs with the recorded ones: DIR/recording.mcap, comparison.md/json.
+    Replay {
+        /// Recording (MCAP) of an in-process run or a graph run.
+        recording: PathBuf,
+        /// Nodes to re-run, comma separated (e.g. `ekf,lbmpc`).
+        #[arg(long, value_delimiter = ',', required = true)]
+        nodes: Vec<String>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Build the nodes from this scenario instead of the one stored in the recording.
+        #[arg(long, value_parser = existing_file)]
+        scenario: Option<PathBuf>,
+        /// Exit with status 1 unless every output is identical to the recording.
+        #[arg(long)]
+        expect_identical: bool,
+    },
     /// Validate a graph file and print its start order.
     Check {
         /// Graph file (TOML).
@@ -124,6 +142,34 @@ pub fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("etna-deploy sim: {}: {e}", scenario.display());
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Replay {
+            recording,
+            nodes,
+            out,
+            scenario,
+            expect_identical,
+        } => {
+            let opts = crate::replay::ReplayOptions {
+                recording: recording.clone(),
+                nodes,
+                out_dir: out.clone(),
+                scenario,
+            };
+            match crate::replay::replay(&opts) {
+                Ok(o) => {
+                    crate::replay::print_outcome(&o, &out);
+                    if expect_identical && !o.comparison.all_identical() {
+                        ExitCode::FAILURE
+                    } else {
+                        ExitCode::SUCCESS
+                    }
+                }
+                Err(e) => {
+                    eprintln!("etna-deploy replay: {e}");
                     ExitCode::from(2)
                 }
             }

@@ -6,6 +6,7 @@
 //! - [`supervisor`]: the run itself ([`supervisor::run`] → [`supervisor::RunOutcome`]);
 //! - [`cyclictest`]: the machine floor ([`cyclictest::MachineFloor`]);
 //! - [`iceoryx`]: dead-node cleanup and service probes;
+//! - [`replay`]: re-running nodes on a recording, compared with it;
 //! - [`cli`]: the command line.
 
 pub mod cli;
@@ -14,6 +15,7 @@ pub mod diag_watch;
 pub mod graph;
 pub mod iceoryx;
 pub mod progress;
+pub mod replay;
 pub mod run_report;
 pub mod sim;
 pub mod supervisor;

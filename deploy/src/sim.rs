@@ -102,6 +102,11 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
         .map_err(|e| format!("{}: {e}", opts.out_dir.display()))?;
     let recording = opts.out_dir.join("recording.mcap");
     let mut sink = RecordingSink::create(&recording).map_err(|e| e.to_string())?;
+    sink.write_metadata(
+        crate::replay::recorded_scenario::SCENARIO_METADATA,
+        &crate::replay::recorded_scenario::scenario_metadata(&scenario),
+    )
+    .map_err(|e| e.to_string())?;
     run_lockstep(&scenario, ticks, &mut sink)?;
     sink.finish().map_err(|e| e.to_string())?;
     evaluate(

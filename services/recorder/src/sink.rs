@@ -200,6 +200,15 @@ impl RecordingSink {
         )
     }
 
+    /// Writes a metadata record (e.g. the scenario of the run, for replays).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> Result<(), RecorderError> {
+        self.mcap.write_metadata(name, entries)
+    }
+
     /// Closes the current chunk if it spans `now_ns` − start ≥ 1 s (crash safety).
     pub fn poll(&mut self, now_ns: u64) -> Result<(), RecorderError> {
         self.mcap.poll(now_ns)

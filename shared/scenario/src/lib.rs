@@ -177,6 +177,11 @@ impl Scenario {
         Ok(self)
     }
 
+    /// The scenario text as read (a recording stores it for replays).
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
     /// The reference at t = 0: where `start_on_trajectory` places the rover.
     pub fn trajectory_start(&self) -> Reference {
         self.trajectory.sample(0.0)

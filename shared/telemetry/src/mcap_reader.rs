@@ -76,12 +76,22 @@ pub struct Recording {
     pub complete: bool,
     /// Why the scan stopped early, when `complete` is false.
     pub stopped_at: Option<String>,
+    /// Metadata records (name, entries) in file order.
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
 impl Recording {
     /// Messages on `topic`, in file order.
     pub fn on_topic<'a>(&'a self, topic: &'a str) -> impl Iterator<Item = &'a RecordedMessage> {
         self.messages.iter().filter(move |m| m.topic == topic)
+    }
+
+    /// The entries of the first metadata record called `name`.
+    pub fn metadata(&self, name: &str) -> Option<&BTreeMap<String, String>> {
+        self.metadata
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, entries)| entries)
     }
 }
 
@@ -104,6 +114,7 @@ struct Scan {
     channels: BTreeMap<u16, ChannelInfo>,
     counts: BTreeMap<u16, u64>,
     messages: Vec<RecordedMessage>,
+    metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
 impl Scan {
@@ -154,6 +165,7 @@ impl Scan {
                     });
                 }
             }
+            Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
             Record::Chunk { header, data } => {
                 // Decode the whole chunk first: a chunk counts only if it is intact.
                 let reader = ChunkReader::new(header, &data).map_err(|e| e.to_string())?;
@@ -236,6 +248,7 @@ pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, ReadError> {
     Ok(Recording {
         channels: state.channel_summaries(),
         messages: state.messages,
+        metadata: state.metadata,
         complete: stopped_at.is_none(),
         stopped_at,
     })

@@ -206,6 +206,26 @@ impl McapRecorder {
         Ok(())
     }
 
+    /// Writes a metadata record `name` (string pairs; Foxglove lists them in
+    /// its metadata panel). It closes the open chunk.
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> Result<(), RecorderError> {
+        let metadata = mcap::records::Metadata {
+            name: name.to_string(),
+            metadata: entries.clone(),
+        };
+        let result = self
+            .writer()?
+            .write_metadata(&metadata)
+            .map_err(|e| e.to_string());
+        result.map_err(|e| self.error(format!("cannot write metadata {name}: {e}")))?;
+        self.chunk_start_ns = None;
+        Ok(())
+    }
+
     /// Closes the open chunk if it spans at least the chunk period at log time
     /// `now_ns`; call it periodically when messages may stop arriving.
     pub fn poll(&mut self, now_ns: u64) -> Result<(), RecorderError> {
@@ -520,6 +540,25 @@ mod tests {
         rec.poll(1_000_000_000).unwrap();
         assert_eq!(read_recording(&path).unwrap().messages.len(), 10);
         std::mem::forget(rec);
+    }
+
+    #[test]
+    fn metadata_is_read_back_beside_the_messages() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("meta.mcap");
+        let mut rec = McapRecorder::create(&path).unwrap();
+        let entries: BTreeMap<String, String> = [
+            ("file".to_string(), "/a/b.toml".to_string()),
+            ("text".to_string(), "[scenario]\nname = \"x\"\n".to_string()),
+        ]
+        .into();
+        rec.write_metadata("etna.scenario", &entries).unwrap();
+        write_three_channels(&mut rec, 3);
+        rec.finish().unwrap();
+        let recording = read_recording(&path).unwrap();
+        assert_eq!(recording.messages.len(), 9);
+        assert_eq!(recording.metadata("etna.scenario"), Some(&entries));
+        assert_eq!(recording.metadata("other"), None);
     }
 
     #[test]
