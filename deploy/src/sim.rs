@@ -109,13 +109,60 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
     .map_err(|e| e.to_string())?;
     run_lockstep(&scenario, ticks, &mut sink)?;
     sink.finish().map_err(|e| e.to_string())?;
-    evaluate(
+    let mut results = evaluate(
         &recording,
         &scenario.platform,
         &scenario.trajectory,
         scenario.run.settle_s,
         &opts.out_dir,
-    )
+    )?;
+    results.odometry_distance = odometry_distance(&scenario, &recording, &opts.out_dir)?;
+    Ok(results)
+}
+
+/// Drives shorter than this get no odometry distance report, m.
+const MIN_REPORT_DISTANCE_M: f64 = 20.0;
+
+/// The WO distance report of a physics-simulator run (its contact-model
+/// slip is the realistic case; the kinematic simulator's slip is Eq. 4.2
+/// itself): calibrated on the first 20 m, adaption from Table 4.1, the
+/// terrain's soil patches as the loosened soil.
+pub fn odometry_distance(
+    scenario: &Scenario,
+    recording: &Path,
+    out_dir: &Path,
+) -> Result<Option<etna_evaluation::odometry_distance::DistanceReport>, String> {
+    use etna_evaluation::odometry_distance::{write, DistanceReportConfig};
+    let config = SimConfig::from_scenario(scenario).map_err(|e| e.to_string())?;
+    let Some(table) = &config.physics else {
+        return Ok(None);
+    };
+    let physics = etna_hal_sim::physics::PhysicsParams::from_table(&scenario.file, table)
+        .map_err(|e| e.to_string())?;
+    let terrain = physics.build_terrain().map_err(|e| e.to_string())?;
+    let loosened = terrain
+        .patches
+        .iter()
+        .filter_map(|p| match p.region {
+            etna_hal_sim::physics::terrain::Region::Rect { bounds } => Some(bounds),
+            etna_hal_sim::physics::terrain::Region::Disc { centre, radius } => Some([
+                centre[0] - radius,
+                centre[0] + radius,
+                centre[1] - radius,
+                centre[1] + radius,
+            ]),
+        })
+        .collect();
+    let report_config = DistanceReportConfig {
+        calibrated: None,
+        calibration_distance_m: 20.0,
+        adaption_start: etna_model::slip::TABLE_4_1,
+        adaption: Default::default(),
+        loosened,
+    };
+    let rec = etna_telemetry::mcap_reader::read_recording(recording).map_err(|e| e.to_string())?;
+    let report = write(&rec, &scenario.platform, &report_config, out_dir)?;
+    Ok(report.filter(|r| r.distance_m >= MIN_REPORT_DISTANCE_M))
 }
 
 /// Runs the scenario at `scenario_path`, writing results to `out_dir`.
@@ -140,6 +187,9 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
     );
     if let Some(s) = &r.slip {
         println!("{}", s.summary_line());
+    }
+    if let Some(d) = &r.odometry_distance {
+        println!("{}", d.summary_line());
     }
     println!("results in {}", out_dir.display());
 }

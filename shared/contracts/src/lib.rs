@@ -20,11 +20,11 @@ pub use header::{flags, Header};
 pub use ids::SourceId;
 pub use sample::{RangeCheck, Sample, SampleError};
 pub use samples::diag::{Diag, LockstepAck};
+pub use samples::estimation::{slip_flags, EkfStatus, SlipEstimate, EKF_INPUTS};
 pub use samples::hal::{
     arm_mode, drive_mode, ArmCmd, ArmState, GroundTruth, Imu, PlatformState, SteeringCmd,
     VisualOdometry, WheelCmd,
 };
-pub use samples::estimation::{slip_flags, EkfStatus, SlipEstimate, EKF_INPUTS};
 pub use samples::nn::{NnRequest, NnResponse};
 pub use samples::obc::{Pose, TrackingStatus, Trajectory, VelocityCmd};
 pub use samples::rtc::{wrench_kind, PlatformWrench, SteeringRef, SteeringStatus};

@@ -6,7 +6,6 @@ pub mod odometry_pose;
 pub mod pose_between_fixes;
 pub mod slip_adaption;
 
-
 pub use odometry_pose::{
     se2_body_displacement, OdometryPoseConfig, OdometryPoseEstimator, PoseEstimate, YawRateSource,
 };

@@ -155,7 +155,10 @@ impl SlipAdaptionConfig {
             ("max_segment_s", self.max_segment_s),
             ("reference_position_std", self.reference_position_std),
             ("reference_yaw_std", self.reference_yaw_std),
-            ("enhanced_slip_time_constant_s", self.enhanced_slip_time_constant_s),
+            (
+                "enhanced_slip_time_constant_s",
+                self.enhanced_slip_time_constant_s,
+            ),
             ("standstill_speed", self.standstill_speed),
         ];
         for (key, v) in positive {
@@ -166,7 +169,10 @@ impl SlipAdaptionConfig {
         if !(self.odometry_std_per_metre.is_finite() && self.odometry_std_per_metre >= 0.0) {
             return Err((
                 "odometry_std_per_metre",
-                format!("must be finite and ≥ 0, got {}", self.odometry_std_per_metre),
+                format!(
+                    "must be finite and ≥ 0, got {}",
+                    self.odometry_std_per_metre
+                ),
             ));
         }
         for (key, values) in [
@@ -219,8 +225,10 @@ impl Segment {
         let [xe, ye, _] = self.predicted;
         let mut h = SegmentJacobian::zeros();
         for j in 0..N_PARAMS {
-            h[(0, j)] = -(self.integral_m[(0, j)] - ye * self.integral_m2[j] + self.integral_y_m2[j]);
-            h[(1, j)] = -(self.integral_m[(1, j)] + xe * self.integral_m2[j] - self.integral_x_m2[j]);
+            h[(0, j)] =
+                -(self.integral_m[(0, j)] - ye * self.integral_m2[j] + self.integral_y_m2[j]);
+            h[(1, j)] =
+                -(self.integral_m[(1, j)] + xe * self.integral_m2[j] - self.integral_x_m2[j]);
             h[(2, j)] = -self.integral_m2[j];
         }
         h
@@ -347,7 +355,11 @@ impl SlipAdaption {
             seg.integral_y_m2[j] += y * m2;
         }
         let d = se2_body_displacement(&v, dt);
-        seg.predicted = [x + co * d[0] - s * d[1], y + s * d[0] + co * d[1], th + d[2]];
+        seg.predicted = [
+            x + co * d[0] - s * d[1],
+            y + s * d[0] + co * d[1],
+            th + d[2],
+        ];
         seg.elapsed_s += dt;
         seg.distance_m += d[0].hypot(d[1]);
     }
@@ -385,7 +397,10 @@ impl SlipAdaption {
         );
         let c = &self.config;
         // Reference noise at both ends; the start's propagated by Φ(t_e, t₀) (4.27).
-        let (dx, dy) = (seg.predicted[0] - seg.start[0], seg.predicted[1] - seg.start[1]);
+        let (dx, dy) = (
+            seg.predicted[0] - seg.start[0],
+            seg.predicted[1] - seg.start[1],
+        );
         let phi = Matrix3::new(1.0, 0.0, -dy, 0.0, 1.0, dx, 0.0, 0.0, 1.0);
         let reference = Matrix3::from_diagonal(&Vector3::new(
             c.reference_position_std.powi(2),
@@ -444,7 +459,11 @@ pub struct EnhancedSlip {
 impl EnhancedSlip {
     /// Updates with v̄ and v_EKF over `dt`, time constant `tau`; returns v̂_slip.
     pub fn update(&mut self, dt: f64, v_bar: &[f64; 3], v_ekf: &[f64; 3], tau: f64) -> [f64; 3] {
-        let raw = [v_bar[0] - v_ekf[0], v_bar[1] - v_ekf[1], v_bar[2] - v_ekf[2]];
+        let raw = [
+            v_bar[0] - v_ekf[0],
+            v_bar[1] - v_ekf[1],
+            v_bar[2] - v_ekf[2],
+        ];
         if !raw.iter().all(|v| v.is_finite()) || !(dt > 0.0) {
             return self.estimate;
         }
@@ -528,7 +547,11 @@ mod tests {
             let v = slip_aware_twist(&v_bar, roll, pitch, 0.0, &truth);
             let d = se2_body_displacement(&v, dt);
             let (s, c) = pose[2].sin_cos();
-            pose = [pose[0] + c * d[0] - s * d[1], pose[1] + s * d[0] + c * d[1], pose[2] + d[2]];
+            pose = [
+                pose[0] + c * d[0] - s * d[1],
+                pose[1] + s * d[0] + c * d[1],
+                pose[2] + d[2],
+            ];
             if k % 17 == 16 {
                 a.reference(&pose);
             }

@@ -7,6 +7,7 @@
 //! - [`slip`]: body-level slip against Eq. (4.2) / Table 4.1 (the model and
 //!   its fit are [`etna_model::slip`]);
 //! - [`allocation`]: the torque interface of §3.1.2 (Exp. 3.1, 3.2);
+//! - [`odometry_distance`]: WO distance error against distance (Fig. 4.6);
 //! - [`metrics_file`]: `metrics.json` and its blocks;
 //! - [`scenario_results`]: all of it for one run, plus the tracking plots.
 //!
@@ -15,6 +16,7 @@
 
 pub mod allocation;
 pub mod metrics_file;
+pub mod odometry_distance;
 pub mod scenario_results;
 pub mod slip;
 pub mod tracking;

@@ -67,6 +67,8 @@ pub struct ScenarioResults {
     pub slip: Option<SlipMetrics>,
     /// Torque-interface metrics of a torque-mode run ([`crate::allocation`]).
     pub allocation: Option<AllocationMetrics>,
+    /// WO distance errors ([`crate::odometry_distance`]), when the runner asked for them.
+    pub odometry_distance: Option<crate::odometry_distance::DistanceReport>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -151,5 +153,6 @@ pub fn evaluate(
         complete: recording.complete,
         slip,
         allocation,
+        odometry_distance: None,
     })
 }

@@ -92,7 +92,10 @@ mod tests {
             (6, 0.95, 12.592),
         ] {
             let q = chi_square_quantile(dof, p);
-            assert!((q - table).abs() < 2e-3, "χ²_{dof}({p}) = {q}, table {table}");
+            assert!(
+                (q - table).abs() < 2e-3,
+                "χ²_{dof}({p}) = {q}, table {table}"
+            );
         }
         // dof 2 has the closed form −2 ln(1 − p).
         let q = chi_square_quantile(2, 0.9973);

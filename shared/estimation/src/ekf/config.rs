@@ -86,7 +86,11 @@ fn positive(table: &'static str, key: &'static str, v: f64) -> Result<(), EkfCon
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(refuse(table, key, format!("must be finite and > 0, got {v}")))
+        Err(refuse(
+            table,
+            key,
+            format!("must be finite and > 0, got {v}"),
+        ))
     }
 }
 
@@ -94,7 +98,11 @@ fn non_negative(table: &'static str, key: &'static str, v: f64) -> Result<(), Ek
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(refuse(table, key, format!("must be finite and ≥ 0, got {v}")))
+        Err(refuse(
+            table,
+            key,
+            format!("must be finite and ≥ 0, got {v}"),
+        ))
     }
 }
 

@@ -197,7 +197,13 @@ impl PoseEkf {
     /// Starts (or restarts) at an absolute fix: position, attitude (roll,
     /// pitch, yaw) and body velocity at time `t`, with the model's initial
     /// covariance. A non-finite fix is refused.
-    pub fn start(&mut self, t: f64, position: &[f64; 3], rpy: &[f64; 3], body_velocity: &[f64; 3]) -> Outcome {
+    pub fn start(
+        &mut self,
+        t: f64,
+        position: &[f64; 3],
+        rpy: &[f64; 3],
+        body_velocity: &[f64; 3],
+    ) -> Outcome {
         if !(finite(position) && finite(rpy) && finite(body_velocity) && t.is_finite()) {
             self.stats[Input::AbsolutePose as usize].refused += 1;
             return Outcome::Refused;
@@ -471,8 +477,8 @@ impl PoseEkf {
         let dt = delta.interval_s;
         let rotation = rotation_from_rpy(&delta.delta_rpy);
         let phi = rotation.scaled_axis();
-        let v = UnitQuaternion::from_scaled_axis(-0.5 * phi) * Vector3::from(delta.delta_position)
-            / dt;
+        let v =
+            UnitQuaternion::from_scaled_axis(-0.5 * phi) * Vector3::from(delta.delta_position) / dt;
         let mut y = Vector6::zeros();
         let mut h = Jacobian::zeros();
         self.body_velocity_rows(&v, &mut y, &mut h);
@@ -534,7 +540,9 @@ impl PoseEkf {
                 if dt <= 0.0 {
                     return Outcome::Skipped;
                 }
-                let dp = prev.attitude.inverse_transform_vector(&(now.position - prev.position));
+                let dp = prev
+                    .attitude
+                    .inverse_transform_vector(&(now.position - prev.position));
                 let (dr, dpi, dy) = (prev.attitude.inverse() * now.attitude).euler_angles();
                 let delta = RelativeMotionMeasurement {
                     interval_s: dt,
@@ -544,7 +552,8 @@ impl PoseEkf {
                 };
                 // Two fixes, each with its noise, make one delta.
                 let variance = [2.0 * pv, 2.0 * pv, 2.0 * pv, 2.0 * ov, 2.0 * ov, 2.0 * ov];
-                let (outcome, y) = self.relative_motion(&delta, &variance, &interval, m.rows, m.gate);
+                let (outcome, y) =
+                    self.relative_motion(&delta, &variance, &interval, m.rows, m.gate);
                 self.record(Input::AbsolutePose, outcome, &y)
             }
         }
@@ -631,15 +640,17 @@ impl PoseEkf {
 
     /// Planar pose (x, y, θ), θ wrapped to (−π, π].
     pub fn planar_pose(&self) -> [f64; 3] {
-        [self.x.position.x, self.x.position.y, wrap_angle(self.x.rpy()[2])]
+        [
+            self.x.position.x,
+            self.x.position.y,
+            wrap_angle(self.x.rpy()[2]),
+        ]
     }
 
     /// Body twist (v_x, v_y, ω): R̂ᵀ v̂ and the bias-corrected gyro z rate.
     pub fn body_twist(&self) -> [f64; 3] {
         let v = self.x.body_velocity();
-        let w = self
-            .imu
-            .map_or(0.0, |i| i.gyro.z - self.x.gyro_bias.z);
+        let w = self.imu.map_or(0.0, |i| i.gyro.z - self.x.gyro_bias.z);
         [v.x, v.y, w]
     }
 

@@ -20,6 +20,5 @@ pub use filter::{InputStats, Outcome, PoseEkf, RelativeMotionMeasurement};
 pub use model::{EkfModel, Input, InputModel, N_INPUTS};
 pub use state::{ErrorCovariance, NominalState, N_ERROR};
 
-
 #[cfg(test)]
 mod tests;

@@ -64,12 +64,7 @@ pub struct InputModel {
 }
 
 impl InputModel {
-    fn new(
-        enabled: bool,
-        rows: [bool; 6],
-        gate_probability: f64,
-        timeout_s: f64,
-    ) -> Self {
+    fn new(enabled: bool, rows: [bool; 6], gate_probability: f64, timeout_s: f64) -> Self {
         let dof = rows.iter().filter(|r| **r).count();
         Self {
             enabled: enabled && dof > 0,

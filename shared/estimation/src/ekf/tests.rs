@@ -39,7 +39,12 @@ fn joseph_form_keeps_the_covariance_symmetric_positive_semi_definite() {
         let t = k as f64 * 0.01;
         let gyro = [0.05 * rng.next(), 0.05 * rng.next(), 0.3 * rng.next()];
         let accel = [0.2 * rng.next(), 0.2 * rng.next(), G + 0.1 * rng.next()];
-        f.imu(t, &gyro, &accel, &[0.01 * rng.next(), 0.01 * rng.next(), 0.0]);
+        f.imu(
+            t,
+            &gyro,
+            &accel,
+            &[0.01 * rng.next(), 0.01 * rng.next(), 0.0],
+        );
         f.wheel_odometry(t, &[0.3 + 0.01 * rng.next(), 0.01 * rng.next()]);
         if k % 7 == 0 {
             let delta = RelativeMotionMeasurement {
@@ -60,7 +65,10 @@ fn joseph_form_keeps_the_covariance_symmetric_positive_semi_definite() {
     // Updates did happen (and shrink P below pure prediction).
     assert!(f.stats(Input::WheelOdometry).accepted > 1900);
     let vo = f.stats(Input::Vo);
-    assert!(vo.accepted > 100 && vo.accepted + vo.rejected == 285, "{vo:?}");
+    assert!(
+        vo.accepted > 100 && vo.accepted + vo.rejected == 285,
+        "{vo:?}"
+    );
 }
 
 #[test]
@@ -162,8 +170,14 @@ fn differential_mode_follows_fix_motion_but_not_a_fix_offset() {
     let (x_abs, n_abs) = run(AbsolutePoseMode::Absolute);
     let (x_diff, n_diff) = run(AbsolutePoseMode::Differential);
     assert!(n_abs == 40 && n_diff == 39, "{n_abs} {n_diff}");
-    assert!((x_abs - 0.05).abs() < 0.005, "absolute mode pulls to the fix: {x_abs}");
-    assert!(x_diff.abs() < 1e-3, "differential mode only sees zero motion: {x_diff}");
+    assert!(
+        (x_abs - 0.05).abs() < 0.005,
+        "absolute mode pulls to the fix: {x_abs}"
+    );
+    assert!(
+        x_diff.abs() < 1e-3,
+        "differential mode only sees zero motion: {x_diff}"
+    );
 }
 
 #[test]
@@ -183,7 +197,10 @@ fn two_d_mode_holds_the_out_of_plane_states_at_zero() {
     let rpy = s.rpy();
     assert_eq!((s.position.z, s.velocity.z), (0.0, 0.0));
     assert!(rpy[0].abs() < 1e-12 && rpy[1].abs() < 1e-12, "{rpy:?}");
-    assert!((rpy[2] - 0.5 - 0.2).abs() < 0.01, "yaw integrates the gyro: {rpy:?}");
+    assert!(
+        (rpy[2] - 0.5 - 0.2).abs() < 0.01,
+        "yaw integrates the gyro: {rpy:?}"
+    );
     for i in [2, 5, 6, 7, 9, 10, 14] {
         assert_eq!(f.covariance().row(i).norm(), 0.0, "state {i} not held");
     }
@@ -233,7 +250,10 @@ fn non_finite_inputs_are_refused_and_the_state_stays_finite() {
         f.imu(0.01, &[f64::NAN, 0.0, 0.0], &LEVEL_AT_REST, &[0.0; 3]),
         Outcome::Refused
     );
-    assert_eq!(f.wheel_odometry(0.02, &[f64::INFINITY, 0.0]), Outcome::Refused);
+    assert_eq!(
+        f.wheel_odometry(0.02, &[f64::INFINITY, 0.0]),
+        Outcome::Refused
+    );
     let delta = RelativeMotionMeasurement {
         interval_s: 0.07,
         delta_position: [f64::NAN, 0.0, 0.0],
@@ -266,7 +286,10 @@ fn a_circle_with_consistent_sensors_is_tracked_and_the_gyro_bias_estimated() {
     let mut f = started(config, 0.0);
     let truth = |t: f64| {
         let th = w * t;
-        (Vector3::new(v / w * th.sin(), v / w * (1.0 - th.cos()), 0.0), th)
+        (
+            Vector3::new(v / w * th.sin(), v / w * (1.0 - th.cos()), 0.0),
+            th,
+        )
     };
     let mut last_vo = 0.0;
     for k in 1..=3000 {
@@ -290,7 +313,11 @@ fn a_circle_with_consistent_sensors_is_tracked_and_the_gyro_bias_estimated() {
     let (p, th) = truth(30.0);
     let e = (f.state().position - p).norm();
     assert!(e < 0.05, "position error {e} m after 9 m");
-    assert!((f.state().gyro_bias.z - bias).abs() < 2e-3, "{:?}", f.state().gyro_bias);
+    assert!(
+        (f.state().gyro_bias.z - bias).abs() < 2e-3,
+        "{:?}",
+        f.state().gyro_bias
+    );
     let yaw_error = etna_model::angle::wrap_angle(f.planar_pose()[2] - th);
     assert!(yaw_error.abs() < 0.02, "yaw error {yaw_error}");
 }
