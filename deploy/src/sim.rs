@@ -132,7 +132,7 @@ pub fn odometry_distance(
     recording: &Path,
     out_dir: &Path,
 ) -> Result<Option<etna_evaluation::odometry_distance::DistanceReport>, String> {
-    use etna_evaluation::odometry_distance::{write, DistanceReportConfig};
+    use etna_evaluation::odometry_distance::{compute, write, DistanceReportConfig};
     let config = SimConfig::from_scenario(scenario).map_err(|e| e.to_string())?;
     let Some(table) = &config.physics else {
         return Ok(None);
@@ -160,9 +160,21 @@ pub fn odometry_distance(
         adaption: Default::default(),
         loosened,
     };
-    let rec = etna_telemetry::mcap_reader::read_recording(recording).map_err(|e| e.to_string())?;
-    let report = write(&rec, &scenario.platform, &report_config, out_dir)?;
-    Ok(report.filter(|r| r.distance_m >= MIN_REPORT_DISTANCE_M))
+    let rec = etna_telemetry::mcap_reader::read_recording_topics(
+        recording,
+        &[
+            "etna/hal/platform_state",
+            "etna/hal/ground_truth",
+            "etna/obc/pose",
+        ],
+    )
+    .map_err(|e| e.to_string())?;
+    let report = compute(&rec, &scenario.platform, &report_config)?
+        .filter(|r| r.distance_m >= MIN_REPORT_DISTANCE_M);
+    if let Some(r) = &report {
+        write(r, out_dir)?;
+    }
+    Ok(report)
 }
 
 /// Runs the scenario at `scenario_path`, writing results to `out_dir`.

@@ -59,4 +59,29 @@ fn slip_aware_wo_beats_plain_wo_and_the_adaption_follows_the_loosened_soil() {
             "{plot}"
         );
     }
+
+    // The report works on a replay too: the estimator and the controller
+    // replayed on the recording reproduce it bit for bit, and so the report.
+    let replayed = dir.path().join("replayed");
+    std::fs::create_dir_all(&replayed).unwrap();
+    let (status, log, _) = run_deploy(
+        &[
+            "replay",
+            out.join("recording.mcap").to_str().unwrap(),
+            "--nodes",
+            "ekf,lbmpc",
+            "--out",
+            replayed.to_str().unwrap(),
+            "--expect-identical",
+        ],
+        &replayed,
+        Duration::from_secs(400),
+    );
+    assert!(
+        status.success(),
+        "replay of the long-range run differs or failed:\n{log}"
+    );
+    let text = std::fs::read_to_string(replayed.join("odometry_distance_metrics.json")).unwrap();
+    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(&r, d, "report of the replay");
 }

@@ -52,6 +52,9 @@ pub struct ReplayOutcome {
     pub comparison: Comparison,
     /// Ticks replayed (0..=last).
     pub last_tick: u64,
+    /// The WO distance report of the new recording (physics-simulator runs;
+    /// `metrics.json`, [`crate::sim::odometry_distance`]).
+    pub odometry_distance: Option<etna_evaluation::odometry_distance::DistanceReport>,
 }
 
 fn check_node_names(names: &[String]) -> Result<(), String> {
@@ -187,7 +190,10 @@ pub fn replay(opts: &ReplayOptions) -> Result<ReplayOutcome, String> {
         topics,
     };
     write_comparison(&comparison, &opts.out_dir)?;
+    let odometry_distance =
+        crate::sim::odometry_distance(&scenario, &out_recording, &opts.out_dir)?;
     Ok(ReplayOutcome {
+        odometry_distance,
         recording: out_recording,
         comparison,
         last_tick,
@@ -231,6 +237,9 @@ fn write_comparison(c: &Comparison, dir: &Path) -> Result<(), String> {
 
 /// Prints the comparison in a few lines.
 pub fn print_outcome(o: &ReplayOutcome, out_dir: &Path) {
+    if let Some(d) = &o.odometry_distance {
+        println!("{}", d.summary_line());
+    }
     for t in &o.comparison.topics {
         let worst = t
             .fields

@@ -369,21 +369,11 @@ pub fn write_plots(report: &DistanceReport, out_dir: &Path) -> Result<(), String
     .map_err(|e| e.to_string())
 }
 
-/// Computes the report and writes it: `odometry_distance` in metrics.json
-/// and the two plots. `None` (nothing written) without ground truth.
-pub fn write(
-    recording: &Recording,
-    platform: &PlatformModel,
-    config: &DistanceReportConfig,
-    out_dir: &Path,
-) -> Result<Option<DistanceReport>, String> {
-    let Some(report) = compute(recording, platform, config)? else {
-        return Ok(None);
-    };
-    let value = serde_json::to_value(&report).map_err(|e| e.to_string())?;
+/// Writes `report`: `odometry_distance` in metrics.json and the two plots.
+pub fn write(report: &DistanceReport, out_dir: &Path) -> Result<(), String> {
+    let value = serde_json::to_value(report).map_err(|e| e.to_string())?;
     crate::metrics_file::write_metrics_block(out_dir, "odometry_distance", &value)?;
-    write_plots(&report, out_dir)?;
-    Ok(Some(report))
+    write_plots(report, out_dir)
 }
 
 impl DistanceReport {

@@ -109,7 +109,9 @@ struct ChannelInfo {
 }
 
 #[derive(Default)]
-struct Scan {
+struct Scan<'t> {
+    /// Keep only the payloads of these topics (all when `None`).
+    topics: Option<&'t [&'t str]>,
     schemas: BTreeMap<u16, SchemaInfo>,
     channels: BTreeMap<u16, ChannelInfo>,
     counts: BTreeMap<u16, u64>,
@@ -117,7 +119,7 @@ struct Scan {
     metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
-impl Scan {
+impl Scan<'_> {
     /// Handles one record outside or inside a chunk; `Err` stops the scan.
     fn record(&mut self, record: Record<'_>, keep_payloads: bool) -> Result<(), String> {
         match record {
@@ -148,7 +150,10 @@ impl Scan {
                     ));
                 };
                 *self.counts.entry(header.channel_id).or_insert(0) += 1;
-                if keep_payloads {
+                let wanted = self
+                    .topics
+                    .is_none_or(|t| t.contains(&channel.topic.as_str()));
+                if keep_payloads && wanted {
                     let schema_name = self
                         .schemas
                         .get(&channel.schema_id)
@@ -208,11 +213,12 @@ fn read_file(path: &Path) -> Result<Vec<u8>, ReadError> {
 
 /// Scans the data section; returns the scan, whether it reached the end, and
 /// why it stopped otherwise.
-fn scan(
+fn scan<'t>(
     path: &Path,
     bytes: &[u8],
     keep_payloads: bool,
-) -> Result<(Scan, Option<String>), ReadError> {
+    topics: Option<&'t [&'t str]>,
+) -> Result<(Scan<'t>, Option<String>), ReadError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(ReadError {
             path: path.to_path_buf(),
@@ -226,7 +232,10 @@ fn scan(
                 reason: e.to_string(),
             }
         })?;
-    let mut state = Scan::default();
+    let mut state = Scan {
+        topics,
+        ..Scan::default()
+    };
     for (index, record) in reader.enumerate() {
         let outcome = match record {
             Ok(Record::DataEnd(_)) => return Ok((state, None)),
@@ -242,9 +251,21 @@ fn scan(
 
 /// Reads every message of a recording, finished or cut short.
 pub fn read_recording(path: impl AsRef<Path>) -> Result<Recording, ReadError> {
-    let path = path.as_ref();
+    read(path.as_ref(), None)
+}
+
+/// Reads the messages on `topics` only (long recordings: the others are
+/// decompressed but not kept); channels and metadata as [`read_recording`].
+pub fn read_recording_topics(
+    path: impl AsRef<Path>,
+    topics: &[&str],
+) -> Result<Recording, ReadError> {
+    read(path.as_ref(), Some(topics))
+}
+
+fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording, ReadError> {
     let bytes = read_file(path)?;
-    let (state, stopped_at) = scan(path, &bytes, true)?;
+    let (state, stopped_at) = scan(path, &bytes, true, topics)?;
     Ok(Recording {
         channels: state.channel_summaries(),
         messages: state.messages,
@@ -289,6 +310,6 @@ pub fn list_channels(path: impl AsRef<Path>) -> Result<Vec<ChannelSummary>, Read
             return Ok(channels);
         }
     }
-    let (state, _) = scan(path, &bytes, false)?;
+    let (state, _) = scan(path, &bytes, false, None)?;
     Ok(state.channel_summaries())
 }

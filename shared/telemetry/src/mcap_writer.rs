@@ -559,6 +559,11 @@ mod tests {
         assert_eq!(recording.messages.len(), 9);
         assert_eq!(recording.metadata("etna.scenario"), Some(&entries));
         assert_eq!(recording.metadata("other"), None);
+        let only_tf = crate::mcap_reader::read_recording_topics(&path, &["/tf"]).unwrap();
+        assert_eq!(only_tf.messages.len(), 3);
+        assert!(only_tf.messages.iter().all(|m| m.topic == "/tf"));
+        assert_eq!(only_tf.channels.len(), 3);
+        assert_eq!(only_tf.metadata, recording.metadata);
     }
 
     #[test]
