@@ -143,14 +143,15 @@ pub fn odometry_distance(
     let loosened = terrain
         .patches
         .iter()
-        .filter_map(|p| match p.region {
-            etna_hal_sim::physics::terrain::Region::Rect { bounds } => Some(bounds),
-            etna_hal_sim::physics::terrain::Region::Disc { centre, radius } => Some([
+        .map(|p| match p.region {
+            etna_hal_sim::physics::terrain::Region::Rect { bounds } => bounds,
+            // A disc counts by its bounding square.
+            etna_hal_sim::physics::terrain::Region::Disc { centre, radius } => [
                 centre[0] - radius,
                 centre[0] + radius,
                 centre[1] - radius,
                 centre[1] + radius,
-            ]),
+            ],
         })
         .collect();
     let report_config = DistanceReportConfig {
