@@ -1,6 +1,7 @@
 //! Pure controllers of the platform and the arm: steering position loop and
 //! wheel velocity interface (§2.1.4, §2.2.1), Kanayama NLC (§4.2.1), joint
-//! PD for the arm, and platform reference trajectories.
+//! PD for the arm, the linear MPC on the NLC (§4.2.1), and platform
+//! reference trajectories.
 //!
 //! Everything here is a plain struct with a step-style method: no IO and no
 //! heap allocation in the cycle (trajectories allocate when they are built).
@@ -8,6 +9,7 @@
 pub mod allocation;
 pub mod arm_pd;
 pub mod drive_friction;
+pub mod mpc;
 pub mod nlc;
 pub mod parameter;
 pub mod platform_impedance;
