@@ -23,7 +23,7 @@ pub use samples::hal::{
     arm_mode, drive_mode, ArmCmd, ArmState, GroundTruth, Imu, PlatformState, SteeringCmd,
     VisualOdometry, WheelCmd,
 };
-pub use samples::nn::{NnRequest, NnResponse};
+pub use samples::nn::{NnReloadCmd, NnRequest, NnResponse};
 pub use samples::obc::{Pose, TrackingStatus, Trajectory, VelocityCmd};
 pub use samples::rtc::{wrench_kind, PlatformWrench, SteeringRef, SteeringStatus};
 
