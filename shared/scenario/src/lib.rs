@@ -52,7 +52,7 @@ fn default_settle() -> f64 {
 
 /// The sections a scenario may have besides `[scenario]` and `[trajectory]`,
 /// one per node (the simulator's is `[simulator]`).
-pub const NODE_SECTIONS: [&str; 7] = [
+pub const NODE_SECTIONS: [&str; 8] = [
     "steering",
     "wheels",
     "arm",
@@ -60,6 +60,7 @@ pub const NODE_SECTIONS: [&str; 7] = [
     "planner",
     "estimator",
     "simulator",
+    "dnn_inference",
 ];
 
 /// A loaded scenario: the shared sections validated, the node sections

@@ -1,0 +1,147 @@
+//! NnClient over real iceoryx2 (a prefix of its own per test): no server, a
+//! server that never answers, and one that answers.
+
+use etna_contracts::{NnRequest, NnResponse, Sample, SourceId};
+use etna_learning::{create_nn_node_with, open_nn_service, NnClient, NnNode, INPUTS, OUTPUTS};
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Removes every iceoryx2 file of a test's prefix when dropped (also when
+/// the test fails), including the per-prefix management segment iceoryx2
+/// keeps.
+struct PrefixGuard(String);
+
+impl Drop for PrefixGuard {
+    fn drop(&mut self) {
+        remove_prefixed(std::path::Path::new("/dev/shm"), &self.0);
+        remove_prefixed(std::path::Path::new("/tmp/iceoryx2"), &self.0);
+    }
+}
+
+fn remove_prefixed(dir: &std::path::Path, prefix: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        if path.is_dir() {
+            remove_prefixed(&path, prefix);
+        } else if e.file_name().to_string_lossy().starts_with(prefix) {
+            let _ = std::fs::remove_file(&path);
+        }
+    }
+}
+
+fn test_config(test: &str) -> (Config, PrefixGuard) {
+    set_log_level_from_env_or(LogLevel::Error);
+    let mut config = etna_runtime::ipc::ipc_config().unwrap();
+    let prefix = format!("etna_nn_client_{}_{test}_", std::process::id());
+    config.global.prefix = FileName::new(prefix.as_bytes()).unwrap();
+    (config, PrefixGuard(prefix))
+}
+
+fn node(config: &Config, name: &str) -> NnNode {
+    create_nn_node_with(name, config).unwrap()
+}
+
+/// Generous bound on how much later than its deadline a call may return on a
+/// loaded 2-core machine; the point is that it returns at all.
+const SLACK: Duration = Duration::from_millis(500);
+
+#[test]
+fn without_a_server_the_client_answers_none_at_once() {
+    let (config, _cleanup) = test_config("absent");
+    let mut client = NnClient::with_node(node(&config, "client"), SourceId::Lbmpc).unwrap();
+    let deadline = Duration::from_secs(5);
+    let t0 = Instant::now();
+    assert!(client.request(1, 0, &[0.0; INPUTS], deadline).is_none());
+    assert!(t0.elapsed() < deadline, "it waited for nobody");
+    let c = client.counters();
+    assert_eq!((c.requests, c.absent, c.late, c.answered), (1, 1, 0, 0));
+}
+
+#[test]
+fn a_server_that_does_not_answer_costs_exactly_the_deadline() {
+    let (config, _cleanup) = test_config("late");
+    let server_node = node(&config, "silent");
+    let _silent = open_nn_service(&server_node)
+        .unwrap()
+        .server_builder()
+        .create()
+        .unwrap();
+    let mut client = NnClient::with_node(node(&config, "client"), SourceId::Lbmpc).unwrap();
+    let deadline = Duration::from_millis(30);
+    for round in 1..=3 {
+        let t0 = Instant::now();
+        assert!(client.request(round, 0, &[0.0; INPUTS], deadline).is_none());
+        let waited = t0.elapsed();
+        assert!(waited >= deadline, "gave up early: {waited:?}");
+        assert!(
+            waited < deadline + SLACK,
+            "blocked past the deadline: {waited:?}"
+        );
+    }
+    let c = client.counters();
+    assert_eq!((c.requests, c.late, c.absent), (3, 3, 0));
+}
+
+#[test]
+fn an_answer_comes_back_with_its_request_and_a_late_one_is_not_mistaken_for_the_next() {
+    let (config, _cleanup) = test_config("answer");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let server_stop = stop.clone();
+    let server_config = config.clone();
+    // Answers with features[0] in every output; request 2 only after 60 ms.
+    let server = std::thread::spawn(move || {
+        let n = node(&server_config, "echo");
+        let s = open_nn_service(&n)
+            .unwrap()
+            .server_builder()
+            .create()
+            .unwrap();
+        let notifier =
+            etna_learning::open_nn_event(&n, etna_contracts::services::NN_RESPONSE_EVENT)
+                .unwrap()
+                .notifier_builder()
+                .create()
+                .unwrap();
+        while !server_stop.load(std::sync::atomic::Ordering::Relaxed) {
+            while let Some(active) = s.receive().unwrap() {
+                let request: &NnRequest = active.payload();
+                if request.header.tick == 2 {
+                    std::thread::sleep(Duration::from_millis(60));
+                }
+                let mut r = NnResponse::zeroed();
+                r.n_outputs = OUTPUTS as u32;
+                r.generation = 7;
+                r.output = [request.features[0]; OUTPUTS];
+                active
+                    .loan_uninit()
+                    .unwrap()
+                    .write_payload(r)
+                    .send()
+                    .unwrap();
+                notifier.notify().unwrap();
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    });
+    let mut client = NnClient::with_node(node(&config, "client"), SourceId::Lbmpc).unwrap();
+    let deadline = Duration::from_secs(5);
+    let mut gamma = [0.0f32; INPUTS];
+    gamma[0] = 1.5;
+    let a = client.request(1, 10, &gamma, deadline).expect("answered");
+    assert_eq!(a.output, [1.5; OUTPUTS]);
+    assert_eq!(a.generation, 7);
+    gamma[0] = 2.5;
+    assert!(client
+        .request(2, 20, &gamma, Duration::from_millis(20))
+        .is_none());
+    gamma[0] = 3.5;
+    let b = client.request(3, 30, &gamma, deadline).expect("answered");
+    assert_eq!(b.output, [3.5; OUTPUTS]);
+    let c = client.counters();
+    assert_eq!((c.requests, c.answered, c.late), (3, 2, 1));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    server.join().unwrap();
+}
