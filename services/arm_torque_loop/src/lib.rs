@@ -64,7 +64,7 @@ impl ArmNode {
             ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
                 Some(PlatformTrackingStage::new(&s.platform, &controller)?)
             }
-            ControllerKind::Nlc | ControllerKind::PassivityVelocity => None,
+            _ => None,
         };
         Ok(Self {
             pd,

@@ -7,6 +7,11 @@
 //! `"passivity_torque"` or `"platform_impedance"` the whole-body controller
 //! drives the platform and this node publishes nothing. Stale feedback or no reference → zero command.
 //!
+//! With `kind = "mpc"`, `"lbmpc_open"` or `"lbmpc_closed"` the MPC loop
+//! ([`mpc_loop::MpcLoop`]) adds u_mpc at the rate `[controller.lbmpc]
+//! mpc_rate_hz` (Eq. 4.45), publishes an `LbmpcStatus` on `etna/obc/lbmpc`
+//! every MPC cycle and takes mode switches from `etna/obc/lbmpc_mode`.
+//!
 //! The node owns the reference clock τ (`etna_control::trajectory::ReferenceClock`):
 //! with `[controller] pre_steering` and `reference_time_scaling` (both on by
 //! default, a departure from the thesis) the reference is sampled at τ, which
@@ -15,7 +20,12 @@
 //! and s = dτ/dt go out in the tracking sample; the planner publishes its
 //! window from there.
 
-use etna_contracts::{flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
+pub mod mpc_loop;
+pub mod residual;
+
+use etna_contracts::{flags, lbmpc_flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
+use mpc_loop::{CycleInput, MpcLoop};
+use residual::{NoResidual, ResidualSource};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
@@ -30,6 +40,18 @@ etna_runtime::named_counters! {
         stale_feedback,
         /// Cycles without a reference (zero command).
         no_reference,
+        /// MPC cycles run.
+        mpc_cycles,
+        /// MPC cycles with an infeasible (or unconverged) QP: NLC alone.
+        qp_infeasible_nlc_only,
+        /// LB-MPC cycles without a DNN answer in time: plain MPC.
+        nn_late_plain_mpc,
+        /// Mode switches applied from `etna/obc/lbmpc_mode`.
+        mode_switches,
+        /// Mode commands refused.
+        mode_refused,
+        /// The mode now (0 nlc, 1 mpc, 2 lbmpc_open, 3 lbmpc_closed).
+        mode,
     }
 }
 
@@ -53,11 +75,19 @@ pub struct LbmpcNode {
     first_command_tick: Option<u64>,
     stale: u64,
     no_reference: u64,
+    /// The MPC loop of the MPC kinds.
+    mpc: Option<MpcLoop>,
 }
 
 impl LbmpcNode {
-    /// Builds the node from the scenario's `[controller]` section.
+    /// Builds the node from the scenario's `[controller]` section, without
+    /// a DNN (LB-MPC modes then run the plain MPC).
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
+        Self::with_residual(s, Box::new(NoResidual))
+    }
+
+    /// Builds the node with the DNN term from `residual`.
+    pub fn with_residual(s: &Scenario, residual: Box<dyn ResidualSource>) -> Result<Self, String> {
         let section = s.section("controller");
         let controller: ControllerSection = section
             .parse_checked(ControllerSection::validate)
@@ -78,6 +108,7 @@ impl LbmpcNode {
             first_command_tick: None,
             stale: 0,
             no_reference: 0,
+            mpc: MpcLoop::new(&controller, residual)?,
         })
     }
 
@@ -121,12 +152,45 @@ impl LbmpcNode {
     }
 }
 
+/// (v_x,des, ω_des) at τ + i Δt, i = 0 … N−1; beyond the window the last
+/// sample it has is held.
+fn horizon(
+    sample: &impl Fn(f64) -> Option<etna_control::Reference>,
+    tau: f64,
+    dt: f64,
+    now: &etna_control::Reference,
+) -> [[f64; 2]; etna_control::mpc::HORIZON] {
+    let mut last = [now.v, now.omega];
+    std::array::from_fn(|i| {
+        if let Some(r) = sample(tau + dt * i as f64) {
+            last = [r.v, r.omega];
+        }
+        last
+    })
+}
+
+/// π_k = (pitch θ, roll φ, ρ₁, ρ₂) of Eq. (4.59): the IMU attitude and the bogie angles.
+fn telemetry(bus: &Bus) -> [f64; 4] {
+    let [roll, pitch] = bus
+        .imu
+        .map_or([0.0; 2], |i| [i.orientation_rpy[0], i.orientation_rpy[1]]);
+    let rho = bus.platform_state.map_or([0.0; 2], |p| p.bogie_angle);
+    [pitch, roll, rho[0], rho[1]]
+}
+
 impl LbmpcNode {
     /// The counters so far.
     pub fn counter_values(&self) -> TrackingCounters {
+        let m = self.mpc.as_ref().map(|m| m.counters()).unwrap_or_default();
         TrackingCounters {
             stale_feedback: self.stale,
             no_reference: self.no_reference,
+            mpc_cycles: m.cycles,
+            qp_infeasible_nlc_only: m.qp_infeasible,
+            nn_late_plain_mpc: m.nn_late,
+            mode_switches: m.mode_switches,
+            mode_refused: m.mode_refused,
+            mode: self.mpc.as_ref().map_or(0, |m| u64::from(m.mode())),
         }
     }
 }
@@ -142,15 +206,25 @@ impl Node for LbmpcNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        TopicSet::of(&[
+        let base = TopicSet::of(&[
             Topic::trajectory,
             Topic::pose,
             Topic::ground_truth,
             Topic::steering_status,
-        ])
+        ]);
+        if self.mpc.is_some() {
+            base.with(Topic::imu).with(Topic::lbmpc_mode)
+        } else {
+            base
+        }
     }
     fn outputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::velocity_cmd, Topic::tracking])
+        let base = TopicSet::of(&[Topic::velocity_cmd, Topic::tracking]);
+        if self.mpc.is_some() {
+            base.with(Topic::lbmpc)
+        } else {
+            base
+        }
     }
     fn period_ticks(&self) -> u64 {
         self.period
@@ -196,13 +270,38 @@ impl Node for LbmpcNode {
             }
             (Some(r), Some((p, _))) => {
                 let u = self.nlc.step(&p, &r);
-                cmd.velocity = [u.u[0], 0.0, u.u[1]];
+                let u_cmd = match self.mpc.as_mut() {
+                    Some(m) => {
+                        if let Some(c) = bus.lbmpc_mode {
+                            m.apply_mode_command(&c);
+                        }
+                        if m.due() {
+                            let input = CycleInput {
+                                error: u.error,
+                                u_nlc: u.u,
+                                reference: horizon(&sample, t, m.dt(), &r),
+                                telemetry: telemetry(bus),
+                                clock: ctx.clock,
+                            };
+                            out.lbmpc = Some(m.cycle(&input));
+                        }
+                        m.advance();
+                        let limits = self.nlc.config();
+                        let u_mpc = m.u_mpc();
+                        [
+                            (u.u[0] + u_mpc[0]).clamp(-limits.max_v_x, limits.max_v_x),
+                            (u.u[1] + u_mpc[1]).clamp(-limits.max_omega, limits.max_omega),
+                        ]
+                    }
+                    None => u.u,
+                };
+                cmd.velocity = [u_cmd[0], 0.0, u_cmd[1]];
                 let mut status = TrackingStatus::zeroed();
                 status.header.flags = flags::VALID;
                 status.reference = [r.x, r.y, r.theta];
                 status.error_body = u.error;
                 status.u_nlc = u.u;
-                status.u_cmd = u.u;
+                status.u_cmd = u_cmd;
                 status.v_des = r.v;
                 status.omega_des = r.omega;
                 status.reference_time = clock.tau;
@@ -216,6 +315,16 @@ impl Node for LbmpcNode {
             (_, None) => {
                 self.stale += 1;
                 cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
+                if let Some(m) = self.mpc.as_mut() {
+                    if m.due() {
+                        let mut s = etna_contracts::LbmpcStatus::zeroed();
+                        s.header.flags = flags::VALID;
+                        s.mode = m.mode();
+                        s.flags = lbmpc_flags::STALE_FEEDBACK;
+                        out.lbmpc = Some(s);
+                    }
+                    m.advance();
+                }
             }
         }
         out.velocity_cmd = Some(cmd);

@@ -89,7 +89,7 @@ impl Node for SteeringNode {
                 nu: r.nu,
             })
         } else if let Some(v) = bus.velocity_cmd.filter(|v| fresh(ctx.tick, &v.header)) {
-            SteeringCommand::BodyVelocity(v.velocity)
+            SteeringCommand::BodyVelocity(etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity))
         } else {
             self.stale_commands += 1;
             // Zero velocity: every wheel holds its setpoint.

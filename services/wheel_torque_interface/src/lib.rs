@@ -163,7 +163,8 @@ impl WheelNode {
             .velocity_cmd
             .filter(|v| self.fresh(ctx, &v.header, self.command_timeout_ticks))?;
         let clips = self.velocity.clip_count();
-        let r = self.velocity.step(&v.velocity, steering);
+        let v_cmd = etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity);
+        let r = self.velocity.step(&v_cmd, steering);
         self.counts.velocity_clips += self.velocity.clip_count() - clips;
         if r.gated {
             self.counts.gated += 1;

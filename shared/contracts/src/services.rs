@@ -26,6 +26,8 @@ macro_rules! for_each_topic {
             pose: $crate::Pose = "etna/obc/pose", Node;
             trajectory: $crate::Trajectory = "etna/obc/trajectory", Node;
             tracking: $crate::TrackingStatus = "etna/obc/tracking", Node;
+            lbmpc: $crate::LbmpcStatus = "etna/obc/lbmpc", Node;
+            lbmpc_mode: $crate::LbmpcModeCmd = "etna/obc/lbmpc_mode", Node;
         }
     };
 }

@@ -16,6 +16,7 @@ pub mod steering;
 pub mod tracking_controller;
 pub mod trajectory;
 pub mod wheel_velocity;
+pub mod yaw_rate_limit;
 
 pub use arm_pd::{JointPd, JointPdConfig, JointPdOutput, JACO2_JOINTS};
 pub use nlc::{body_frame_error, KanayamaNlc, NlcConfig, NlcOutput};

@@ -40,6 +40,15 @@ pub enum ControllerKind {
     /// interface, in the whole-body controller: body wrench to the wheel
     /// interface, fixed steering (Exp. 3.1, 3.2).
     PlatformImpedance,
+    /// NLC plus the linear MPC, u_cmd = u_nlc + u_mpc (4.45), in `lbmpc`
+    /// ([`MpcSection`]); the mode can be switched at run time on
+    /// `etna/obc/lbmpc_mode`.
+    Mpc,
+    /// As [`Self::Mpc`], the DNN's predictions NN(Γ_k) logged but not used
+    /// (Drive 2 of Exp. 4.2, [`LbmpcSection`]).
+    LbmpcOpen,
+    /// As [`Self::Mpc`] with NN(Γ_k) in the prediction model (4.54) (Drive 3).
+    LbmpcClosed,
 }
 
 impl ControllerKind {
@@ -47,6 +56,62 @@ impl ControllerKind {
     /// platform (and `lbmpc` stays silent).
     pub fn in_whole_body_controller(self) -> bool {
         matches!(self, Self::PassivityTorque | Self::PlatformImpedance)
+    }
+
+    /// Whether `lbmpc` runs the MPC loop (NLC + MPC at the MPC rate, the
+    /// status on `etna/obc/lbmpc`, run-time mode switching).
+    pub fn runs_mpc(self) -> bool {
+        matches!(self, Self::Mpc | Self::LbmpcOpen | Self::LbmpcClosed)
+    }
+}
+
+/// `[controller.lbmpc]`: how `lbmpc` runs the MPC ([`crate::mpc`], whose
+/// weights and constraints are `[controller.mpc]`) and the DNN term
+/// NN(Γ_k) of (4.54).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LbmpcSection {
+    /// MPC rate, Hz; its period is the sampling time Δt of (4.51)–(4.52)
+    /// and the step of the prediction horizon. Divides the controller's
+    /// `rate_hz`; u_mpc is held between MPC cycles. Default 10.
+    pub mpc_rate_hz: u32,
+    /// Weights (safetensors) the in-process runner loads; relative to the
+    /// scenario file. In a process graph `dnn_inference` serves them.
+    pub weights: Option<std::path::PathBuf>,
+    /// Deadline of the DNN answer, ms (real-time clock; lockstep runs wait
+    /// for it). Late or absent: plain MPC for that cycle. Default 5.
+    pub nn_deadline_ms: f64,
+}
+
+impl LbmpcSection {
+    /// Checks the deadline and that the MPC rate divides the controller rate.
+    pub fn validate(&self, controller_rate_hz: u32) -> Result<(), InvalidParameter> {
+        if self.mpc_rate_hz == 0 || controller_rate_hz % self.mpc_rate_hz != 0 {
+            return Err(InvalidParameter::new(
+                "mpc_rate_hz",
+                format!(
+                    "{} Hz must divide the controller's rate_hz = {controller_rate_hz}",
+                    self.mpc_rate_hz
+                ),
+            ));
+        }
+        if !(self.nn_deadline_ms.is_finite() && self.nn_deadline_ms > 0.0) {
+            return Err(InvalidParameter::new(
+                "nn_deadline_ms",
+                format!("must be > 0 ms, got {}", self.nn_deadline_ms),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for LbmpcSection {
+    fn default() -> Self {
+        Self {
+            mpc_rate_hz: 10,
+            weights: None,
+            nn_deadline_ms: 5.0,
+        }
     }
 }
 
@@ -75,6 +140,11 @@ pub struct ControllerSection {
     /// Hold τ while Remark 1 holds the wheels (departure from the thesis).
     /// Default on.
     pub reference_time_scaling: bool,
+    /// Weights, constraints and terminal cost of the MPC (kinds `mpc`,
+    /// `lbmpc_open`, `lbmpc_closed`).
+    pub mpc: crate::mpc::MpcConfig,
+    /// MPC rate and the DNN term (the same kinds).
+    pub lbmpc: LbmpcSection,
 }
 
 impl Default for ControllerSection {
@@ -89,6 +159,8 @@ impl Default for ControllerSection {
             pose_timeout_s: 0.2,
             pre_steering: true,
             reference_time_scaling: true,
+            mpc: crate::mpc::MpcConfig::default(),
+            lbmpc: LbmpcSection::default(),
         }
     }
 }
@@ -107,6 +179,8 @@ impl ControllerSection {
         self.nlc.validate()?;
         self.passivity.validate()?;
         self.impedance.validate()?;
+        self.mpc.validate()?;
+        self.lbmpc.validate(self.rate_hz)?;
         if !(self.pose_timeout_s.is_finite() && self.pose_timeout_s > 0.0) {
             return Err(InvalidParameter::new(
                 "pose_timeout_s",

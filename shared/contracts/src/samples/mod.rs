@@ -2,6 +2,7 @@
 
 pub mod diag;
 pub mod hal;
+pub mod lbmpc;
 pub mod nn;
 pub mod obc;
 pub mod rtc;

@@ -1,8 +1,9 @@
 //! Selecting a trajectory by configuration.
 
 use super::{
-    Circle, CsvLimits, CsvTrajectory, FigureEight, FigureEightConfig, FigureEightStart,
-    PlatformTrajectory, Reference, Sinusoid, SinusoidConfig, TrajectoryError, XProfile,
+    Circle, CsvLimits, CsvTrajectory, FigureEight, FigureEightConfig, FigureEightStart, Peanut,
+    PeanutConfig, PlatformTrajectory, Reference, Sinusoid, SinusoidConfig, StrangeEight,
+    StrangeEightConfig, TrajectoryError, XProfile,
 };
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -20,6 +21,10 @@ pub enum Trajectory {
     Csv(CsvTrajectory),
     /// Trapezoidal x profile (Exp. 3.1, 3.2).
     XProfile(XProfile),
+    /// Peanut (Exp. 4.1).
+    Peanut(Peanut),
+    /// Strange eight (Exp. 4.2).
+    StrangeEight(StrangeEight),
 }
 
 impl PlatformTrajectory for Trajectory {
@@ -30,6 +35,8 @@ impl PlatformTrajectory for Trajectory {
             Self::Circle(x) => x.sample(t),
             Self::Csv(x) => x.sample(t),
             Self::XProfile(x) => x.sample(t),
+            Self::Peanut(x) => x.sample(t),
+            Self::StrangeEight(x) => x.sample(t),
         }
     }
 
@@ -40,6 +47,8 @@ impl PlatformTrajectory for Trajectory {
             Self::Circle(x) => x.duration(),
             Self::Csv(x) => x.duration(),
             Self::XProfile(x) => x.duration(),
+            Self::Peanut(x) => x.duration(),
+            Self::StrangeEight(x) => x.duration(),
         }
     }
 }
@@ -66,7 +75,14 @@ pub enum TrajectoryConfig {
         /// Start point: `lobe` (tangent +x) or `crossing` (zero curvature).
         #[serde(default)]
         start: FigureEightStart,
+        /// Place the crossing here, m (default: the start point at the origin).
+        #[serde(default)]
+        center: Option<[f64; 2]>,
     },
+    /// [`PeanutConfig`] fields (defaults: the PEL sand box).
+    Peanut(PeanutConfig),
+    /// [`StrangeEightConfig`] fields (defaults: the PEL sand box).
+    StrangeEight(StrangeEightConfig),
     /// [`SinusoidConfig`] fields.
     Sinusoid {
         /// x velocity, m/s.
@@ -156,6 +172,7 @@ impl TrajectoryConfig {
                 speed,
                 laps,
                 start,
+                center,
             } => Trajectory::FigureEight(
                 FigureEight::new(&FigureEightConfig {
                     length: *length,
@@ -163,9 +180,14 @@ impl TrajectoryConfig {
                     speed: *speed,
                     laps: *laps,
                     start: *start,
+                    center: *center,
                 })
                 .map_err(invalid)?,
             ),
+            Self::Peanut(c) => Trajectory::Peanut(Peanut::new(c).map_err(invalid)?),
+            Self::StrangeEight(c) => {
+                Trajectory::StrangeEight(StrangeEight::new(c).map_err(invalid)?)
+            }
             Self::Sinusoid {
                 speed_x,
                 amplitude,
@@ -237,6 +259,21 @@ mod tests {
             etna_config::parse_toml::<TrajectoryConfig>(f, "kind = \"sinusoid\"\namplitud = 1.0\n")
                 .unwrap_err();
         assert!(e.reason.contains("amplitud"), "{e}");
+        for (text, key) in [
+            ("kind = \"peanut\"\npinch = 0.5\n", None),
+            ("kind = \"strange_eight\"\nlaps = 1\n", None),
+            ("kind = \"peanut\"\npinchh = 0.5\n", Some("pinchh")),
+            ("kind = \"strange_eight\"\nasymmetry = 0.6\n", Some("asymmetry")),
+        ] {
+            let built = etna_config::parse_toml::<TrajectoryConfig>(f, text)
+                .map_err(|e| e.reason)
+                .and_then(|c| c.build(f).map_err(|e| e.reason));
+            match (built, key) {
+                (Ok(t), None) => assert!(t.duration() > 0.0),
+                (Err(e), Some(k)) => assert!(e.contains(k), "{text}: {e}"),
+                (r, k) => panic!("{text}: {r:?}, expected error on {k:?}"),
+            }
+        }
         let e = etna_config::parse_toml::<TrajectoryConfig>(f, "kind = \"spiral\"\n").unwrap_err();
         assert!(e.reason.contains("spiral"), "{e}");
     }

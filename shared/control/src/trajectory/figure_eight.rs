@@ -52,6 +52,9 @@ pub struct FigureEightConfig {
     pub laps: u32,
     /// Start point on the curve. Default the lobe top (tangent +x).
     pub start: FigureEightStart,
+    /// Place the crossing here (m) instead of the start point at the origin,
+    /// e.g. (5.5, 2.5) for the PEL sand box. Default none.
+    pub center: Option<[f64; 2]>,
 }
 
 impl Default for FigureEightConfig {
@@ -62,6 +65,7 @@ impl Default for FigureEightConfig {
             speed: 0.3,
             laps: 3,
             start: FigureEightStart::Lobe,
+            center: None,
         }
     }
 }
@@ -74,6 +78,9 @@ impl FigureEightConfig {
         positive("speed", self.speed)?;
         if self.laps == 0 {
             return Err(InvalidParameter::new("laps", "must be ≥ 1"));
+        }
+        if self.center.is_some_and(|c| !c.iter().all(|v| v.is_finite())) {
+            return Err(InvalidParameter::new("center", "must be finite"));
         }
         Ok(())
     }
@@ -113,7 +120,11 @@ impl FigureEight {
             heading: Vec::with_capacity(NODES + 1),
             origin: [0.0; 2],
         };
-        curve.origin = curve.point(curve.u0);
+        // The crossing r(0) is the curve's origin.
+        curve.origin = match config.center {
+            Some([x, y]) => [-x, -y],
+            None => curve.point(curve.u0),
+        };
         let h = 2.0 * PI / NODES as f64;
         let mut s = 0.0;
         let mut prev_heading = {

@@ -9,20 +9,26 @@
 //! samples can be interpolated and differentiated without jumps.
 
 mod circle;
+mod closed_curve;
 mod config;
 mod csv;
 mod figure_eight;
+mod peanut;
 mod reference_clock;
 mod sinusoid;
+mod strange_eight;
 mod window;
 mod x_profile;
 
 pub use circle::Circle;
+pub use closed_curve::{ArcLengthLoop, ClosedCurve};
 pub use config::{Trajectory, TrajectoryConfig};
 pub use csv::{CsvLimits, CsvTrajectory, TrajectoryError};
 pub use figure_eight::{FigureEight, FigureEightConfig, FigureEightStart};
+pub use peanut::{Peanut, PeanutConfig};
 pub use reference_clock::{ReferenceClock, ReferenceClockOptions, ReferenceTime, SteeringGate};
 pub use sinusoid::{Sinusoid, SinusoidConfig};
+pub use strange_eight::{StrangeEight, StrangeEightConfig};
 pub use window::{fill_window, interpolate_window, WindowFill, WindowMut, WindowRef};
 pub use x_profile::{XProfile, MAX_RAMP_SPEED};
 

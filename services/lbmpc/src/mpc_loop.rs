@@ -1,0 +1,228 @@
+//! The MPC loop of the tracking controller (Fig. 4.8): at the MPC rate it
+//! solves (4.53)–(4.57) on the NLC's closed-loop error model, optionally
+//! with the DNN term NN(Γ_k) of (4.54), holds u_mpc until the next MPC
+//! cycle (zero-order hold, as (4.50) assumes), and describes each cycle in
+//! an [`LbmpcStatus`]. Run-time modes: [`lbmpc_mode`].
+
+use crate::residual::{FeatureHistory, FeatureMatrix, ResidualSource};
+use etna_contracts::samples::nn::{NN_FEATURES, NN_SEQUENCE};
+use etna_contracts::{flags, lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, Sample};
+use etna_control::mpc::{self, MpcModel, MpcStatus, MpcWorkspace, HORIZON};
+use etna_control::tracking_controller::{ControllerKind, ControllerSection};
+use etna_runtime::ClockMode;
+
+const _: () = assert!(HORIZON == etna_contracts::LBMPC_HORIZON);
+
+/// What one MPC cycle needs from the node.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleInput {
+    /// ᵇξ̃_k, Eq. (4.34).
+    pub error: [f64; 3],
+    /// u_nlc,k, Eq. (4.44).
+    pub u_nlc: [f64; 2],
+    /// (v_x,des, ω_des) at k … k+N−1, MPC periods apart.
+    pub reference: [[f64; 2]; HORIZON],
+    /// π_k = (pitch, roll, ρ₁, ρ₂).
+    pub telemetry: [f64; 4],
+    /// The graph's clock (deadline or wait for the DNN).
+    pub clock: ClockMode,
+}
+
+/// Counters of the MPC loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MpcCounters {
+    /// MPC cycles run (any mode).
+    pub cycles: u64,
+    /// QP infeasible or not converged: NLC alone that cycle.
+    pub qp_infeasible: u64,
+    /// DNN late or absent in an LB-MPC mode: plain MPC that cycle.
+    pub nn_late: u64,
+    /// Mode commands applied.
+    pub mode_switches: u64,
+    /// Mode commands refused (out of range).
+    pub mode_refused: u64,
+}
+
+/// The MPC loop: immutable model, preallocated workspace, mode and hold.
+pub struct MpcLoop {
+    model: MpcModel,
+    ws: MpcWorkspace,
+    mode: u32,
+    /// Controller steps per MPC cycle.
+    every: u64,
+    /// Controller steps with a command so far.
+    steps: u64,
+    u_mpc: [f64; 2],
+    previous_prediction: [f64; 3 * HORIZON],
+    history: FeatureHistory,
+    features: FeatureMatrix,
+    residual: Box<dyn ResidualSource>,
+    /// (tick, seq) of the last mode command applied.
+    last_command: Option<(u64, u64)>,
+    counters: MpcCounters,
+}
+
+impl MpcLoop {
+    /// The loop of an MPC controller kind, or `None` for the other kinds.
+    pub fn new(
+        c: &ControllerSection,
+        residual: Box<dyn ResidualSource>,
+    ) -> Result<Option<Self>, String> {
+        let mode = match c.kind {
+            ControllerKind::Mpc => lbmpc_mode::MPC,
+            ControllerKind::LbmpcOpen => lbmpc_mode::LBMPC_OPEN,
+            ControllerKind::LbmpcClosed => lbmpc_mode::LBMPC_CLOSED,
+            _ => return Ok(None),
+        };
+        let dt = 1.0 / f64::from(c.lbmpc.mpc_rate_hz);
+        let model =
+            MpcModel::new(&c.mpc, &c.nlc, dt).map_err(|e| format!("[controller.mpc] {e}"))?;
+        Ok(Some(Self {
+            ws: MpcWorkspace::new(&model),
+            model,
+            mode,
+            every: u64::from(c.rate_hz / c.lbmpc.mpc_rate_hz),
+            steps: 0,
+            u_mpc: [0.0; 2],
+            previous_prediction: [0.0; 3 * HORIZON],
+            history: FeatureHistory::default(),
+            features: [[0.0; NN_FEATURES]; NN_SEQUENCE],
+            residual,
+            last_command: None,
+            counters: MpcCounters::default(),
+        }))
+    }
+
+    /// The MPC period Δt, s.
+    pub fn dt(&self) -> f64 {
+        self.model.dt()
+    }
+
+    /// The current mode ([`lbmpc_mode`]).
+    pub fn mode(&self) -> u32 {
+        self.mode
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> MpcCounters {
+        self.counters
+    }
+
+    /// Where the DNN term comes from.
+    pub fn residual_source(&self) -> &'static str {
+        self.residual.describe()
+    }
+
+    /// Applies a mode command once (a sample is applied when it is newer
+    /// than the last one applied).
+    pub fn apply_mode_command(&mut self, cmd: &LbmpcModeCmd) {
+        let id = (cmd.header.tick, cmd.header.seq);
+        if !cmd.header.is_valid() || self.last_command.is_some_and(|last| id <= last) {
+            return;
+        }
+        self.last_command = Some(id);
+        if cmd.mode > lbmpc_mode::MAX {
+            self.counters.mode_refused += 1;
+            return;
+        }
+        if cmd.mode != self.mode {
+            self.mode = cmd.mode;
+            self.counters.mode_switches += 1;
+            if cmd.mode == lbmpc_mode::NLC {
+                self.u_mpc = [0.0; 2];
+            }
+        }
+    }
+
+    /// Whether this controller step starts an MPC cycle.
+    pub fn due(&self) -> bool {
+        self.steps % self.every == 0
+    }
+
+    /// u_mpc held from the last MPC cycle.
+    pub fn u_mpc(&self) -> [f64; 2] {
+        self.u_mpc
+    }
+
+    /// Counts a controller step with a command (after [`Self::cycle`], if due).
+    pub fn advance(&mut self) {
+        self.steps += 1;
+    }
+
+    /// One MPC cycle: sets the held u_mpc and describes the cycle.
+    pub fn cycle(&mut self, input: &CycleInput) -> LbmpcStatus {
+        self.counters.cycles += 1;
+        let mut s = LbmpcStatus::zeroed();
+        s.header.flags = flags::VALID;
+        s.mode = self.mode;
+        s.error = input.error;
+        s.u_nlc = input.u_nlc;
+        s.telemetry = input.telemetry;
+        for (i, r) in input.reference.iter().enumerate() {
+            s.v_des[2 * i..2 * i + 2].copy_from_slice(r);
+        }
+        self.history.push(
+            &input.error,
+            &self.previous_prediction,
+            &input.u_nlc,
+            &s.v_des,
+            &input.telemetry,
+        );
+
+        let mut offset = [[0.0; 3]; HORIZON];
+        let mut use_offset = false;
+        if self.mode >= lbmpc_mode::LBMPC_OPEN {
+            let answer = if self.history.matrix(&mut self.features) {
+                self.residual.predict(&self.features, input.clock)
+            } else {
+                None
+            };
+            match answer {
+                Some(nn) => {
+                    s.nn_offset = nn;
+                    for (i, o) in offset.iter_mut().enumerate() {
+                        o.copy_from_slice(&nn[3 * i..3 * i + 3]);
+                    }
+                    use_offset = self.mode == lbmpc_mode::LBMPC_CLOSED;
+                }
+                None => {
+                    s.flags |= lbmpc_flags::NN_LATE;
+                    self.counters.nn_late += 1;
+                }
+            }
+        }
+
+        let predicted = if self.mode == lbmpc_mode::NLC {
+            self.u_mpc = [0.0; 2];
+            mpc::predict_without_mpc(&self.model, &input.error, &input.reference)
+        } else {
+            let started = std::time::Instant::now();
+            let sol = mpc::solve(
+                &self.model,
+                &mut self.ws,
+                &input.error,
+                &input.u_nlc,
+                &input.reference,
+                use_offset.then_some(&offset),
+            );
+            if input.clock == ClockMode::Realtime {
+                s.solve_time_us = started.elapsed().as_secs_f64() * 1e6;
+            }
+            s.qp_iterations = sol.iterations as u32;
+            if sol.status == MpcStatus::Optimal {
+                self.u_mpc = sol.u_mpc;
+            } else {
+                s.flags |= lbmpc_flags::QP_INFEASIBLE;
+                self.counters.qp_infeasible += 1;
+                self.u_mpc = [0.0; 2];
+            }
+            sol.predicted
+        };
+        s.u_mpc = self.u_mpc;
+        for (i, p) in predicted.iter().enumerate() {
+            s.predicted[3 * i..3 * i + 3].copy_from_slice(p);
+        }
+        self.previous_prediction = s.predicted;
+        s
+    }
+}
