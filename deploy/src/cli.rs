@@ -33,10 +33,25 @@ enum Command {
         #[arg(long, value_parser = existing_file)]
         trajectory: Option<PathBuf>,
     },
+    /// Send a run-time command to a running graph.
+    Set {
+        #[command(subcommand)]
+        what: SetCommand,
+    },
     /// Validate a graph file and print its start order.
     Check {
         /// Graph file (TOML).
         graph: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum SetCommand {
+    /// The tracking controller's mode (`etna/obc/lbmpc_mode`), e.g. `set lbmpc-mode closed`.
+    LbmpcMode {
+        /// nlc, mpc, open (LB-MPC open loop) or closed (LB-MPC closed loop).
+        #[arg(value_enum)]
+        mode: crate::set_command::LbmpcModeName,
     },
 }
 
@@ -128,6 +143,15 @@ pub fn main() -> ExitCode {
                 }
             }
         }
+        Command::Set {
+            what: SetCommand::LbmpcMode { mode },
+        } => match crate::set_command::send_lbmpc_mode(mode) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("etna-deploy set lbmpc-mode: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Check { graph } => match load(&graph) {
             Ok(g) => {
                 print_plan(&g, None, false);

@@ -15,5 +15,6 @@ pub mod graph;
 pub mod iceoryx;
 pub mod progress;
 pub mod run_report;
+pub mod set_command;
 pub mod sim;
 pub mod supervisor;

@@ -25,7 +25,7 @@ pub mod residual;
 
 use etna_contracts::{flags, lbmpc_flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
 use mpc_loop::{CycleInput, MpcLoop};
-use residual::{NoResidual, ResidualSource};
+use residual::{LocalResidual, NoResidual, ResidualSource, ServiceResidual};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
@@ -80,10 +80,48 @@ pub struct LbmpcNode {
 }
 
 impl LbmpcNode {
-    /// Builds the node from the scenario's `[controller]` section, without
-    /// a DNN (LB-MPC modes then run the plain MPC).
+    /// Builds the node from the scenario's `[controller]` section, running
+    /// the DNN of `[controller.lbmpc] weights` in this process (the
+    /// in-process runner); without weights the LB-MPC modes run the plain MPC.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        Self::with_residual(s, Box::new(NoResidual))
+        let section = s.section("controller");
+        let c: ControllerSection = section.parse().map_err(|e| e.to_string())?;
+        let residual: Box<dyn ResidualSource> = match (&c.lbmpc.weights, c.kind.runs_mpc()) {
+            (Some(w), true) => {
+                let path = if w.is_relative() {
+                    section
+                        .file()
+                        .parent()
+                        .unwrap_or(std::path::Path::new("."))
+                        .join(w)
+                } else {
+                    w.clone()
+                };
+                Box::new(LocalResidual::load(&path).map_err(|e| {
+                    format!("[controller.lbmpc] weights: {e}")
+                })?)
+            }
+            _ => Box::new(NoResidual),
+        };
+        Self::with_residual(s, residual)
+    }
+
+    /// Builds the node of the `lbmpc` process: the LB-MPC kinds ask
+    /// `dnn_inference` over iceoryx2 within `[controller.lbmpc] nn_deadline_ms`.
+    pub fn for_process(s: &Scenario) -> Result<Self, String> {
+        let c: ControllerSection = s
+            .section("controller")
+            .parse()
+            .map_err(|e| e.to_string())?;
+        let residual: Box<dyn ResidualSource> = match c.kind {
+            ControllerKind::LbmpcOpen | ControllerKind::LbmpcClosed => {
+                Box::new(ServiceResidual::connect(std::time::Duration::from_secs_f64(
+                    c.lbmpc.nn_deadline_ms * 1e-3,
+                ))?)
+            }
+            _ => Box::new(NoResidual),
+        };
+        Self::with_residual(s, residual)
     }
 
     /// Builds the node with the DNN term from `residual`.
@@ -281,9 +319,8 @@ impl Node for LbmpcNode {
                                 u_nlc: u.u,
                                 reference: horizon(&sample, t, m.dt(), &r),
                                 telemetry: telemetry(bus),
-                                clock: ctx.clock,
                             };
-                            out.lbmpc = Some(m.cycle(&input));
+                            out.lbmpc = Some(m.cycle(ctx, &input));
                         }
                         m.advance();
                         let limits = self.nlc.config();

@@ -4,6 +4,6 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("lbmpc", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_lbmpc::LbmpcNode::from_scenario(&scenario)?)
+        Ok(etna_lbmpc::LbmpcNode::for_process(&scenario)?)
     })
 }

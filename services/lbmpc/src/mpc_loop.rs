@@ -4,12 +4,12 @@
 //! cycle (zero-order hold, as (4.50) assumes), and describes each cycle in
 //! an [`LbmpcStatus`]. Run-time modes: [`lbmpc_mode`].
 
-use crate::residual::{FeatureHistory, FeatureMatrix, ResidualSource};
-use etna_contracts::samples::nn::{NN_FEATURES, NN_SEQUENCE};
+use crate::residual::{FeatureMatrix, ResidualSource};
 use etna_contracts::{flags, lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, Sample};
 use etna_control::mpc::{self, MpcModel, MpcStatus, MpcWorkspace, HORIZON};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection};
-use etna_runtime::ClockMode;
+use etna_learning::{CycleRecord, FeatureHistory, INPUTS};
+use etna_runtime::{ClockMode, StepContext};
 
 const _: () = assert!(HORIZON == etna_contracts::LBMPC_HORIZON);
 
@@ -24,8 +24,6 @@ pub struct CycleInput {
     pub reference: [[f64; 2]; HORIZON],
     /// π_k = (pitch, roll, ρ₁, ρ₂).
     pub telemetry: [f64; 4],
-    /// The graph's clock (deadline or wait for the DNN).
-    pub clock: ClockMode,
 }
 
 /// Counters of the MPC loop.
@@ -53,7 +51,6 @@ pub struct MpcLoop {
     /// Controller steps with a command so far.
     steps: u64,
     u_mpc: [f64; 2],
-    previous_prediction: [f64; 3 * HORIZON],
     history: FeatureHistory,
     features: FeatureMatrix,
     residual: Box<dyn ResidualSource>,
@@ -84,9 +81,8 @@ impl MpcLoop {
             every: u64::from(c.rate_hz / c.lbmpc.mpc_rate_hz),
             steps: 0,
             u_mpc: [0.0; 2],
-            previous_prediction: [0.0; 3 * HORIZON],
-            history: FeatureHistory::default(),
-            features: [[0.0; NN_FEATURES]; NN_SEQUENCE],
+            history: FeatureHistory::new(),
+            features: [0.0; INPUTS],
             residual,
             last_command: None,
             counters: MpcCounters::default(),
@@ -150,7 +146,7 @@ impl MpcLoop {
     }
 
     /// One MPC cycle: sets the held u_mpc and describes the cycle.
-    pub fn cycle(&mut self, input: &CycleInput) -> LbmpcStatus {
+    pub fn cycle(&mut self, ctx: &StepContext, input: &CycleInput) -> LbmpcStatus {
         self.counters.cycles += 1;
         let mut s = LbmpcStatus::zeroed();
         s.header.flags = flags::VALID;
@@ -161,19 +157,20 @@ impl MpcLoop {
         for (i, r) in input.reference.iter().enumerate() {
             s.v_des[2 * i..2 * i + 2].copy_from_slice(r);
         }
-        self.history.push(
-            &input.error,
-            &self.previous_prediction,
-            &input.u_nlc,
-            &s.v_des,
-            &input.telemetry,
-        );
+        // γ_k is known before the QP; its predictions are set after it.
+        self.history.push(&CycleRecord {
+            error: input.error,
+            predicted: [0.0; 3 * HORIZON],
+            u_nlc: input.u_nlc,
+            v_des: s.v_des,
+            telemetry: input.telemetry,
+        });
 
         let mut offset = [[0.0; 3]; HORIZON];
         let mut use_offset = false;
         if self.mode >= lbmpc_mode::LBMPC_OPEN {
-            let answer = if self.history.matrix(&mut self.features) {
-                self.residual.predict(&self.features, input.clock)
+            let answer = if self.history.feature_matrix(&mut self.features) {
+                self.residual.predict(ctx, &self.features)
             } else {
                 None
             };
@@ -205,7 +202,7 @@ impl MpcLoop {
                 &input.reference,
                 use_offset.then_some(&offset),
             );
-            if input.clock == ClockMode::Realtime {
+            if ctx.clock == ClockMode::Realtime {
                 s.solve_time_us = started.elapsed().as_secs_f64() * 1e6;
             }
             s.qp_iterations = sol.iterations as u32;
@@ -222,7 +219,7 @@ impl MpcLoop {
         for (i, p) in predicted.iter().enumerate() {
             s.predicted[3 * i..3 * i + 3].copy_from_slice(p);
         }
-        self.previous_prediction = s.predicted;
+        self.history.set_last_predicted(&s.predicted);
         s
     }
 }

@@ -24,7 +24,7 @@ pub use samples::hal::{
     VisualOdometry, WheelCmd,
 };
 pub use samples::lbmpc::{lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, LBMPC_HORIZON};
-pub use samples::nn::{NnRequest, NnResponse};
+pub use samples::nn::{NnReloadCmd, NnRequest, NnResponse};
 pub use samples::obc::{Pose, TrackingStatus, Trajectory, VelocityCmd};
 pub use samples::rtc::{wrench_kind, PlatformWrench, SteeringRef, SteeringStatus};
 

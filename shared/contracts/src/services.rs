@@ -40,6 +40,12 @@ pub const LOCKSTEP_ACK: &str = "etna/sync/ack";
 pub const LOCKSTEP_ACK_EVENT: &str = "etna/sync/ack_event";
 /// Request-response between lbmpc and dnn_inference.
 pub const NN: &str = "etna/obc/nn";
+/// Event a client of [`NN`] notifies after sending a request (wakes dnn_inference).
+pub const NN_REQUEST_EVENT: &str = "etna/obc/nn/request_event";
+/// Event dnn_inference notifies after answering (wakes the waiting client).
+pub const NN_RESPONSE_EVENT: &str = "etna/obc/nn/response_event";
+/// Reload command of dnn_inference (pub-sub, [`crate::NnReloadCmd`]).
+pub const NN_RELOAD: &str = "etna/obc/nn_reload";
 /// Prefix of the per-process diagnostics services.
 pub const DIAG_PREFIX: &str = "etna/diag/";
 
