@@ -17,5 +17,6 @@ pub mod iceoryx;
 pub mod progress;
 pub mod replay;
 pub mod run_report;
+pub mod set_command;
 pub mod sim;
 pub mod supervisor;

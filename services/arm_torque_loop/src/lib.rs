@@ -64,9 +64,7 @@ impl ArmNode {
             ControllerKind::PassivityTorque | ControllerKind::PlatformImpedance => {
                 Some(PlatformTrackingStage::new(&s.platform, &controller)?)
             }
-            ControllerKind::Nlc
-            | ControllerKind::PassivityVelocity
-            | ControllerKind::VelocityProfile => None,
+            _ => None,
         };
         Ok(Self {
             pd,

@@ -28,6 +28,8 @@ macro_rules! for_each_topic {
             tracking: $crate::TrackingStatus = "etna/obc/tracking", Node;
             ekf_status: $crate::EkfStatus = "etna/obc/ekf_status", Node;
             slip: $crate::SlipEstimate = "etna/obc/slip", Node;
+            lbmpc: $crate::LbmpcStatus = "etna/obc/lbmpc", Node;
+            lbmpc_mode: $crate::LbmpcModeCmd = "etna/obc/lbmpc_mode", Node;
         }
     };
 }

@@ -3,6 +3,7 @@
 pub mod diag;
 pub mod estimation;
 pub mod hal;
+pub mod lbmpc;
 pub mod nn;
 pub mod obc;
 pub mod rtc;
