@@ -9,10 +9,10 @@ use std::sync::Once;
 static DEJAVU_SANS: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Family name to use in text styles.
-pub(crate) const FAMILY: &str = "sans-serif";
+pub const FAMILY: &str = "sans-serif";
 
 /// Registers the bundled font under the generic family names; idempotent.
-pub(crate) fn ensure_registered() {
+pub fn ensure_registered() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         for family in [FAMILY, "serif", "monospace"] {

@@ -10,7 +10,7 @@
 //!
 //! No IPC here: processes hand their samples to these functions.
 
-mod font;
+pub mod font;
 pub mod foxglove;
 pub mod mcap_reader;
 pub mod mcap_writer;
