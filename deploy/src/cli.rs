@@ -48,7 +48,9 @@ enum Command {
         #[arg(long, value_parser = existing_file)]
         scenario: Option<PathBuf>,
         /// Exit with status 1 unless every output is identical to the recording.
+        #[arg(long)]
         expect_identical: bool,
+    },
     /// Send a run-time command to a running graph.
     Set {
         #[command(subcommand)]
@@ -184,6 +186,7 @@ pub fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("etna-deploy replay: {e}");
                     ExitCode::from(2)
+                }
             }
         }
         Command::Set {
@@ -193,6 +196,7 @@ pub fn main() -> ExitCode {
             Err(e) => {
                 eprintln!("etna-deploy set lbmpc-mode: {e}");
                 ExitCode::from(2)
+            }
         },
         Command::Check { graph } => match load(&graph) {
             Ok(g) => {
