@@ -642,7 +642,8 @@ mod tests {
 
     #[test]
     fn body_slip_and_kinematic_terrain_parse_and_are_refused_on_the_physics_core() {
-        let text = "[kinematic]\nterrain = \"etna\"\n[body_slip]\np = [0.6, 0.1, 0.2, 0.0, 0.0, 0.07]\n";
+        let text =
+            "[kinematic]\nterrain = \"etna\"\n[body_slip]\np = [0.6, 0.1, 0.2, 0.0, 0.0, 0.07]\n";
         let parsed = SimConfig::from_toml_str(Path::new("s.toml"), text).unwrap();
         assert_eq!(parsed.kinematic.terrain.as_deref(), Some("etna"));
         assert_eq!(parsed.body_slip.unwrap().p[5], 0.07);
@@ -653,8 +654,9 @@ mod tests {
         let err = SimConfig::from_toml_str(Path::new("s.toml"), "[body_slip]\np = [0.6, 0.1]\n")
             .unwrap_err();
         assert_eq!(err.line, Some(2), "{err}");
-        let err = SimConfig::from_toml_str(Path::new("s.toml"), "[kinematic]\nterrain = \"mars\"\n")
-            .unwrap_err();
+        let err =
+            SimConfig::from_toml_str(Path::new("s.toml"), "[kinematic]\nterrain = \"mars\"\n")
+                .unwrap_err();
         assert_eq!(err.line, Some(2), "{err}");
         assert!(err.reason.contains("built-in"), "{err}");
     }

@@ -23,7 +23,10 @@ fn scenario(dir: &Path, controller: &str, strange_eight: bool) -> PathBuf {
     }
     let text = std::fs::read_to_string(&path).unwrap();
     let start = text.find("[trajectory]\n").expect("a [trajectory] section");
-    let end = start + text[start..].find("\n\n").expect("a blank line after [trajectory]");
+    let end = start
+        + text[start..]
+            .find("\n\n")
+            .expect("a blank line after [trajectory]");
     let replaced = format!(
         "{}[trajectory]\nkind = \"strange_eight\"\n{}",
         &text[..start],
@@ -52,7 +55,9 @@ fn run(scenario: &Path, out: &Path) -> (f64, usize) {
     assert!(status.success(), "{}:\n{log}", scenario.display());
     let text = std::fs::read_to_string(out.join("metrics.json")).unwrap();
     let m: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let rmse = m["rmse_translation_m"].as_f64().expect("rmse_translation_m");
+    let rmse = m["rmse_translation_m"]
+        .as_f64()
+        .expect("rmse_translation_m");
     let statuses = payloads_by_channel(&out.join("recording.mcap"), u64::MAX)
         .get("etna/obc/lbmpc")
         .map_or(0, Vec::len);

@@ -7,8 +7,8 @@ use super::wheel_drive::WheelDrive;
 use crate::config::SimConfig;
 use crate::physics::terrain_file::named_terrain;
 use crate::simulator::{ActuatorCommand, RobotSimulator, RobotState, WheelMode, MAX_ARM_JOINTS};
-use etna_model::STANDARD_GRAVITY;
 use etna_model::slip::{slip_aware_velocity, Attitude, BodySlipParams};
+use etna_model::STANDARD_GRAVITY;
 use etna_model::{PlatformModel, N_WHEELS};
 
 /// Kinematic LRU platform, on flat ground (z = 0, roll = pitch = 0) or on a

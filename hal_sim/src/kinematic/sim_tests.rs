@@ -320,7 +320,11 @@ fn body_slip_uphill_on_the_pel_ramp_adds_p1_tan_slope_and_the_attitude_is_the_te
     let gamma = 15f64.to_radians();
     // On the ramp, facing uphill: nose up by the slope (pitch −γ), height from the plane.
     let s = *sim.state();
-    assert!((s.orientation_rpy[1] + gamma).abs() < 1e-9, "{:?}", s.orientation_rpy);
+    assert!(
+        (s.orientation_rpy[1] + gamma).abs() < 1e-9,
+        "{:?}",
+        s.orientation_rpy
+    );
     assert!((s.position[2] - 1.0 * gamma.tan()).abs() < 1e-9);
     let v_bar = 0.2;
     let cmd = wheel_commands(&model, [v_bar, 0.0, 0.0]);
@@ -330,7 +334,11 @@ fn body_slip_uphill_on_the_pel_ramp_adds_p1_tan_slope_and_the_attitude_is_the_te
     // F_x⃗/F_z⃗ = tan γ uphill: v_x = v̄ (1 − p1 tan γ − p2), horizontal motion along +x.
     let s = *sim.state();
     let expected = v_bar * (1.0 - p[0] * gamma.tan() - p[1]);
-    assert!((s.body_velocity[0] - expected).abs() < 1e-9, "{:?}", s.body_velocity);
+    assert!(
+        (s.body_velocity[0] - expected).abs() < 1e-9,
+        "{:?}",
+        s.body_velocity
+    );
     assert!(s.position[0] > 8.0 && (s.position[1] - 2.5).abs() < 1e-9);
     assert!((s.position[2] - (s.position[0] - 7.0) * gamma.tan()).abs() < 1e-9);
     // Across the slope (facing +y) the left side is down (roll −γ): F_y⃗/F_z⃗ = −tan γ,
@@ -346,16 +354,31 @@ fn body_slip_uphill_on_the_pel_ramp_adds_p1_tan_slope_and_the_attitude_is_the_te
         sim.step(&cmd, DT);
     }
     let s = *sim.state();
-    assert!((s.orientation_rpy[0] + gamma).abs() < 1e-9, "{:?}", s.orientation_rpy);
+    assert!(
+        (s.orientation_rpy[0] + gamma).abs() < 1e-9,
+        "{:?}",
+        s.orientation_rpy
+    );
     let slip = etna_model::slip::slip_velocity(
         &[v_bar, 0.0, 0.0],
         &etna_model::slip::Attitude::new(-gamma, 0.0),
         0.0,
         &etna_model::slip::BodySlipParams::new(p),
     );
-    assert!((slip[1].abs() - p[2] * gamma.tan() * v_bar).abs() < 1e-9, "{slip:?}");
-    assert!((s.body_velocity[1] + slip[1]).abs() < 1e-9, "{:?}", s.body_velocity);
-    assert!(s.body_velocity[1] > 0.0, "slides downhill: {:?}", s.body_velocity);
+    assert!(
+        (slip[1].abs() - p[2] * gamma.tan() * v_bar).abs() < 1e-9,
+        "{slip:?}"
+    );
+    assert!(
+        (s.body_velocity[1] + slip[1]).abs() < 1e-9,
+        "{:?}",
+        s.body_velocity
+    );
+    assert!(
+        s.body_velocity[1] > 0.0,
+        "slides downhill: {:?}",
+        s.body_velocity
+    );
 }
 
 #[test]
@@ -375,8 +398,14 @@ fn without_body_slip_a_terrain_changes_only_attitude_and_height() {
     assert_eq!(sa.position[..2], sb.position[..2]);
     assert_eq!(sa.orientation_rpy[2], sb.orientation_rpy[2]);
     assert_eq!(sa.body_velocity, sb.body_velocity);
-    let at = b.terrain().unwrap().pose_at([sb.position[0], sb.position[1], sb.orientation_rpy[2]]);
+    let at = b
+        .terrain()
+        .unwrap()
+        .pose_at([sb.position[0], sb.position[1], sb.orientation_rpy[2]]);
     assert_eq!(sb.orientation_rpy[..2], [at.roll, at.pitch]);
     assert_eq!(sb.position[2], at.height);
-    assert!(at.roll.abs() + at.pitch.abs() > 0.01, "the etna map is not level there");
+    assert!(
+        at.roll.abs() + at.pitch.abs() > 0.01,
+        "the etna map is not level there"
+    );
 }

@@ -18,8 +18,8 @@ use candle_nn::{Module, VarBuilder, RNN};
 use clap::Parser;
 use etna_contracts::SourceId;
 use etna_learning::{
-    parse_weights, weights_bytes, Network, NetworkParameters, NnClient, Workspace, FEATURES,
-    HIDDEN, INPUTS, OUTPUTS, SEQUENCE, DENSE,
+    parse_weights, weights_bytes, Network, NetworkParameters, NnClient, Workspace, DENSE, FEATURES,
+    HIDDEN, INPUTS, OUTPUTS, SEQUENCE,
 };
 use etna_perf::bench_line::print_result;
 use etna_perf::bench_mode::BenchMode;
@@ -138,7 +138,12 @@ struct Timing {
     p99_ns: f64,
 }
 
-fn time_calls(samples: usize, batch: usize, n_inputs: usize, mut f: impl FnMut(usize) -> f32) -> Timing {
+fn time_calls(
+    samples: usize,
+    batch: usize,
+    n_inputs: usize,
+    mut f: impl FnMut(usize) -> f32,
+) -> Timing {
     let mut per_call = Vec::with_capacity(samples);
     let mut sink = 0.0;
     let mut k = 0;
@@ -152,7 +157,9 @@ fn time_calls(samples: usize, batch: usize, n_inputs: usize, mut f: impl FnMut(u
     }
     black_box(sink);
     per_call.sort_by(f64::total_cmp);
-    let at = |q: f64| per_call[((q * (per_call.len() - 1) as f64).round() as usize).min(per_call.len() - 1)];
+    let at = |q: f64| {
+        per_call[((q * (per_call.len() - 1) as f64).round() as usize).min(per_call.len() - 1)]
+    };
     Timing {
         median_ns: at(0.5),
         p99_ns: at(0.99),
@@ -222,7 +229,10 @@ fn round_trips(
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
     let mut guard = ChildGuard {
-        child: Some(cmd.spawn().map_err(|e| format!("cannot start the server child: {e}"))?),
+        child: Some(
+            cmd.spawn()
+                .map_err(|e| format!("cannot start the server child: {e}"))?,
+        ),
         prefix: prefix.clone(),
     };
     let stdout = guard
@@ -242,7 +252,10 @@ fn round_trips(
         Err(_) => return Err("server child not ready within 30 s".into()),
     }
     let mut config = etna_runtime::ipc::ipc_config()?;
-    config.global.prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes())
+    config.global.prefix =
+        <iceoryx2::prelude::FileName as iceoryx2::prelude::SemanticString<_>>::new(
+            prefix.as_bytes(),
+        )
         .map_err(|e| format!("prefix: {e:?}"))?;
     let node = etna_learning::create_nn_node_with("dnn_bench_client", &config)?;
     let mut client = NnClient::with_node(node, SourceId::Lbmpc)?;
@@ -257,7 +270,9 @@ fn round_trips(
         let input = &inputs[k % inputs.len()];
         if let Some(a) = client.request(k as u64, 0, input, deadline) {
             if a.output != expected.predict(input) {
-                return Err(format!("round trip {k}: the server's answer differs from the network's"));
+                return Err(format!(
+                    "round trip {k}: the server's answer differs from the network's"
+                ));
             }
             let _ = h.record(a.round_trip_ns.max(1));
         }
@@ -268,7 +283,10 @@ fn round_trips(
     if h.is_empty() {
         return Err("no round trip was answered".into());
     }
-    Ok((LatencySummary::of(&h), c.late - warm.late + c.absent - warm.absent))
+    Ok((
+        LatencySummary::of(&h),
+        c.late - warm.late + c.absent - warm.absent,
+    ))
 }
 
 fn run(args: &Args) -> Result<serde_json::Value, String> {
@@ -293,7 +311,9 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
         }
     }
     if max_diff > AGREEMENT {
-        return Err(format!("etna and candle differ by {max_diff:e} (> {AGREEMENT:e})"));
+        return Err(format!(
+            "etna and candle differ by {max_diff:e} (> {AGREEMENT:e})"
+        ));
     }
 
     let mut ws = Workspace::new();

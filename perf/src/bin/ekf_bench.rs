@@ -64,7 +64,11 @@ fn inputs(n: usize) -> Vec<CycleInput> {
     (0..n)
         .map(|_| CycleInput {
             gyro: [r.next(-0.01, 0.01), r.next(-0.01, 0.01), r.next(-0.3, 0.3)],
-            accel: [r.next(-0.1, 0.1), r.next(-0.1, 0.1), 9.80665 + r.next(-0.05, 0.05)],
+            accel: [
+                r.next(-0.1, 0.1),
+                r.next(-0.1, 0.1),
+                9.80665 + r.next(-0.05, 0.05),
+            ],
             rpy: [r.next(-0.01, 0.01), r.next(-0.01, 0.01), 0.0],
             wo: [0.3 + r.next(-0.01, 0.01), r.next(-0.01, 0.01)],
             vo: RelativeMotionMeasurement {
@@ -98,7 +102,12 @@ fn stats(mut ns: Vec<f64>) -> Stats {
 
 /// Runs `cycles` cycles: returns the per-call times (ns) of IMU + WO and of
 /// predict + VO.
-fn run_filter(ekf: &mut PoseEkf, input: &[CycleInput], cycles: usize, t0: f64) -> (Vec<f64>, Vec<f64>) {
+fn run_filter(
+    ekf: &mut PoseEkf,
+    input: &[CycleInput],
+    cycles: usize,
+    t0: f64,
+) -> (Vec<f64>, Vec<f64>) {
     let mut wo = Vec::with_capacity(cycles);
     let mut vo = Vec::with_capacity(cycles / 7 + 1);
     for k in 0..cycles {

@@ -26,8 +26,6 @@ pub mod mpc_loop;
 pub mod residual;
 
 use etna_contracts::{flags, lbmpc_flags, Header, Sample, SourceId, TrackingStatus, VelocityCmd};
-use mpc_loop::{CycleInput, MpcLoop};
-use residual::{LocalResidual, NoResidual, ResidualSource, ServiceResidual};
 use etna_control::nlc::KanayamaNlc;
 use etna_control::platform_tracking::{KinematicStability, ReferenceMotion};
 use etna_control::slip_compensation::{
@@ -38,6 +36,8 @@ use etna_control::trajectory::{ReferenceClock, ReferenceClockOptions, SteeringGa
 use etna_control::velocity_profile::VelocityProfile;
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::{window_reference, Scenario};
+use mpc_loop::{CycleInput, MpcLoop};
+use residual::{LocalResidual, NoResidual, ResidualSource, ServiceResidual};
 
 etna_runtime::named_counters! {
     /// Counters of the tracking controller's diagnostics.
@@ -107,9 +107,10 @@ impl LbmpcNode {
                 } else {
                     w.clone()
                 };
-                Box::new(LocalResidual::load(&path).map_err(|e| {
-                    format!("[controller.lbmpc] weights: {e}")
-                })?)
+                Box::new(
+                    LocalResidual::load(&path)
+                        .map_err(|e| format!("[controller.lbmpc] weights: {e}"))?,
+                )
             }
             _ => Box::new(NoResidual),
         };
@@ -119,15 +120,12 @@ impl LbmpcNode {
     /// Builds the node of the `lbmpc` process: the LB-MPC kinds ask
     /// `dnn_inference` over iceoryx2 within `[controller.lbmpc] nn_deadline_ms`.
     pub fn for_process(s: &Scenario) -> Result<Self, String> {
-        let c: ControllerSection = s
-            .section("controller")
-            .parse()
-            .map_err(|e| e.to_string())?;
+        let c: ControllerSection = s.section("controller").parse().map_err(|e| e.to_string())?;
         let residual: Box<dyn ResidualSource> = match c.kind {
             ControllerKind::LbmpcOpen | ControllerKind::LbmpcClosed => {
-                Box::new(ServiceResidual::connect(std::time::Duration::from_secs_f64(
-                    c.lbmpc.nn_deadline_ms * 1e-3,
-                ))?)
+                Box::new(ServiceResidual::connect(
+                    std::time::Duration::from_secs_f64(c.lbmpc.nn_deadline_ms * 1e-3),
+                )?)
             }
             _ => Box::new(NoResidual),
         };
@@ -143,9 +141,9 @@ impl LbmpcNode {
         let period = etna_scenario::period_ticks(&section, "rate_hz", controller.rate_hz)
             .map_err(|e| e.to_string())?;
         let profile = match (&controller.kind, &controller.velocity_profile) {
-            (ControllerKind::VelocityProfile, Some(p)) => Some(
-                VelocityProfile::load(&section.resolve(&p.path)).map_err(|e| e.to_string())?,
-            ),
+            (ControllerKind::VelocityProfile, Some(p)) => {
+                Some(VelocityProfile::load(&section.resolve(&p.path)).map_err(|e| e.to_string())?)
+            }
             _ => None,
         };
         Ok(Self {
@@ -419,7 +417,8 @@ impl Node for LbmpcNode {
                 }
             }
         }
-        if self.slip_mode != SlipCompensationMode::Off && cmd.header.flags & flags::SAFE_STATE == 0 {
+        if self.slip_mode != SlipCompensationMode::Off && cmd.header.flags & flags::SAFE_STATE == 0
+        {
             let timeout = etna_contracts::ticks_from_seconds(self.slip_config.timeout_s);
             let slip = bus
                 .slip
@@ -428,7 +427,12 @@ impl Node for LbmpcNode {
                     v_slip: s.v_slip_enhanced,
                     total_slip: s.slip_ratio,
                 });
-            cmd.velocity = compensate(self.slip_mode, &self.slip_config, cmd.velocity, slip.as_ref());
+            cmd.velocity = compensate(
+                self.slip_mode,
+                &self.slip_config,
+                cmd.velocity,
+                slip.as_ref(),
+            );
         }
         out.velocity_cmd = Some(cmd);
     }

@@ -132,7 +132,7 @@ impl MpcLoop {
 
     /// Whether this controller step starts an MPC cycle.
     pub fn due(&self) -> bool {
-        self.steps % self.every == 0
+        self.steps.is_multiple_of(self.every)
     }
 
     /// u_mpc held from the last MPC cycle.

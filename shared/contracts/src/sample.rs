@@ -171,11 +171,11 @@ macro_rules! sample {
             }
             fn read_json(
                 value: &$crate::json_read::JsonValue<'_>,
-            ) -> Result<Self, $crate::sample::SampleError> {
+            ) -> ::std::result::Result<Self, $crate::sample::SampleError> {
                 fn read<T: $crate::field::Field>(
                     value: &$crate::json_read::JsonValue<'_>,
                     field: &'static str,
-                ) -> Result<T, $crate::sample::SampleError> {
+                ) -> ::std::result::Result<T, $crate::sample::SampleError> {
                     let fail = |reason: String| $crate::sample::SampleError {
                         type_name: $type_name,
                         field,

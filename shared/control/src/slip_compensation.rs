@@ -59,7 +59,11 @@ impl Default for SlipCompensationConfig {
 impl SlipCompensationConfig {
     /// Refuses limits that are negative, non-finite or out of range.
     pub fn validate(&self) -> Result<(), InvalidParameter> {
-        if !self.max_correction.iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if !self
+            .max_correction
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+        {
             return Err(InvalidParameter::new(
                 "max_correction",
                 format!("must be finite and ≥ 0, got {:?}", self.max_correction),
@@ -104,7 +108,8 @@ pub fn compensate(
     command: [f64; 3],
     slip: Option<&SlipInput>,
 ) -> [f64; 3] {
-    let Some(s) = slip.filter(|s| s.v_slip.iter().all(|v| v.is_finite()) && s.total_slip.is_finite())
+    let Some(s) =
+        slip.filter(|s| s.v_slip.iter().all(|v| v.is_finite()) && s.total_slip.is_finite())
     else {
         return command;
     };
@@ -138,39 +143,68 @@ mod tests {
     fn off_or_without_an_estimate_leaves_the_command() {
         let c = SlipCompensationConfig::default();
         let cmd = [0.3, 0.0, 0.1];
-        assert_eq!(compensate(SlipCompensationMode::Off, &c, cmd, Some(&SLIP)), cmd);
-        assert_eq!(compensate(SlipCompensationMode::Compensate, &c, cmd, None), cmd);
+        assert_eq!(
+            compensate(SlipCompensationMode::Off, &c, cmd, Some(&SLIP)),
+            cmd
+        );
+        assert_eq!(
+            compensate(SlipCompensationMode::Compensate, &c, cmd, None),
+            cmd
+        );
         let nan = SlipInput {
             v_slip: [f64::NAN, 0.0, 0.0],
             total_slip: 0.1,
         };
-        assert_eq!(compensate(SlipCompensationMode::Traction, &c, cmd, Some(&nan)), cmd);
+        assert_eq!(
+            compensate(SlipCompensationMode::Traction, &c, cmd, Some(&nan)),
+            cmd
+        );
     }
 
     #[test]
     fn compensate_adds_the_limited_slip_velocity() {
         let c = SlipCompensationConfig::default();
-        let out = compensate(SlipCompensationMode::Compensate, &c, [0.3, 0.0, 0.1], Some(&SLIP));
+        let out = compensate(
+            SlipCompensationMode::Compensate,
+            &c,
+            [0.3, 0.0, 0.1],
+            Some(&SLIP),
+        );
         assert_eq!(out, [0.33, -0.1, 0.11]);
     }
 
     #[test]
     fn traction_scales_the_command_down_while_the_slip_is_high() {
         let c = SlipCompensationConfig::default();
-        let out = compensate(SlipCompensationMode::Traction, &c, [0.3, 0.0, 0.1], Some(&SLIP));
+        let out = compensate(
+            SlipCompensationMode::Traction,
+            &c,
+            [0.3, 0.0, 0.1],
+            Some(&SLIP),
+        );
         // |s| = 0.4 > 0.1: scale 0.25, limited to 0.3.
         assert_eq!(out, [0.3 * 0.3, 0.0, 0.1 * 0.3]);
         let low = SlipInput {
             total_slip: 0.05,
             ..SLIP
         };
-        let out = compensate(SlipCompensationMode::Traction, &c, [0.3, 0.0, 0.1], Some(&low));
+        let out = compensate(
+            SlipCompensationMode::Traction,
+            &c,
+            [0.3, 0.0, 0.1],
+            Some(&low),
+        );
         assert_eq!(out, [0.3, 0.0, 0.1]);
         let mid = SlipInput {
             total_slip: 0.2,
             ..SLIP
         };
-        let out = compensate(SlipCompensationMode::Traction, &c, [0.3, 0.0, 0.1], Some(&mid));
+        let out = compensate(
+            SlipCompensationMode::Traction,
+            &c,
+            [0.3, 0.0, 0.1],
+            Some(&mid),
+        );
         assert!((out[0] - 0.15).abs() < 1e-15);
     }
 }

@@ -7,8 +7,8 @@ use crate::nlc::NlcConfig;
 use crate::parameter::InvalidParameter;
 use crate::platform_impedance::PlatformImpedanceConfig;
 use crate::platform_tracking::PassivityTrackingConfig;
-use crate::velocity_profile::VelocityProfileConfig;
 use crate::slip_compensation::{SlipCompensationConfig, SlipCompensationMode};
+use crate::velocity_profile::VelocityProfileConfig;
 use serde::Deserialize;
 
 /// Where the tracking controller takes its pose feedback from.
@@ -91,7 +91,7 @@ pub struct LbmpcSection {
 impl LbmpcSection {
     /// Checks the deadline and that the MPC rate divides the controller rate.
     pub fn validate(&self, controller_rate_hz: u32) -> Result<(), InvalidParameter> {
-        if self.mpc_rate_hz == 0 || controller_rate_hz % self.mpc_rate_hz != 0 {
+        if self.mpc_rate_hz == 0 || !controller_rate_hz.is_multiple_of(self.mpc_rate_hz) {
             return Err(InvalidParameter::new(
                 "mpc_rate_hz",
                 format!(

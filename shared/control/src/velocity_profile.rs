@@ -77,7 +77,10 @@ impl VelocityProfile {
             if cells.len() != 4 {
                 return Err(err(
                     Some(line),
-                    format!("expected 4 columns ({VELOCITY_PROFILE_HEADER}), got {}", cells.len()),
+                    format!(
+                        "expected 4 columns ({VELOCITY_PROFILE_HEADER}), got {}",
+                        cells.len()
+                    ),
                 ));
             }
             let mut values = [0.0; 4];
@@ -234,14 +237,21 @@ mod tests {
     fn a_straight_crab_drive_goes_sideways_and_a_curve_turns_by_the_integral_of_omega() {
         let crab = parse("t,v_x,v_y,omega\n0,0,0.25,0\n8,0,0.25,0\n").unwrap();
         let end = *crab.nominal_path([1.0, 2.0, 0.0], 0.01).last().unwrap();
-        assert!((end[0] - 1.0).abs() < 1e-9 && (end[1] - 4.0).abs() < 1e-9, "{end:?}");
+        assert!(
+            (end[0] - 1.0).abs() < 1e-9 && (end[1] - 4.0).abs() < 1e-9,
+            "{end:?}"
+        );
         assert!((crab.path_length() - 2.0).abs() < 1e-9);
         // Quarter circle of radius 1 m: v = 0.2 m/s, ω = 0.2 rad/s for π/2 / 0.2 s.
         let t = std::f64::consts::FRAC_PI_2 / 0.2;
-        let arc = VelocityProfile::from_rows("arc", &[(0.0, [0.2, 0.0, 0.2]), (t, [0.2, 0.0, 0.2])])
-            .unwrap();
+        let arc =
+            VelocityProfile::from_rows("arc", &[(0.0, [0.2, 0.0, 0.2]), (t, [0.2, 0.0, 0.2])])
+                .unwrap();
         let end = *arc.nominal_path([0.0; 3], 0.001).last().unwrap();
-        assert!((end[0] - 1.0).abs() < 1e-3 && (end[1] - 1.0).abs() < 1e-3, "{end:?}");
+        assert!(
+            (end[0] - 1.0).abs() < 1e-3 && (end[1] - 1.0).abs() < 1e-3,
+            "{end:?}"
+        );
     }
 
     #[test]
@@ -252,7 +262,11 @@ mod tests {
             ("t,v_x,v_y,omega\n0,0,0,0\n1,nan,0,0\n", 3, "v_x"),
             ("t,v_x,v_y,omega\n0,0,0,0\n0,0.1,0,0\n", 3, "increase"),
             ("t,v_x,v_y,omega\n0,0,0,0\n1,0.7,0,0\n", 3, "speed"),
-            ("t,v_x,v_y,omega\n0,0,0,0\n\n# c\n1,0,0,-1.5\n", 5, "yaw rate"),
+            (
+                "t,v_x,v_y,omega\n0,0,0,0\n\n# c\n1,0,0,-1.5\n",
+                5,
+                "yaw rate",
+            ),
         ];
         for (text, line, what) in cases {
             let e = parse(text).unwrap_err();

@@ -464,7 +464,9 @@ impl EnhancedSlip {
             v_bar[1] - v_ekf[1],
             v_bar[2] - v_ekf[2],
         ];
-        if !raw.iter().all(|v| v.is_finite()) || !(dt > 0.0) {
+        if !raw.iter().all(|v| v.is_finite())
+            || dt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        {
             return self.estimate;
         }
         if !self.started {
@@ -472,8 +474,8 @@ impl EnhancedSlip {
             self.started = true;
         } else {
             let a = dt / (tau + dt);
-            for k in 0..3 {
-                self.estimate[k] += a * (raw[k] - self.estimate[k]);
+            for (e, r) in self.estimate.iter_mut().zip(raw) {
+                *e += a * (r - *e);
             }
         }
         self.estimate

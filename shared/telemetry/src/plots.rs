@@ -234,15 +234,12 @@ pub fn plot_xy_layers(
         let drawn = match layer.style {
             XyStyle::Line => chart.draw_series(LineSeries::new(points, color.stroke_width(2))),
             XyStyle::Thin => chart.draw_series(LineSeries::new(points, color.stroke_width(1))),
-            XyStyle::Dashed => chart.draw_series(DashedLineSeries::new(
-                points,
-                8,
-                5,
-                color.stroke_width(2),
-            )),
-            XyStyle::Markers => chart.draw_series(
-                points.map(|p| Cross::new(p, 6, color.stroke_width(2))),
-            ),
+            XyStyle::Dashed => {
+                chart.draw_series(DashedLineSeries::new(points, 8, 5, color.stroke_width(2)))
+            }
+            XyStyle::Markers => {
+                chart.draw_series(points.map(|p| Cross::new(p, 6, color.stroke_width(2))))
+            }
         }
         .map_err(|e| fail(path, e))?;
         if !layer.label.is_empty() {

@@ -195,7 +195,10 @@ impl Campaign {
             if d.name.is_empty() || d.name.contains(['/', '\\', ',']) || d.name.starts_with('.') {
                 return Err(at(
                     line,
-                    format!("drive name {:?} must be a plain file name (no '/', ',')", d.name),
+                    format!(
+                        "drive name {:?} must be a plain file name (no '/', ',')",
+                        d.name
+                    ),
                 ));
             }
             if drives.iter().any(|o| o.name == d.name) {
@@ -215,9 +218,8 @@ impl Campaign {
             }
             let resolved = base.join(&d.profile);
             let profile_path = std::path::absolute(&resolved).unwrap_or(resolved);
-            let profile = VelocityProfile::load(&profile_path).map_err(|e| {
-                at(line, format!("drive `{}`: profile {e}", d.name))
-            })?;
+            let profile = VelocityProfile::load(&profile_path)
+                .map_err(|e| at(line, format!("drive `{}`: profile {e}", d.name)))?;
             let start = [d.start[0], d.start[1], d.start[2].to_radians()];
             let path = profile.nominal_path(start, 0.01);
             let end = path[path.len() - 1];
@@ -265,22 +267,33 @@ mod tests {
 
     fn write_profile(dir: &Path, name: &str, rows: &[(f64, [f64; 3])]) {
         let mut f = std::fs::File::create(dir.join(name)).unwrap();
-        f.write_all(VelocityProfile::csv_of(rows).as_bytes()).unwrap();
+        f.write_all(VelocityProfile::csv_of(rows).as_bytes())
+            .unwrap();
     }
 
     const HEAD: &str = "[campaign]\nname = \"t\"\nposition_noise = 0.02\nheading_noise_deg = 0.5\n";
 
     fn setup() -> tempfile::TempDir {
         let dir = tempfile::tempdir().unwrap();
-        write_profile(dir.path(), "line.csv", &[(0.0, [0.3, 0.0, 0.0]), (20.0, [0.3, 0.0, 0.0])]);
+        write_profile(
+            dir.path(),
+            "line.csv",
+            &[(0.0, [0.3, 0.0, 0.0]), (20.0, [0.3, 0.0, 0.0])],
+        );
         // A full circle of radius 1 m: ends where it started.
         let t = std::f64::consts::TAU / 0.3;
-        write_profile(dir.path(), "circle.csv", &[(0.0, [0.3, 0.0, 0.3]), (t, [0.3, 0.0, 0.3])]);
+        write_profile(
+            dir.path(),
+            "circle.csv",
+            &[(0.0, [0.3, 0.0, 0.3]), (t, [0.3, 0.0, 0.3])],
+        );
         dir
     }
 
     fn drive(name: &str, profile: &str) -> String {
-        format!("\n[[drive]]\nname = \"{name}\"\nprofile = \"{profile}\"\nstart = [1.0, 2.0, 90.0]\n")
+        format!(
+            "\n[[drive]]\nname = \"{name}\"\nprofile = \"{profile}\"\nstart = [1.0, 2.0, 90.0]\n"
+        )
     }
 
     #[test]
@@ -306,12 +319,24 @@ mod tests {
         let e = Campaign::parse(&file, &format!("{HEAD}{}", drive("a", "line.csv"))).unwrap_err();
         assert_eq!(e.line, Some(6), "{e}");
         assert!(e.reason.contains("fewer than the 6 slip parameters"), "{e}");
-        let text = format!("{HEAD}{}{}", drive("a", "line.csv"), drive("o", "circle.csv"));
+        let text = format!(
+            "{HEAD}{}{}",
+            drive("a", "line.csv"),
+            drive("o", "circle.csv")
+        );
         let e = Campaign::parse(&file, &text).unwrap_err();
         assert_eq!(e.line, Some(11), "{e}");
         assert!(e.reason.contains("closes a loop"), "{e}");
-        assert!(e.to_string().starts_with(&format!("{}:11:", file.display())), "{e}");
-        let text = format!("{HEAD}[planer]\nx = 1\n{}{}", drive("a", "line.csv"), drive("b", "line.csv"));
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{}:11:", file.display())),
+            "{e}"
+        );
+        let text = format!(
+            "{HEAD}[planer]\nx = 1\n{}{}",
+            drive("a", "line.csv"),
+            drive("b", "line.csv")
+        );
         let e = Campaign::parse(&file, &text).unwrap_err();
         assert_eq!(e.line, Some(5), "{e}");
     }
@@ -319,7 +344,11 @@ mod tests {
     #[test]
     fn a_bad_profile_is_named_with_its_own_line() {
         let dir = setup();
-        std::fs::write(dir.path().join("bad.csv"), "t,v_x,v_y,omega\n0,0,0,0\n1,NaN,0,0\n").unwrap();
+        std::fs::write(
+            dir.path().join("bad.csv"),
+            "t,v_x,v_y,omega\n0,0,0,0\n1,NaN,0,0\n",
+        )
+        .unwrap();
         let text = format!("{HEAD}{}{}", drive("a", "line.csv"), drive("b", "bad.csv"));
         let e = Campaign::parse(&dir.path().join("c.toml"), &text).unwrap_err();
         assert_eq!(e.line, Some(11), "{e}");

@@ -46,7 +46,10 @@ pub fn drive_scenario_text(campaign: &Campaign, drive: &CampaignDrive) -> String
     let mut doc = campaign.nodes.clone();
     let base = campaign.file.parent().unwrap_or(Path::new("."));
     let mut scenario = toml::Table::new();
-    scenario.insert("name".into(), format!("{}_{}", campaign.name, drive.name).into());
+    scenario.insert(
+        "name".into(),
+        format!("{}_{}", campaign.name, drive.name).into(),
+    );
     scenario.insert(
         "description".into(),
         format!(
@@ -57,7 +60,10 @@ pub fn drive_scenario_text(campaign: &Campaign, drive: &CampaignDrive) -> String
         )
         .into(),
     );
-    scenario.insert("duration_s".into(), ((duration * 1000.0).round() / 1000.0).into());
+    scenario.insert(
+        "duration_s".into(),
+        ((duration * 1000.0).round() / 1000.0).into(),
+    );
     scenario.insert("settle_s".into(), 0.0.into());
     scenario.insert("start_on_trajectory".into(), false.into());
     doc.insert("scenario".into(), scenario.into());
@@ -124,8 +130,7 @@ pub fn run_drive(campaign: &Campaign, index: usize, out: &Path) -> Result<DriveR
         .map_err(|e| format!("{}: {e}", scenario_path.display()))?;
     let scenario = Scenario::load(&scenario_path).map_err(|e| e.to_string())?;
     let recording = dir.join("recording.mcap");
-    let mut sink =
-        etna_recorder::RecordingSink::create(&recording).map_err(|e| e.to_string())?;
+    let mut sink = etna_recorder::RecordingSink::create(&recording).map_err(|e| e.to_string())?;
     etna_deploy::sim::run_lockstep(&scenario, scenario.ticks(), &mut sink)?;
     sink.finish().map_err(|e| e.to_string())?;
 
@@ -200,11 +205,16 @@ pub fn write_outputs(campaign: &Campaign, runs: &[DriveRun], out: &Path) -> Resu
         .and_then(|s| s.get("body_slip"))
         .and_then(|b| b.get("p"))
         .and_then(|p| p.as_array())
-        .map(|p| p.iter().filter_map(toml::Value::as_float).collect::<Vec<_>>());
+        .map(|p| {
+            p.iter()
+                .filter_map(toml::Value::as_float)
+                .collect::<Vec<_>>()
+        });
     if let Some(p) = truth {
         let path = out.join("truth.json");
         let json = serde_json::json!({ "p": p, "campaign": campaign.file.display().to_string() });
-        std::fs::write(&path, format!("{json}\n")).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(&path, format!("{json}\n"))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(())
 }

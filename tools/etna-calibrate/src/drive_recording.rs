@@ -154,7 +154,9 @@ impl DriveRecording {
             ));
         }
         if out.attitude.is_empty() {
-            missing.push(format!("`{IMU}` (orientation_rpy: roll and pitch for the slip forces)"));
+            missing.push(format!(
+                "`{IMU}` (orientation_rpy: roll and pitch for the slip forces)"
+            ));
         }
         if !missing.is_empty() {
             return Err(fail(format!(
@@ -168,7 +170,11 @@ impl DriveRecording {
         Ok(out)
     }
 
-    fn take(&mut self, topics: &mut BTreeMap<u16, String>, record: Record<'_>) -> Result<(), String> {
+    fn take(
+        &mut self,
+        topics: &mut BTreeMap<u16, String>,
+        record: Record<'_>,
+    ) -> Result<(), String> {
         match record {
             Record::Channel(c) => {
                 topics.insert(c.id, c.topic.clone());
@@ -178,7 +184,10 @@ impl DriveRecording {
                     return Ok(());
                 };
                 let bad = |e: serde_json::Error| {
-                    format!("message {} on `{topic}` lacks a field: {e}", header.sequence)
+                    format!(
+                        "message {} on `{topic}` lacks a field: {e}",
+                        header.sequence
+                    )
                 };
                 match topic.as_str() {
                     PLATFORM_STATE => {

@@ -85,9 +85,12 @@ pub fn parse_endpoints(file: &Path, text: &str) -> Result<Vec<MeasuredDrive>, En
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let (header_line, header) = lines
-        .next()
-        .ok_or_else(|| err(None, format!("empty file: expected the header `{ENDPOINTS_HEADER}`")))?;
+    let (header_line, header) = lines.next().ok_or_else(|| {
+        err(
+            None,
+            format!("empty file: expected the header `{ENDPOINTS_HEADER}`"),
+        )
+    })?;
     let names: Vec<&str> = ENDPOINTS_HEADER.split(',').collect();
     if header.split(',').map(str::trim).collect::<Vec<_>>() != names {
         return Err(err(
@@ -107,12 +110,16 @@ pub fn parse_endpoints(file: &Path, text: &str) -> Result<Vec<MeasuredDrive>, En
         let mut v = [0.0; 11];
         for (k, value) in v.iter_mut().enumerate() {
             let cell = cells[k + 2];
-            *value = cell.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
-                err(
-                    Some(line),
-                    format!("column `{}`: `{cell}` is not a finite number", names[k + 2]),
-                )
-            })?;
+            *value = cell
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    err(
+                        Some(line),
+                        format!("column `{}`: `{cell}` is not a finite number", names[k + 2]),
+                    )
+                })?;
         }
         let name = cells[0].to_string();
         if name.is_empty() {
@@ -203,12 +210,19 @@ mod tests {
         let back = parse_endpoints(Path::new("e.csv"), &format!("# measured\n{text}")).unwrap();
         assert_eq!(back.len(), 2);
         assert_eq!(back[1].line, 4);
-        assert_eq!(MeasuredDrive { line: 0, ..back[0].clone() }, drive("a"));
+        assert_eq!(
+            MeasuredDrive {
+                line: 0,
+                ..back[0].clone()
+            },
+            drive("a")
+        );
     }
 
     #[test]
     fn a_nan_endpoint_and_a_duplicate_are_refused_at_their_line() {
-        let text = format_endpoints(&[drive("a"), drive("b")]).replace("4,-2,-3.1,0.02", "NaN,-2,-3.1,0.02");
+        let text = format_endpoints(&[drive("a"), drive("b")])
+            .replace("4,-2,-3.1,0.02", "NaN,-2,-3.1,0.02");
         let e = parse_endpoints(Path::new("e.csv"), &text).unwrap_err();
         assert_eq!(e.line, Some(2), "{e}");
         assert!(e.to_string().starts_with("e.csv:2: column `end_x`"), "{e}");

@@ -128,13 +128,21 @@ pub fn thesis_drives() -> Vec<DriveDesign> {
         d("k_flat_right", Flat, vec![car(9.0, -4.0)]),
         d("l_slope_left", Across, vec![car(10.0, 6.0)]),
         d("m_slope_right", Across, vec![car(10.0, -6.0)]),
-        d("n_crab_diagonal", Mixed, vec![crab(6.0, 45.0), crab(5.0, -45.0)]),
+        d(
+            "n_crab_diagonal",
+            Mixed,
+            vec![crab(6.0, 45.0), crab(5.0, -45.0)],
+        ),
         d(
             "o_s_curve",
             Mixed,
             vec![car(5.0, 5.0), car(5.0, -5.0), car(4.0, STRAIGHT)],
         ),
-        d("p_downhill_curve", Downhill, vec![car(6.0, STRAIGHT), car(8.0, 10.0)]),
+        d(
+            "p_downhill_curve",
+            Downhill,
+            vec![car(6.0, STRAIGHT), car(8.0, 10.0)],
+        ),
         d(
             "q_long_car",
             Mixed,
@@ -304,7 +312,13 @@ pub fn place_drives(
                     let (s, c) = theta.sin_cos();
                     let path: Vec<[f64; 3]> = reference
                         .iter()
-                        .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1], theta + p[2]])
+                        .map(|p| {
+                            [
+                                x + c * p[0] - s * p[1],
+                                y + s * p[0] + c * p[1],
+                                theta + p[2],
+                            ]
+                        })
                         .collect();
                     if !path.iter().all(inside) {
                         continue;
@@ -316,7 +330,8 @@ pub fn place_drives(
                 }
             }
         }
-        let (_, start) = best.ok_or_else(|| format!("drive {} does not fit on the map", design.name))?;
+        let (_, start) =
+            best.ok_or_else(|| format!("drive {} does not fit on the map", design.name))?;
         let path = profile.nominal_path(start, 0.05);
         let end = path[path.len() - 1];
         let length = profile.path_length();
@@ -434,17 +449,30 @@ mod tests {
         let drives = place_drives(&terrain, &thesis_drives(), 0.25).unwrap();
         assert_eq!(drives.len(), 19);
         for d in &drives {
-            assert!((5.0..=40.0).contains(&d.length), "{} {:.1} m", d.design.name, d.length);
+            assert!(
+                (5.0..=40.0).contains(&d.length),
+                "{} {:.1} m",
+                d.design.name,
+                d.length
+            );
             let g = d.grades;
             let deg = |t: f64| t.atan().to_degrees();
             match d.design.purpose {
                 Purpose::Uphill => assert!(deg(g.along) > 7.0, "{} {g:?}", d.design.name),
                 Purpose::Downhill => assert!(deg(g.along) < -7.0, "{} {g:?}", d.design.name),
                 Purpose::Across => {
-                    assert!(deg(g.across) > 7.0 && deg(g.along.abs()) < 3.0, "{} {g:?}", d.design.name)
+                    assert!(
+                        deg(g.across) > 7.0 && deg(g.along.abs()) < 3.0,
+                        "{} {g:?}",
+                        d.design.name
+                    )
                 }
                 Purpose::Flat => assert!(deg(g.slope) < 4.0, "{} {g:?}", d.design.name),
-                Purpose::Mixed => assert!(g.along_range + g.across_range > 0.1, "{} {g:?}", d.design.name),
+                Purpose::Mixed => assert!(
+                    g.along_range + g.across_range > 0.1,
+                    "{} {g:?}",
+                    d.design.name
+                ),
             }
         }
         let car_like = drives
@@ -455,6 +483,9 @@ mod tests {
             .iter()
             .filter(|d| d.rows.iter().all(|(_, v)| v[2] == 0.0))
             .count();
-        assert!(car_like >= 10 && crab_like >= 5, "{car_like} car, {crab_like} crab");
+        assert!(
+            car_like >= 10 && crab_like >= 5,
+            "{car_like} car, {crab_like} crab"
+        );
     }
 }

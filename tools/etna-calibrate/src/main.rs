@@ -22,7 +22,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "etna-calibrate", about = "IPEM calibration of the body-slip model (4.2), §4.1.2-4.1.3")]
+#[command(
+    name = "etna-calibrate",
+    about = "IPEM calibration of the body-slip model (4.2), §4.1.2-4.1.3"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -164,7 +167,10 @@ fn campaign(file: &Path, out: &Path) -> Result<(), String> {
 
 fn run(cli: Cli) -> Result<(), String> {
     match cli.command {
-        Command::Campaign { campaign: file, out } => campaign(&file, &out),
+        Command::Campaign {
+            campaign: file,
+            out,
+        } => campaign(&file, &out),
         Command::Fit {
             dir,
             json,
@@ -236,7 +242,8 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             let terrain = etna_hal_sim::physics::Terrain::etna();
             let drives = generator::place_drives(&terrain, &generator::thesis_drives(), speed)?;
-            std::fs::create_dir_all(&profiles).map_err(|e| format!("{}: {e}", profiles.display()))?;
+            std::fs::create_dir_all(&profiles)
+                .map_err(|e| format!("{}: {e}", profiles.display()))?;
             for d in &drives {
                 let path = profiles.join(format!("{}.csv", d.design.name));
                 std::fs::write(&path, generator::profile_text(d, speed))
@@ -259,7 +266,12 @@ fn run(cli: Cli) -> Result<(), String> {
             };
             std::fs::write(&file, generator::campaign_text(&options, &drives))
                 .map_err(|e| format!("{}: {e}", file.display()))?;
-            println!("wrote {} and {} profiles in {}", file.display(), drives.len(), profiles.display());
+            println!(
+                "wrote {} and {} profiles in {}",
+                file.display(),
+                drives.len(),
+                profiles.display()
+            );
             Ok(())
         }
     }
@@ -272,7 +284,11 @@ fn relative_path(from: &Path, to: &Path) -> String {
     let (a, b): (Vec<_>, Vec<_>) = (a.components().collect(), b.components().collect());
     let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
     let mut parts: Vec<String> = vec!["..".into(); a.len() - common];
-    parts.extend(b[common..].iter().map(|c| c.as_os_str().to_string_lossy().into_owned()));
+    parts.extend(
+        b[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
+    );
     parts.join("/")
 }
 

@@ -189,7 +189,12 @@ pub fn plot_overview(
 }
 
 /// Writes the per-drive and overview plots into `dir/plots/`.
-pub fn write_plots(dir: &Path, drives: &[LoadedDrive], p: &BodySlipParams, step_s: f64) -> Result<PathBuf, String> {
+pub fn write_plots(
+    dir: &Path,
+    drives: &[LoadedDrive],
+    p: &BodySlipParams,
+    step_s: f64,
+) -> Result<PathBuf, String> {
     let out = dir.join("plots");
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     for d in drives {
@@ -281,7 +286,10 @@ impl FitReport {
         }
         s.push('\n');
         for i in 0..N_SLIP_PARAMS {
-            s.push_str(&format!("{:<6} {:>12.5} {:>12.5}", PARAMETER_NAMES[i], c.p[i], c.std[i]));
+            s.push_str(&format!(
+                "{:<6} {:>12.5} {:>12.5}",
+                PARAMETER_NAMES[i], c.p[i], c.std[i]
+            ));
             if let Some(t) = self.truth {
                 s.push_str(&format!(" {:>12.5} {:>+8.5}", t[i], c.p[i] - t[i]));
             }
@@ -302,7 +310,11 @@ impl FitReport {
         if let Some(t) = self.truth {
             s.push_str(&format!(
                 "every parameter within 5 % or 0.002 of the truth: {}\n",
-                if within_tolerance(&c.p, &t) { "yes" } else { "NO" }
+                if within_tolerance(&c.p, &t) {
+                    "yes"
+                } else {
+                    "NO"
+                }
             ));
         }
         s
@@ -364,7 +376,10 @@ pub fn validate(
         .map(|d| DriveValidation {
             name: d.measured.name.clone(),
             path_length_m: d.drive.odometry_path_length(),
-            plain: endpoint_error(&d.drive.end, &predict_end_pose(&d.drive, &BodySlipParams::ZERO)),
+            plain: endpoint_error(
+                &d.drive.end,
+                &predict_end_pose(&d.drive, &BodySlipParams::ZERO),
+            ),
             slip_aware: endpoint_error(&d.drive.end, &predict_end_pose(&d.drive, p)),
         })
         .collect();
@@ -373,7 +388,9 @@ pub fn validate(
 
 /// RMS of the position errors.
 pub fn rms_position(errors: impl Iterator<Item = [f64; 3]>) -> f64 {
-    let (sum, n) = errors.fold((0.0, 0usize), |(s, n), e| (s + e[0] * e[0] + e[1] * e[1], n + 1));
+    let (sum, n) = errors.fold((0.0, 0usize), |(s, n), e| {
+        (s + e[0] * e[0] + e[1] * e[1], n + 1)
+    });
     (sum / n.max(1) as f64).sqrt()
 }
 

@@ -69,7 +69,8 @@ fn write_campaign(dir: &Path, p: [f64; 6]) -> std::path::PathBuf {
         seed: 3,
         profile_dir: "profiles".into(),
     };
-    let text = generator::campaign_text(&options, &placed).replace("settle_s = 2.0", "settle_s = 0.5");
+    let text =
+        generator::campaign_text(&options, &placed).replace("settle_s = 2.0", "settle_s = 0.5");
     let file = dir.join("campaign.toml");
     std::fs::write(&file, text).unwrap();
     file
@@ -106,17 +107,36 @@ fn a_campaign_with_known_p_recovers_it_for_table_4_1_and_two_other_sets() {
         run_campaign(&file, &out);
         let analytic = fit(&out, JacobianMethod::Analytic);
         let p = analytic.calibration.p;
-        println!("set {k}: truth {truth:?}\n        fitted {p:?}\n        std {:?}", analytic.calibration.std);
+        println!(
+            "set {k}: truth {truth:?}\n        fitted {p:?}\n        std {:?}",
+            analytic.calibration.std
+        );
         assert!(within_tolerance(&p, &truth), "set {k}: {p:?} vs {truth:?}");
         for d in &analytic.calibration.drives {
-            let (before, after) = (d.error_before[0].hypot(d.error_before[1]), d.error_after[0].hypot(d.error_after[1]));
-            assert!(after < 0.05 && after < before, "{}: {before} → {after} m", d.name);
+            let (before, after) = (
+                d.error_before[0].hypot(d.error_before[1]),
+                d.error_after[0].hypot(d.error_after[1]),
+            );
+            assert!(
+                after < 0.05 && after < before,
+                "{}: {before} → {after} m",
+                d.name
+            );
         }
         if k == 0 {
             // The analytic (4.30) and numeric (4.31) Jacobians agree.
-            let numeric = fit(&out, JacobianMethod::Numeric { epsilon: DEFAULT_EPSILON });
+            let numeric = fit(
+                &out,
+                JacobianMethod::Numeric {
+                    epsilon: DEFAULT_EPSILON,
+                },
+            );
             for (a, n) in p.iter().zip(numeric.calibration.p) {
-                assert!((a - n).abs() < 1e-6, "analytic {p:?} vs numeric {:?}", numeric.calibration.p);
+                assert!(
+                    (a - n).abs() < 1e-6,
+                    "analytic {p:?} vs numeric {:?}",
+                    numeric.calibration.p
+                );
             }
             // The CLI: fit --json has the documented shape and writes the parameter files;
             // validate reads them back and shows slip-aware WO beating plain WO.
@@ -163,21 +183,55 @@ fn refusal(args: &[&str]) -> String {
 fn a_campaign_with_a_loop_or_too_few_drives_and_endpoints_with_nan_are_refused_at_their_line() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    std::fs::write(d.join("line.csv"), "t,v_x,v_y,omega\n0,0.3,0,0\n20,0.3,0,0\n").unwrap();
+    std::fs::write(
+        d.join("line.csv"),
+        "t,v_x,v_y,omega\n0,0.3,0,0\n20,0.3,0,0\n",
+    )
+    .unwrap();
     let t = std::f64::consts::TAU / 0.3;
-    std::fs::write(d.join("circle.csv"), format!("t,v_x,v_y,omega\n0,0.3,0,0.3\n{t},0.3,0,0.3\n")).unwrap();
+    std::fs::write(
+        d.join("circle.csv"),
+        format!("t,v_x,v_y,omega\n0,0.3,0,0.3\n{t},0.3,0,0.3\n"),
+    )
+    .unwrap();
     let head = "[campaign]\nname = \"c\"\nposition_noise = 0.02\nheading_noise_deg = 0.5\n";
     let drive = |name: &str, profile: &str| {
-        format!("\n[[drive]]\nname = \"{name}\"\nprofile = \"{profile}\"\nstart = [10.0, 10.0, 0.0]\n")
+        format!(
+            "\n[[drive]]\nname = \"{name}\"\nprofile = \"{profile}\"\nstart = [10.0, 10.0, 0.0]\n"
+        )
     };
     let looped = d.join("loop.toml");
-    std::fs::write(&looped, format!("{head}{}{}", drive("a", "line.csv"), drive("o", "circle.csv"))).unwrap();
-    let e = refusal(&["campaign", looped.to_str().unwrap(), "--out", d.join("o1").to_str().unwrap()]);
-    assert!(e.contains(&format!("{}:11:", looped.display())) && e.contains("closes a loop"), "{e}");
+    std::fs::write(
+        &looped,
+        format!(
+            "{head}{}{}",
+            drive("a", "line.csv"),
+            drive("o", "circle.csv")
+        ),
+    )
+    .unwrap();
+    let e = refusal(&[
+        "campaign",
+        looped.to_str().unwrap(),
+        "--out",
+        d.join("o1").to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains(&format!("{}:11:", looped.display())) && e.contains("closes a loop"),
+        "{e}"
+    );
     let few = d.join("few.toml");
     std::fs::write(&few, format!("{head}{}", drive("a", "line.csv"))).unwrap();
-    let e = refusal(&["campaign", few.to_str().unwrap(), "--out", d.join("o2").to_str().unwrap()]);
-    assert!(e.contains(&format!("{}:6:", few.display())) && e.contains("at least 2 drives"), "{e}");
+    let e = refusal(&[
+        "campaign",
+        few.to_str().unwrap(),
+        "--out",
+        d.join("o2").to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains(&format!("{}:6:", few.display())) && e.contains("at least 2 drives"),
+        "{e}"
+    );
 
     let csv = d.join("endpoints.csv");
     std::fs::write(
@@ -189,7 +243,10 @@ fn a_campaign_with_a_loop_or_too_few_drives_and_endpoints_with_nan_are_refused_a
     )
     .unwrap();
     let e = refusal(&["fit", d.to_str().unwrap()]);
-    assert!(e.contains(&format!("{}:3: column `end_x`", csv.display())), "{e}");
+    assert!(
+        e.contains(&format!("{}:3: column `end_x`", csv.display())),
+        "{e}"
+    );
     // A recording without the channels a fit needs is refused naming them.
     std::fs::write(
         &csv,
@@ -199,12 +256,17 @@ fn a_campaign_with_a_loop_or_too_few_drives_and_endpoints_with_nan_are_refused_a
         ),
     )
     .unwrap();
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(d.join("a.mcap")).unwrap())).unwrap();
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(d.join("a.mcap")).unwrap(),
+    ))
+    .unwrap();
     w.finish().unwrap();
     drop(w);
     let e = refusal(&["fit", d.to_str().unwrap()]);
     assert!(
-        e.contains("endpoints.csv:2") && e.contains("etna/hal/platform_state") && e.contains("etna/hal/imu"),
+        e.contains("endpoints.csv:2")
+            && e.contains("etna/hal/platform_state")
+            && e.contains("etna/hal/imu"),
         "{e}"
     );
 }

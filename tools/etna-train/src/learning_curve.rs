@@ -38,7 +38,8 @@ pub fn plot_learning_curve(
         .label_style((font::FAMILY, 15))
         .draw()
         .map_err(|e| fail(&e))?;
-    let series: [(&str, RGBColor, fn(&EpochLosses) -> f64); 2] = [
+    type Series<'a> = (&'a str, RGBColor, fn(&EpochLosses) -> f64);
+    let series: [Series; 2] = [
         ("train (dropout on)", RGBColor(31, 119, 180), |h| h.train),
         ("validation", RGBColor(214, 39, 40), |h| h.validation),
     ];

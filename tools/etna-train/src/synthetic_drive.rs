@@ -163,8 +163,7 @@ pub fn status_json(record: &LbmpcRecord, seq: u64) -> String {
     .to_string()
 }
 
-/// Writes `records` as the `etna/obc/lbmpc` channel of a new MCAP recording
-
+/// Writes `records` as the `etna/obc/lbmpc` channel of a new MCAP recording.
 pub fn write_recording(path: &Path, records: &[LbmpcRecord]) -> Result<(), RecorderError> {
     write_channel(path, LBMPC_TOPIC, records)
 }

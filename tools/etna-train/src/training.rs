@@ -82,6 +82,9 @@ pub enum Initialization<'a> {
     From(&'a [(String, Vec<f32>)]),
 }
 
+/// Parameter values by PyTorch name (a snapshot of the best epoch).
+type NamedParameters = Vec<(&'static str, Vec<f32>)>;
+
 /// Trains a network on `dataset`.
 pub fn train(
     dataset: &Dataset,
@@ -135,7 +138,7 @@ pub fn train(
     let mut batch_x = vec![0.0f32; batch * INPUTS];
     let mut batch_y = vec![0.0f32; batch * OUTPUTS];
     let mut history = Vec::new();
-    let mut best: Option<(EpochLosses, Vec<(&'static str, Vec<f32>)>)> = None;
+    let mut best: Option<(EpochLosses, NamedParameters)> = None;
     let mut since_best = 0;
     for epoch in 1..=options.epochs {
         order.shuffle(&mut rng);

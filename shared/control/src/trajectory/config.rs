@@ -263,7 +263,10 @@ mod tests {
             ("kind = \"peanut\"\npinch = 0.5\n", None),
             ("kind = \"strange_eight\"\nlaps = 1\n", None),
             ("kind = \"peanut\"\npinchh = 0.5\n", Some("pinchh")),
-            ("kind = \"strange_eight\"\nasymmetry = 0.6\n", Some("asymmetry")),
+            (
+                "kind = \"strange_eight\"\nasymmetry = 0.6\n",
+                Some("asymmetry"),
+            ),
         ] {
             let built = etna_config::parse_toml::<TrajectoryConfig>(f, text)
                 .map_err(|e| e.reason)

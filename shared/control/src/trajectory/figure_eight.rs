@@ -79,7 +79,10 @@ impl FigureEightConfig {
         if self.laps == 0 {
             return Err(InvalidParameter::new("laps", "must be ≥ 1"));
         }
-        if self.center.is_some_and(|c| !c.iter().all(|v| v.is_finite())) {
+        if self
+            .center
+            .is_some_and(|c| !c.iter().all(|v| v.is_finite()))
+        {
             return Err(InvalidParameter::new("center", "must be finite"));
         }
         Ok(())

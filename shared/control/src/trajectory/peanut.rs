@@ -163,7 +163,10 @@ mod tests {
         let (b, max_w, max_jump) = sweep(&p.0);
         assert!((b[1] - b[0] - 6.5).abs() < 1e-3, "{b:?}");
         assert!((b[3] - b[2] - 3.4).abs() < 1e-3, "{b:?}");
-        assert!(b[0] > 0.5 && b[1] < 9.5 && b[2] > 0.5 && b[3] < 4.5, "{b:?}");
+        assert!(
+            b[0] > 0.5 && b[1] < 9.5 && b[2] > 0.5 && b[3] < 4.5,
+            "{b:?}"
+        );
         assert!(b[1] > 7.5, "right end on the slope (x > 7 m): {b:?}");
         // Within the low-level yaw-rate limit of 1 rad/s, continuous.
         assert!(max_w < 1.0 && max_jump < 0.01, "{max_w} {max_jump}");
@@ -192,6 +195,11 @@ mod tests {
         let s = (1.7f64 / 4.2).sqrt();
         assert!((PeanutCurve::lobe_height(0.7) - 2.0 / 3.0 * 1.7 * s).abs() < 1e-12);
         assert_eq!(PeanutCurve::lobe_height(0.1), 0.9);
-        assert!(PeanutConfig { pinch: 1.0, ..Default::default() }.validate().is_err());
+        assert!(PeanutConfig {
+            pinch: 1.0,
+            ..Default::default()
+        }
+        .validate()
+        .is_err());
     }
 }

@@ -120,7 +120,12 @@ impl StrangeEight {
             e: config.asymmetry,
             crossing: config.crossing,
         };
-        Ok(Self(ArcLengthLoop::new(curve, config.speed, config.laps, 0.0)))
+        Ok(Self(ArcLengthLoop::new(
+            curve,
+            config.speed,
+            config.laps,
+            0.0,
+        )))
     }
 
     /// Length of one lap, m.
@@ -168,7 +173,10 @@ mod tests {
     fn fits_the_pel_sand_box_and_its_tight_lobe_exceeds_the_yaw_rate_limit() {
         let e = StrangeEight::new(&StrangeEightConfig::default()).unwrap();
         let (b, _, max_jump) = sweep(&e.0);
-        assert!(b[0] > 0.5 && b[1] < 9.5 && b[2] > 0.0 && b[3] < 5.0, "{b:?}");
+        assert!(
+            b[0] > 0.5 && b[1] < 9.5 && b[2] > 0.0 && b[3] < 5.0,
+            "{b:?}"
+        );
         assert!(b[1] > 7.5, "large lobe on the slope (x > 7 m): {b:?}");
         let (mut w_min, mut w_max) = (0.0f64, 0.0f64);
         let n = (e.duration() / 0.01) as usize;

@@ -277,7 +277,8 @@ impl PoseEkf {
     /// Predicts the state to time `t` with the held IMU sample (or, when
     /// the IMU is silent, a constant-velocity model). Earlier `t` is ignored.
     pub fn predict_to(&mut self, t: f64) {
-        if !self.started || !(t > self.time) {
+        // Also refuses a NaN `t`.
+        if !self.started || t.partial_cmp(&self.time) != Some(std::cmp::Ordering::Greater) {
             return;
         }
         let dt = t - self.time;
@@ -453,16 +454,15 @@ impl PoseEkf {
         self.predict_to(t);
         self.seen(Input::Vo, t);
         let c = &self.model.config.vo;
-        let mut variance = [0.0; 6];
-        for k in 0..6 {
+        let variance: [f64; 6] = std::array::from_fn(|k| {
             let floor = if k < 3 {
                 c.min_translation_std
             } else {
                 c.min_rotation_std
             };
             let sd = (delta.variance[k].max(0.0).sqrt() * c.std_scale).max(floor);
-            variance[k] = sd * sd;
-        }
+            sd * sd
+        });
         let interval = std::mem::take(&mut self.vo_interval);
         let outcome = self.relative_motion(delta, &variance, &interval, m.rows, m.gate);
         self.record(Input::Vo, outcome.0, &outcome.1)
