@@ -203,7 +203,7 @@ pub fn payloads_by_channel(
             continue;
         }
         // Safe outputs at shutdown are stamped after the last tick.
-        if m.log_time_ns > max_tick * 1_000_000 {
+        if m.log_time_ns > max_tick.saturating_mul(1_000_000) {
             continue;
         }
         map.entry(m.topic.clone())

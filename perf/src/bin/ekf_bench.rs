@@ -214,8 +214,8 @@ fn main() -> std::process::ExitCode {
             "ratio_p99": worst / b.p99_us,
             "allocations": allocations,
             "budgets": [
-                {"what": "EKF predict + update p99 (µs)", "value": worst, "budget": BUDGET_P99_US, "met": worst <= BUDGET_P99_US},
-                {"what": "EKF heap allocations per 1000 cycles", "value": allocations, "budget": 0, "met": allocations == 0},
+                {"what": "EKF predict + update p99 (µs)", "value": worst, "budget": format!("≤ {BUDGET_P99_US}"), "met": worst <= BUDGET_P99_US},
+                {"what": "EKF heap allocations per 1000 cycles", "value": allocations, "budget": "0", "met": allocations == 0},
             ],
         }));
     } else {

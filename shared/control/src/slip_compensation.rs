@@ -170,7 +170,10 @@ mod tests {
             [0.3, 0.0, 0.1],
             Some(&SLIP),
         );
-        assert_eq!(out, [0.33, -0.1, 0.11]);
+        let expected = [0.3 + 0.03, -0.1, 0.1 + 0.01];
+        for (o, e) in out.iter().zip(expected) {
+            assert!((o - e).abs() < 1e-15, "{out:?} vs {expected:?}");
+        }
     }
 
     #[test]
