@@ -204,5 +204,11 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
     if let Some(d) = &r.odometry_distance {
         println!("{}", d.summary_line());
     }
+    if let Some(p) = &r.lbmpc_prediction {
+        println!(
+            "DNN predictions of the MPC's errors (Fig. 4.11) over {} cycles: R² next step x {:.3}, y {:.3}, θ {:.3}; over the horizon x {:.3}, y {:.3}, θ {:.3}",
+            p.cycles, p.r2_next_step[0], p.r2_next_step[1], p.r2_next_step[2], p.r2_horizon[0], p.r2_horizon[1], p.r2_horizon[2]
+        );
+    }
     println!("results in {}", out_dir.display());
 }

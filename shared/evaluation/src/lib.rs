@@ -8,6 +8,8 @@
 //!   its fit are [`etna_model::slip`]);
 //! - [`allocation`]: the torque interface of §3.1.2 (Exp. 3.1, 3.2);
 //! - [`odometry_distance`]: WO distance error against distance (Fig. 4.6);
+//! - [`lbmpc_prediction`]: R² of the DNN's predictions of the MPC's
+//!   prediction errors (Exp. 4.2, Fig. 4.11);
 //! - [`metrics_file`]: `metrics.json` and its blocks;
 //! - [`scenario_results`]: all of it for one run, plus the tracking plots.
 //!
@@ -15,6 +17,7 @@
 //! the runs and calls this.
 
 pub mod allocation;
+pub mod lbmpc_prediction;
 pub mod metrics_file;
 pub mod odometry_distance;
 pub mod scenario_results;

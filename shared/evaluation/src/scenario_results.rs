@@ -69,6 +69,8 @@ pub struct ScenarioResults {
     pub allocation: Option<AllocationMetrics>,
     /// WO distance errors ([`crate::odometry_distance`]), when the runner asked for them.
     pub odometry_distance: Option<crate::odometry_distance::DistanceReport>,
+    /// R² of the DNN's predictions in an LB-MPC run ([`crate::lbmpc_prediction`]).
+    pub lbmpc_prediction: Option<crate::lbmpc_prediction::PredictionMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -104,6 +106,7 @@ pub fn evaluate(
         .map_err(|e| format!("cannot write metrics.json: {e}"))?;
     let slip = crate::slip::write(&recording, settle_s, out_dir)?;
     let allocation = crate::allocation::write(&recording, platform, out_dir)?;
+    let lbmpc_prediction = crate::lbmpc_prediction::write(&recording, settle_s, out_dir)?;
 
     let t_end = tau.at(track.last().map(|p| p.0).unwrap_or(0.0)).min(end);
     let n = (t_end / 0.05).ceil() as usize;
@@ -154,5 +157,6 @@ pub fn evaluate(
         slip,
         allocation,
         odometry_distance: None,
+        lbmpc_prediction,
     })
 }
