@@ -300,3 +300,41 @@ fn same_seed_gives_bit_identical_state_and_another_seed_does_not() {
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(a.wheel_current, run(6).wheel_current);
 }
+
+/// The gyro's body rates agree with the motion: turning left on the flat
+/// (ω_z > 0) integrates to the yaw of the orientation, and driving onto the
+/// PEL slope (uphill, nose up) integrates to its pitch.
+#[test]
+fn body_angular_velocity_integrates_to_the_orientation() {
+    let model = PlatformModel::lru();
+    let mut sim = sim_on(Terrain::pel(), &PhysicsParams::default(), [5.0, 2.5, 0.0], 3);
+    let cmd = twist_command(&model, [0.25, 0.0, 0.15]);
+    let yaw0 = sim.state().orientation_rpy[2];
+    let mut integrated_yaw = 0.0;
+    for _ in 0..4000 {
+        sim.step(&cmd, DT);
+        integrated_yaw += sim.state().body_angular_velocity[2] * DT;
+    }
+    let yaw = sim.state().orientation_rpy[2] - yaw0;
+    assert!(yaw > 0.3, "turned left by {yaw} rad");
+    assert!(
+        (integrated_yaw - yaw).abs() < 0.05 * yaw,
+        "∫ω_z dt = {integrated_yaw} rad, Δyaw = {yaw} rad"
+    );
+
+    // Straight up the slope (x > 7 m is the 15° incline, rising with x).
+    let mut sim = sim_on(Terrain::pel(), &PhysicsParams::default(), [6.0, 2.5, 0.0], 3);
+    let cmd = twist_command(&model, [0.3, 0.0, 0.0]);
+    let pitch0 = sim.state().orientation_rpy[1];
+    let mut integrated_pitch = 0.0;
+    for _ in 0..8000 {
+        sim.step(&cmd, DT);
+        integrated_pitch += sim.state().body_angular_velocity[1] * DT;
+    }
+    let pitch = sim.state().orientation_rpy[1] - pitch0;
+    assert!(pitch.abs() > 0.1, "pitch changed by only {pitch} rad");
+    assert!(
+        (integrated_pitch - pitch).abs() < 0.1 * pitch.abs(),
+        "∫ω_y dt = {integrated_pitch} rad, Δpitch = {pitch} rad"
+    );
+}

@@ -572,11 +572,12 @@ impl PhysicsSim {
             (v3[2] - previous_velocity[2]) / dt,
         ];
         self.body_acceleration = [dot(ex, acc), dot(ey, acc), dot(ez, acc)];
-        // ω from R_oldᵀ R_new ≈ I + [ω]× dt, in the new body frame.
+        // ω from M = R_oldᵀ R_new ≈ I + [ω]× dt (body frame), M_ij = old_i · new_j:
+        // ω_x = (M_21 − M_12) / 2dt, ω_y = (M_02 − M_20) / 2dt, ω_z = (M_10 − M_01) / 2dt.
         let omega = [
-            (dot(old_axes[1], ez) - dot(old_axes[2], ey)) / (2.0 * dt),
-            (dot(old_axes[2], ex) - dot(old_axes[0], ez)) / (2.0 * dt),
-            (dot(old_axes[0], ey) - dot(old_axes[1], ex)) / (2.0 * dt),
+            (dot(old_axes[2], ey) - dot(old_axes[1], ez)) / (2.0 * dt),
+            (dot(old_axes[0], ez) - dot(old_axes[2], ex)) / (2.0 * dt),
+            (dot(old_axes[1], ex) - dot(old_axes[0], ey)) / (2.0 * dt),
         ];
         let bp = self.params.body;
         let st = &mut self.state;
