@@ -291,4 +291,19 @@ fn the_scenario_names_the_weights_relative_to_itself() {
     let e = DnnInferenceConfig::from_scenario(&etna_scenario::Scenario::load(&scenario).unwrap())
         .unwrap_err();
     assert!(e.contains("s.toml") && e.contains("weights"), "{e}");
+
+    // Without its own key it serves the file the in-process runner loads.
+    std::fs::write(
+        &scenario,
+        format!(
+            "{}
+[controller.lbmpc]
+weights = \"lb/w.safetensors\"\n",
+            etna_scenario::DEFAULT_SCENARIO
+        ),
+    )
+    .unwrap();
+    let c = DnnInferenceConfig::from_scenario(&etna_scenario::Scenario::load(&scenario).unwrap())
+        .unwrap();
+    assert_eq!(c.weights, dir.path().join("lb/w.safetensors"));
 }

@@ -96,38 +96,30 @@ impl LbmpcNode {
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         let section = s.section("controller");
         let c: ControllerSection = section.parse().map_err(|e| e.to_string())?;
-        let residual: Box<dyn ResidualSource> = match (&c.lbmpc.weights, c.kind.runs_mpc()) {
-            (Some(w), true) => {
-                let path = if w.is_relative() {
-                    section
-                        .file()
-                        .parent()
-                        .unwrap_or(std::path::Path::new("."))
-                        .join(w)
-                } else {
-                    w.clone()
-                };
-                Box::new(
-                    LocalResidual::load(&path)
-                        .map_err(|e| format!("[controller.lbmpc] weights: {e}"))?,
-                )
-            }
+        let weights = etna_learning::weights_override().map_or_else(
+            || c.lbmpc.weights.as_ref().map(|w| (section.resolve(w), "[controller.lbmpc] weights")),
+            |w| Some((w, etna_learning::WEIGHTS_OVERRIDE_ENV)),
+        );
+        let residual: Box<dyn ResidualSource> = match weights {
+            Some((path, from)) if c.kind.runs_mpc() => Box::new(
+                LocalResidual::load(&path).map_err(|e| format!("{from}: {e}"))?,
+            ),
             _ => Box::new(NoResidual),
         };
         Self::with_residual(s, residual)
     }
 
-    /// Builds the node of the `lbmpc` process: the LB-MPC kinds ask
-    /// `dnn_inference` over iceoryx2 within `[controller.lbmpc] nn_deadline_ms`.
+    /// Builds the node of the `lbmpc` process: the MPC kinds (any of which
+    /// may be switched to an LB-MPC mode at run time) ask `dnn_inference`
+    /// over iceoryx2 within `[controller.lbmpc] nn_deadline_ms`.
     pub fn for_process(s: &Scenario) -> Result<Self, String> {
         let c: ControllerSection = s.section("controller").parse().map_err(|e| e.to_string())?;
-        let residual: Box<dyn ResidualSource> = match c.kind {
-            ControllerKind::LbmpcOpen | ControllerKind::LbmpcClosed => {
-                Box::new(ServiceResidual::connect(
-                    std::time::Duration::from_secs_f64(c.lbmpc.nn_deadline_ms * 1e-3),
-                )?)
-            }
-            _ => Box::new(NoResidual),
+        let residual: Box<dyn ResidualSource> = if c.kind.runs_mpc() {
+            Box::new(ServiceResidual::connect(std::time::Duration::from_secs_f64(
+                c.lbmpc.nn_deadline_ms * 1e-3,
+            ))?)
+        } else {
+            Box::new(NoResidual)
         };
         Self::with_residual(s, residual)
     }
@@ -262,6 +254,11 @@ impl LbmpcNode {
         status.time_scaling = clock.scaling;
         out.tracking = Some(status);
         out.velocity_cmd = Some(cmd);
+    }
+
+    /// Where the DNN term of the MPC kinds comes from (`None` for the other kinds).
+    pub fn residual_source(&self) -> Option<&'static str> {
+        self.mpc.as_ref().map(MpcLoop::residual_source)
     }
 
     /// The counters so far.

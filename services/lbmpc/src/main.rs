@@ -4,6 +4,13 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("lbmpc", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_lbmpc::LbmpcNode::for_process(&scenario)?)
+        let node = etna_lbmpc::LbmpcNode::for_process(&scenario)?;
+        if let Some(source) = node.residual_source() {
+            eprintln!(
+                "lbmpc: DNN term from {source}; a cycle without its answer in time runs the \
+                 plain MPC (flag NN_LATE, counter nn_late_plain_mpc)"
+            );
+        }
+        Ok(node)
     })
 }

@@ -33,6 +33,8 @@ pub struct MpcCounters {
     pub cycles: u64,
     /// QP infeasible or not converged: NLC alone that cycle.
     pub qp_infeasible: u64,
+    /// DNN asked (LB-MPC modes, once Γ_k holds l cycles).
+    pub nn_requests: u64,
     /// DNN late or absent in an LB-MPC mode: plain MPC that cycle.
     pub nn_late: u64,
     /// Mode commands applied.
@@ -169,22 +171,23 @@ impl MpcLoop {
         let mut offset = [[0.0; 3]; HORIZON];
         let mut use_offset = false;
         if self.mode >= lbmpc_mode::LBMPC_OPEN {
-            let answer = if self.history.feature_matrix(&mut self.features) {
-                self.residual.predict(ctx, &self.features)
+            if !self.history.feature_matrix(&mut self.features) {
+                // Γ_k needs l cycles: the DNN is not asked yet.
+                s.flags |= lbmpc_flags::NN_WARMUP;
             } else {
-                None
-            };
-            match answer {
-                Some(nn) => {
-                    s.nn_offset = nn;
-                    for (i, o) in offset.iter_mut().enumerate() {
-                        o.copy_from_slice(&nn[3 * i..3 * i + 3]);
+                self.counters.nn_requests += 1;
+                match self.residual.predict(ctx, &self.features) {
+                    Some(nn) => {
+                        s.nn_offset = nn;
+                        for (i, o) in offset.iter_mut().enumerate() {
+                            o.copy_from_slice(&nn[3 * i..3 * i + 3]);
+                        }
+                        use_offset = self.mode == lbmpc_mode::LBMPC_CLOSED;
                     }
-                    use_offset = self.mode == lbmpc_mode::LBMPC_CLOSED;
-                }
-                None => {
-                    s.flags |= lbmpc_flags::NN_LATE;
-                    self.counters.nn_late += 1;
+                    None => {
+                        s.flags |= lbmpc_flags::NN_LATE;
+                        self.counters.nn_late += 1;
+                    }
                 }
             }
         }
@@ -221,5 +224,115 @@ impl MpcLoop {
         }
         self.history.set_last_predicted(&s.predicted);
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::residual::Residual;
+    use etna_learning::SEQUENCE;
+
+    /// Answers `answer` (or nothing) to every request, counting them.
+    struct Fixed {
+        answer: Option<Residual>,
+    }
+
+    impl ResidualSource for Fixed {
+        fn predict(&mut self, _ctx: &StepContext, _features: &FeatureMatrix) -> Option<Residual> {
+            self.answer
+        }
+        fn describe(&self) -> &'static str {
+            "test source"
+        }
+    }
+
+    fn mpc_loop(kind: ControllerKind, answer: Option<Residual>) -> MpcLoop {
+        let c = ControllerSection {
+            kind,
+            ..ControllerSection::default()
+        };
+        MpcLoop::new(&c, Box::new(Fixed { answer }))
+            .unwrap()
+            .expect("an MPC kind")
+    }
+
+    fn input() -> CycleInput {
+        CycleInput {
+            error: [0.05, -0.02, 0.03],
+            u_nlc: [0.3, 0.1],
+            reference: [[0.3, 0.1]; HORIZON],
+            telemetry: [0.0; 4],
+        }
+    }
+
+    /// `cycles` MPC cycles on the same input: the statuses.
+    fn run(m: &mut MpcLoop, cycles: usize) -> Vec<LbmpcStatus> {
+        let every = m.every as usize;
+        let mut out = Vec::new();
+        for step in 0..cycles * every {
+            if m.due() {
+                let ctx = StepContext {
+                    tick: 20 * step as u64,
+                    now_ns: 20_000_000 * step as u64,
+                    clock: ClockMode::Lockstep,
+                };
+                out.push(m.cycle(&ctx, &input()));
+            }
+            m.advance();
+        }
+        out
+    }
+
+    const CYCLES: usize = SEQUENCE + 3;
+
+    #[test]
+    fn the_dnn_is_asked_every_cycle_once_gamma_holds_l_cycles() {
+        let answer = [0.001; 3 * HORIZON];
+        let mut m = mpc_loop(ControllerKind::LbmpcClosed, Some(answer));
+        let statuses = run(&mut m, CYCLES);
+        // l − 1 cycles of warm-up: not asked, not late, plain MPC.
+        for s in &statuses[..SEQUENCE - 1] {
+            assert_eq!(s.flags, lbmpc_flags::NN_WARMUP);
+            assert_eq!(s.nn_offset, [0.0; 3 * HORIZON]);
+        }
+        for s in &statuses[SEQUENCE - 1..] {
+            assert_eq!(s.flags, 0);
+            assert_eq!(s.nn_offset, answer);
+        }
+        let c = m.counters();
+        assert_eq!((c.cycles, c.nn_requests, c.nn_late), (CYCLES as u64, 4, 0));
+    }
+
+    #[test]
+    fn without_an_answer_a_cycle_runs_the_plain_mpc_flagged_and_counted() {
+        let mut plain = mpc_loop(ControllerKind::Mpc, None);
+        let mut absent = mpc_loop(ControllerKind::LbmpcClosed, None);
+        let (p, a) = (run(&mut plain, CYCLES), run(&mut absent, CYCLES));
+        for (p, a) in p.iter().zip(&a).skip(SEQUENCE - 1) {
+            assert_eq!(a.flags, lbmpc_flags::NN_LATE);
+            assert_eq!(a.u_mpc, p.u_mpc);
+            assert_eq!(a.predicted, p.predicted);
+        }
+        let c = absent.counters();
+        assert_eq!((c.nn_requests, c.nn_late), (4, 4));
+        assert_eq!(plain.counters().nn_requests, 0, "the MPC mode never asks");
+    }
+
+    #[test]
+    fn the_open_loop_logs_the_dnn_and_the_closed_loop_uses_it() {
+        let answer = [0.01; 3 * HORIZON];
+        let mut plain = mpc_loop(ControllerKind::Mpc, None);
+        let mut open = mpc_loop(ControllerKind::LbmpcOpen, Some(answer));
+        let mut closed = mpc_loop(ControllerKind::LbmpcClosed, Some(answer));
+        let (p, o, c) = (
+            run(&mut plain, CYCLES),
+            run(&mut open, CYCLES),
+            run(&mut closed, CYCLES),
+        );
+        let last = CYCLES - 1;
+        assert_eq!(o[last].u_mpc, p[last].u_mpc, "open loop: the QP of the plain MPC");
+        assert_eq!(o[last].nn_offset, answer, "open loop: the answer is logged");
+        assert_ne!(c[last].u_mpc, p[last].u_mpc, "closed loop: the offsets enter the QP");
     }
 }

@@ -99,6 +99,17 @@ impl ServiceResidual {
             deadline,
         })
     }
+
+    /// `client` answering within `deadline` (a benchmark or test gives it
+    /// a configuration of its own).
+    pub fn with_client(client: NnClient, deadline: Duration) -> Self {
+        Self { client, deadline }
+    }
+
+    /// What the client counted so far.
+    pub fn client_counters(&self) -> etna_learning::NnClientCounters {
+        self.client.counters()
+    }
 }
 
 impl ResidualSource for ServiceResidual {

@@ -26,8 +26,8 @@ pub use features::{
 };
 pub use network::{Network, NetworkParameters, Workspace};
 pub use weights_file::{
-    load_weights, parse_weights, read_parameters, weights_bytes, write_weights, WeightsError,
-    WEIGHTS_FORMAT,
+    load_weights, parse_weights, read_parameters, weights_bytes, weights_override, write_weights,
+    WeightsError, WEIGHTS_FORMAT, WEIGHTS_OVERRIDE_ENV,
 };
 
 use etna_contracts::samples::nn::{NN_FEATURES, NN_OUTPUTS, NN_SEQUENCE};

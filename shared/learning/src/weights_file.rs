@@ -13,6 +13,20 @@ use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// Environment variable naming a weights file that replaces the scenario's
+/// (`[controller.lbmpc] weights`, `[dnn_inference] weights`) in both runners:
+/// `ETNA_LBMPC_WEIGHTS=FILE etna-deploy sim …` or `… etna-deploy run …`
+/// (the graph's processes inherit it). A relative path is relative to the
+/// working directory.
+pub const WEIGHTS_OVERRIDE_ENV: &str = "ETNA_LBMPC_WEIGHTS";
+
+/// The weights file of [`WEIGHTS_OVERRIDE_ENV`], if it is set and not empty.
+pub fn weights_override() -> Option<PathBuf> {
+    std::env::var_os(WEIGHTS_OVERRIDE_ENV)
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+}
+
 /// `__metadata__["format"]` of an etna weights file.
 pub const WEIGHTS_FORMAT: &str = "etna.lbmpc_residual.v1";
 

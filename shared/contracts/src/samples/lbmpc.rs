@@ -30,6 +30,9 @@ pub mod lbmpc_flags {
     pub const NN_LATE: u32 = 1 << 1;
     /// Pose feedback or reference stale: zero command this cycle.
     pub const STALE_FEEDBACK: u32 = 1 << 2;
+    /// An LB-MPC mode, but fewer than l MPC cycles held for Γ_k (Eq. 4.58):
+    /// the DNN was not asked, plain MPC this cycle (the first l − 1 cycles).
+    pub const NN_WARMUP: u32 = 1 << 3;
 }
 
 sample! {
