@@ -170,10 +170,24 @@ pub fn run_deploy(
     dir: &Path,
     timeout: Duration,
 ) -> (ExitStatus, String, Vec<PathBuf>) {
+    run_deploy_with_env(args, &[], dir, timeout)
+}
+
+/// [`run_deploy`] with the environment variables `env` set for etna-deploy
+/// (and so for every process of its graph).
+pub fn run_deploy_with_env(
+    args: &[&str],
+    env: &[(&str, &Path)],
+    dir: &Path,
+    timeout: Duration,
+) -> (ExitStatus, String, Vec<PathBuf>) {
     let prefix = unique_prefix("run");
     let log = dir.join("deploy.log");
     let mut cmd = Command::new(bin("etna-deploy"));
     cmd.args(args).current_dir(workspace());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
     let mut g = Guarded::spawn(cmd, &prefix, &log);
     let status = g.wait_timeout(timeout).unwrap_or_else(|| {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
