@@ -53,7 +53,11 @@ fn run_graph(graph: &Path, duration: &str, env: &[(&str, &Path)], out: &Path) {
         out,
         Duration::from_secs(400),
     );
-    assert!(status.success(), "graph run {} failed:\n{log}", graph.display());
+    assert!(
+        status.success(),
+        "graph run {} failed:\n{log}",
+        graph.display()
+    );
     assert!(
         leftovers.is_empty(),
         "iceoryx2 resources left behind by {}: {leftovers:?}",
@@ -77,7 +81,10 @@ fn run_sim(scenario: &str, duration: &str, env: &[(&str, &Path)], out: &Path) {
         out,
         Duration::from_secs(400),
     );
-    assert!(status.success(), "in-process run of {scenario} failed:\n{log}");
+    assert!(
+        status.success(),
+        "in-process run of {scenario} failed:\n{log}"
+    );
 }
 
 /// The LbmpcStatus samples of a recording, as JSON, in sequence order.
@@ -131,14 +138,31 @@ fn the_lbmpc_graph_equals_the_in_process_run_and_the_dnn_answers_every_cycle() {
     let [mg, ms] = [&graph, &sim].map(|d| std::fs::read_to_string(d.join("metrics.json")).unwrap());
     assert_eq!(mg, ms, "graph and in-process run gave different metrics");
     let m: serde_json::Value = serde_json::from_str(&mg).unwrap();
-    assert!(m["samples"].as_u64().unwrap() > 0, "no samples after settling: {m}");
+    assert!(
+        m["samples"].as_u64().unwrap() > 0,
+        "no samples after settling: {m}"
+    );
     assert!(m["rmse_translation_m"].as_f64().is_some(), "{m}");
 
     let (rg, rs) = (graph.join("recording.mcap"), sim.join("recording.mcap"));
-    let (a, b) = (payloads_by_channel(&rg, TICKS), payloads_by_channel(&rs, TICKS));
-    for topic in ["etna/obc/lbmpc", "etna/obc/tracking", "etna/obc/velocity_cmd"] {
-        assert_eq!(a[topic].len(), b[topic].len(), "{topic}: message counts differ");
-        assert!(a[topic] == b[topic], "{topic}: payloads differ between graph and in-process run");
+    let (a, b) = (
+        payloads_by_channel(&rg, TICKS),
+        payloads_by_channel(&rs, TICKS),
+    );
+    for topic in [
+        "etna/obc/lbmpc",
+        "etna/obc/tracking",
+        "etna/obc/velocity_cmd",
+    ] {
+        assert_eq!(
+            a[topic].len(),
+            b[topic].len(),
+            "{topic}: message counts differ"
+        );
+        assert!(
+            a[topic] == b[topic],
+            "{topic}: payloads differ between graph and in-process run"
+        );
     }
 
     // The residual fields: no answer during the warm-up, one every cycle after it.
@@ -150,7 +174,11 @@ fn the_lbmpc_graph_equals_the_in_process_run_and_the_dnn_answers_every_cycle() {
         if k < WARMUP {
             assert_eq!(flags(s), lbmpc_flags::NN_WARMUP as u64, "cycle {k}");
         } else {
-            assert_eq!(flags(s) & lbmpc_flags::NN_LATE as u64, 0, "cycle {k}: no DNN answer");
+            assert_eq!(
+                flags(s) & lbmpc_flags::NN_LATE as u64,
+                0,
+                "cycle {k}: no DNN answer"
+            );
             assert!(
                 offset.iter().any(|v| v.as_f64().unwrap() != 0.0),
                 "cycle {k}: a zero residual"
@@ -163,14 +191,20 @@ fn the_lbmpc_graph_equals_the_in_process_run_and_the_dnn_answers_every_cycle() {
     let asked = lb["mpc_cycles"] - WARMUP as u64;
     assert!(lb["mpc_cycles"] >= st.len() as u64, "{lb:?}");
     assert_eq!(lb["nn_late_plain_mpc"], 0, "{lb:?}");
-    assert_eq!((nn["requests"], nn["answered"]), (asked, asked), "{nn:?} vs {lb:?}");
+    assert_eq!(
+        (nn["requests"], nn["answered"]),
+        (asked, asked),
+        "{nn:?} vs {lb:?}"
+    );
     assert_eq!((nn["refused_requests"], nn["generation"]), (0, 1), "{nn:?}");
 }
 
 /// The graph without its dnn_inference process, the scenario by absolute path.
 fn graph_without_dnn_inference(dir: &Path) -> std::path::PathBuf {
     let text = std::fs::read_to_string(workspace().join(GRAPH)).unwrap();
-    let start = text.find("[[process]]\nname = \"dnn_inference\"").expect("a dnn_inference process");
+    let start = text
+        .find("[[process]]\nname = \"dnn_inference\"")
+        .expect("a dnn_inference process");
     let end = start + text[start..].find("\n\n").expect("a blank line after it") + 2;
     let text = format!("{}{}", &text[..start], &text[end..])
         .replace(", \"dnn_inference\"]", "]")
@@ -204,9 +238,16 @@ fn without_dnn_inference_every_cycle_runs_the_plain_mpc_flagged_and_counted() {
         assert_eq!(flags(s), lbmpc_flags::NN_LATE as u64, "cycle {k}");
     }
     let lb = last_counters(&rg, "lbmpc");
-    assert_eq!(lb["nn_late_plain_mpc"], lb["mpc_cycles"] - WARMUP as u64, "{lb:?}");
+    assert_eq!(
+        lb["nn_late_plain_mpc"],
+        lb["mpc_cycles"] - WARMUP as u64,
+        "{lb:?}"
+    );
     let log = std::fs::read_to_string(graph.join("logs/lbmpc.log")).unwrap();
-    assert!(log.contains("plain MPC"), "lbmpc's log says what it does without an answer:\n{log}");
+    assert!(
+        log.contains("plain MPC"),
+        "lbmpc's log says what it does without an answer:\n{log}"
+    );
     // Plain MPC every cycle: the commands of the MPC kind.
     let a = payloads_by_channel(&rg, SHORT_TICKS);
     let b = payloads_by_channel(&mpc.join("recording.mcap"), SHORT_TICKS);

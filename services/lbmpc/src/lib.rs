@@ -97,13 +97,18 @@ impl LbmpcNode {
         let section = s.section("controller");
         let c: ControllerSection = section.parse().map_err(|e| e.to_string())?;
         let weights = etna_learning::weights_override().map_or_else(
-            || c.lbmpc.weights.as_ref().map(|w| (section.resolve(w), "[controller.lbmpc] weights")),
+            || {
+                c.lbmpc
+                    .weights
+                    .as_ref()
+                    .map(|w| (section.resolve(w), "[controller.lbmpc] weights"))
+            },
             |w| Some((w, etna_learning::WEIGHTS_OVERRIDE_ENV)),
         );
         let residual: Box<dyn ResidualSource> = match weights {
-            Some((path, from)) if c.kind.runs_mpc() => Box::new(
-                LocalResidual::load(&path).map_err(|e| format!("{from}: {e}"))?,
-            ),
+            Some((path, from)) if c.kind.runs_mpc() => {
+                Box::new(LocalResidual::load(&path).map_err(|e| format!("{from}: {e}"))?)
+            }
             _ => Box::new(NoResidual),
         };
         Self::with_residual(s, residual)
@@ -115,9 +120,9 @@ impl LbmpcNode {
     pub fn for_process(s: &Scenario) -> Result<Self, String> {
         let c: ControllerSection = s.section("controller").parse().map_err(|e| e.to_string())?;
         let residual: Box<dyn ResidualSource> = if c.kind.runs_mpc() {
-            Box::new(ServiceResidual::connect(std::time::Duration::from_secs_f64(
-                c.lbmpc.nn_deadline_ms * 1e-3,
-            ))?)
+            Box::new(ServiceResidual::connect(
+                std::time::Duration::from_secs_f64(c.lbmpc.nn_deadline_ms * 1e-3),
+            )?)
         } else {
             Box::new(NoResidual)
         };

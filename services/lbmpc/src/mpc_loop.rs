@@ -331,8 +331,14 @@ mod tests {
             run(&mut closed, CYCLES),
         );
         let last = CYCLES - 1;
-        assert_eq!(o[last].u_mpc, p[last].u_mpc, "open loop: the QP of the plain MPC");
+        assert_eq!(
+            o[last].u_mpc, p[last].u_mpc,
+            "open loop: the QP of the plain MPC"
+        );
         assert_eq!(o[last].nn_offset, answer, "open loop: the answer is logged");
-        assert_ne!(c[last].u_mpc, p[last].u_mpc, "closed loop: the offsets enter the QP");
+        assert_ne!(
+            c[last].u_mpc, p[last].u_mpc,
+            "closed loop: the offsets enter the QP"
+        );
     }
 }

@@ -41,7 +41,10 @@ fn main() -> ExitCode {
     let mut p = NetworkParameters::seeded(seed);
     p.target_std.iter_mut().for_each(|s| *s = target_std);
     let metadata = BTreeMap::from([
-        ("source".to_string(), "seeded_weights (untrained)".to_string()),
+        (
+            "source".to_string(),
+            "seeded_weights (untrained)".to_string(),
+        ),
         ("seed".to_string(), seed.to_string()),
         ("target_std".to_string(), target_std.to_string()),
     ]);
