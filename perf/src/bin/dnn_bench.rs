@@ -1,22 +1,28 @@
 //! DNN inference: the allocation-free forward pass of `etna_learning`
 //! beside candle's (candle-nn LSTM + linear layers, CPU, f32) on the same
-//! weights (one safetensors buffer) and the same inputs, and the round trip
+//! weights (one safetensors buffer) and the same inputs, the round trip
 //! lbmpc → dnn_inference → lbmpc over iceoryx2 request-response, with
-//! dnn_inference's `Server` in a child process.
+//! dnn_inference's `Server` in a child process, and the whole LB-MPC cycle
+//! of lbmpc's `MpcLoop` in closed loop (γ_k into Γ_k, Eq. 4.58–4.59 →
+//! request → answer → QP (4.53)–(4.57) with the offsets) through that child,
+//! beside the same cycle with the network in process (the baseline).
 //!
 //! ```text
 //! dnn_bench [--json] [--smoke] [--quick]
 //! ```
 //! Budgets (issue #12): inference median ≤ 20 µs (thesis: 90 µs on the OBC)
-//! and ≤ 0.5 × candle's; the round trip is part of the LB-MPC cycle (p99 ≤ 1
-//! ms). Both implementations must agree to 1e-5 on every input, or the run
+//! and ≤ 0.5 × candle's; the LB-MPC cycle including the round trip p99 ≤ 1
+//! ms (thesis: 31 ms). Both implementations must agree to 1e-5 on every input, or the run
 //! fails. The child is killed and the run's iceoryx2 files are removed on
 //! every exit path.
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{Module, VarBuilder, RNN};
 use clap::Parser;
-use etna_contracts::SourceId;
+use etna_contracts::{LbmpcStatus, SourceId};
+use etna_control::tracking_controller::{ControllerKind, ControllerSection};
+use etna_lbmpc::mpc_loop::{CycleInput, MpcLoop};
+use etna_lbmpc::residual::{LocalResidual, ResidualSource, ServiceResidual};
 use etna_learning::{
     parse_weights, weights_bytes, Network, NetworkParameters, NnClient, Workspace, DENSE, FEATURES,
     HIDDEN, INPUTS, OUTPUTS, SEQUENCE,
@@ -25,6 +31,8 @@ use etna_perf::bench_line::print_result;
 use etna_perf::bench_mode::BenchMode;
 use etna_perf::iox_files;
 use etna_perf::latency::{new_histogram, ratio, LatencySummary};
+use etna_runtime::clock::monotonic_ns;
+use etna_runtime::{ClockMode, StepContext};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::hint::black_box;
@@ -37,7 +45,7 @@ use std::time::{Duration, Instant};
 #[command(
     about = "DNN inference against candle, and the dnn_inference round trip",
     after_help = "Samples: 2000 × 20 calls (full), 500 × 20 (--quick), 20 × 5 (--smoke); \
-                  round trips 20 000 / 5 000 / 200."
+                  round trips 20 000 / 5 000 / 200; LB-MPC cycles 5000 / 1000 / 100."
 )]
 struct Args {
     #[command(flatten)]
@@ -55,6 +63,10 @@ const CANDLE_RATIO_BUDGET: f64 = 0.5;
 const CYCLE_BUDGET_NS: f64 = 1_000_000.0;
 /// Agreement required between the two implementations.
 const AGREEMENT: f64 = 1e-5;
+/// The thesis' LB-MPC cycle on the OBC (§4.2.2), ns.
+const THESIS_CYCLE_NS: f64 = 31e6;
+/// lbmpc's DNN deadline in the cycle benchmark (`[controller.lbmpc] nn_deadline_ms` default).
+const CYCLE_NN_DEADLINE: Duration = Duration::from_millis(5);
 
 /// Weights of a trained network's scale: PyTorch-initialised, feature and
 /// target statistics of the physical quantities (cm errors, 0.3 m/s).
@@ -213,13 +225,82 @@ fn serve_main(weights: PathBuf) -> Result<(), String> {
     Ok(())
 }
 
-/// Round trips through a dnn_inference child: the summary and the late count.
+/// What the dnn_inference child was measured for.
+struct ChildRuns {
+    round_trip: LatencySummary,
+    round_trip_missed: u64,
+    cycle: LatencySummary,
+    cycle_missed: u64,
+}
+
+/// An MPC loop of kind `lbmpc_closed` (§4.2.2 settings: N = 10, Q = I,
+/// R = 10 I, 50 Hz NLC, 10 Hz MPC) with the DNN term from `residual`.
+fn lbmpc_loop(residual: Box<dyn ResidualSource>) -> Result<MpcLoop, String> {
+    let c = ControllerSection {
+        kind: ControllerKind::LbmpcClosed,
+        ..ControllerSection::default()
+    };
+    MpcLoop::new(&c, residual)?.ok_or_else(|| "lbmpc_closed runs no MPC loop".to_string())
+}
+
+/// Cycle inputs of a closed loop's scale (cm errors, 0.3 m/s), deterministic.
+fn cycle_inputs(n: usize) -> Vec<CycleInput> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 * 0.1;
+            CycleInput {
+                error: [
+                    0.02 * (0.7 * t).sin(),
+                    0.03 * (0.5 * t).cos(),
+                    0.05 * (0.3 * t).sin(),
+                ],
+                u_nlc: [0.3 + 0.02 * (0.9 * t).sin(), 0.2 * (0.2 * t).sin()],
+                reference: std::array::from_fn(|i| [0.3, 0.2 * (0.2 * (t + 0.1 * i as f64)).sin()]),
+                telemetry: [0.1 * (0.1 * t).sin(), 0.05 * (0.1 * t).cos(), 0.0, 0.0],
+            }
+        })
+        .collect()
+}
+
+/// Times `loop_.cycle` on `inputs` (real-time clock: the deadline applies);
+/// the first l − 1 cycles (Γ_k not yet full: no request) are not recorded.
+fn time_cycles(loop_: &mut MpcLoop, inputs: &[CycleInput]) -> Vec<LbmpcStatus> {
+    let mut statuses = Vec::with_capacity(inputs.len());
+    for (k, input) in inputs.iter().enumerate() {
+        let ctx = StepContext {
+            tick: 100 * k as u64,
+            now_ns: monotonic_ns(),
+            clock: ClockMode::Realtime,
+        };
+        let t0 = Instant::now();
+        let mut s = loop_.cycle(&ctx, black_box(input));
+        // solve_time_us is the QP alone; the whole cycle goes beside it.
+        s.solve_time_us = t0.elapsed().as_secs_f64() * 1e6;
+        loop_.advance();
+        statuses.push(s);
+    }
+    statuses
+}
+
+/// The cycle times of `statuses` after the warm-up, as a summary.
+fn cycle_summary(statuses: &[LbmpcStatus]) -> LatencySummary {
+    let mut h = new_histogram();
+    for s in statuses.iter().skip(SEQUENCE - 1) {
+        let _ = h.record(((s.solve_time_us * 1e3) as u64).max(1));
+    }
+    LatencySummary::of(&h)
+}
+
+/// Round trips and LB-MPC cycles through a dnn_inference child; the cycles'
+/// answers must equal those of `local` (the in-process baseline's statuses).
 fn round_trips(
     weights: &std::path::Path,
     inputs: &[[f32; INPUTS]],
     n: usize,
     expected: &Network,
-) -> Result<(LatencySummary, u64), String> {
+    cycles: &[CycleInput],
+    local: &[LbmpcStatus],
+) -> Result<ChildRuns, String> {
     let prefix = iox_files::unique_prefix("dnn");
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let mut cmd = Command::new(exe);
@@ -278,22 +359,42 @@ fn round_trips(
         }
     }
     let c = client.counters();
-    drop(client);
-    drop(guard);
     if h.is_empty() {
         return Err("no round trip was answered".into());
     }
-    Ok((
-        LatencySummary::of(&h),
-        c.late - warm.late + c.absent - warm.absent,
-    ))
+    let round_trip_missed = c.late - warm.late + c.absent - warm.absent;
+
+    // The whole cycle through the same child: the client moves into lbmpc's source.
+    let mut lbmpc = lbmpc_loop(Box::new(ServiceResidual::with_client(
+        client,
+        CYCLE_NN_DEADLINE,
+    )))?;
+    let remote = time_cycles(&mut lbmpc, cycles);
+    let cycle_missed = lbmpc.counters().nn_late;
+    drop(lbmpc);
+    drop(guard);
+    if cycle_missed == 0 {
+        for (k, (r, l)) in remote.iter().zip(local).enumerate() {
+            if (r.nn_offset, r.u_mpc) != (l.nn_offset, l.u_mpc) {
+                return Err(format!(
+                    "LB-MPC cycle {k}: the cycle through dnn_inference differs from the in-process one"
+                ));
+            }
+        }
+    }
+    Ok(ChildRuns {
+        round_trip: LatencySummary::of(&h),
+        round_trip_missed,
+        cycle: cycle_summary(&remote),
+        cycle_missed,
+    })
 }
 
 fn run(args: &Args) -> Result<serde_json::Value, String> {
-    let (samples, batch, candle_samples, candle_batch, n_rt) = args.mode.pick(
-        (2000, 20, 400, 5, 20_000),
-        (500, 20, 100, 5, 5_000),
-        (20, 5, 10, 2, 200),
+    let (samples, batch, candle_samples, candle_batch, n_rt, n_cycles) = args.mode.pick(
+        (2000, 20, 400, 5, 20_000, 5000),
+        (500, 20, 100, 5, 5_000, 1000),
+        (20, 5, 10, 2, 200, 100),
     );
     let p = parameters();
     let bytes = weights_bytes(&p, &BTreeMap::new()).map_err(|e| e.to_string())?;
@@ -330,9 +431,18 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let weights = dir.join("weights.safetensors");
     std::fs::write(&weights, &bytes).map_err(|e| e.to_string())?;
-    let rt = round_trips(&weights, &inputs, n_rt, &net);
+    // The baseline: the same cycles with the network in process (LocalResidual).
+    let cycles = cycle_inputs(n_cycles);
+    let mut local_loop = lbmpc_loop(Box::new(LocalResidual::new(net.clone())))?;
+    let local = time_cycles(&mut local_loop, &cycles);
+    let local_cycle = cycle_summary(&local);
+    let child = round_trips(&weights, &inputs, n_rt, &net, &cycles, &local);
     let _ = std::fs::remove_dir_all(&dir);
-    let (rt, late) = rt?;
+    let child = child?;
+    let (rt, late) = (child.round_trip, child.round_trip_missed);
+    let cycle = child.cycle;
+    let cycle_ratio = ratio(cycle.p99_ns, local_cycle.p99_ns);
+    let thesis_ratio = ratio(cycle.p99_ns, THESIS_CYCLE_NS);
 
     let r = ratio(etna.median_ns, candle_t.median_ns);
     let budgets = vec![
@@ -340,8 +450,8 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
                "budget": "≤ 20", "met": etna.median_ns <= MEDIAN_BUDGET_NS}),
         json!({"what": "DNN inference median / candle median", "value": r,
                "budget": "≤ 0.5", "met": r.is_some_and(|x| x <= CANDLE_RATIO_BUDGET)}),
-        json!({"what": "DNN round trip p99 over iceoryx2 [µs] (part of the LB-MPC cycle)", "value": rt.p99_ns / 1e3,
-               "budget": "< 1000", "met": rt.p99_ns < CYCLE_BUDGET_NS}),
+        json!({"what": "LB-MPC cycle p99 incl. the DNN round trip over iceoryx2 [µs]", "value": cycle.p99_ns / 1e3,
+               "budget": "≤ 1000", "met": cycle.p99_ns <= CYCLE_BUDGET_NS && child.cycle_missed == 0}),
     ];
     let mut md = format!(
         "LSTM 59→25 over l = 10 steps, dense 25→64 ReLU, dense 64→30, standardised (one thread, SCHED_OTHER); \
@@ -364,6 +474,27 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
         rt.p999_ns / 1e3,
         rt.max_ns / 1e3,
     );
+    md.push_str(&format!(
+        "\nLB-MPC cycle of lbmpc's MpcLoop (lbmpc_closed, N = 10; γ_k into Γ_k → request → answer → QP with the \
+         offsets), {n_cycles} cycles of which the first {} fill Γ_k and are not counted, deadline 5 ms ({} missed):\n\n\
+         | LB-MPC cycle | p50 µs | p99 µs | p99.9 µs | max µs |\n|---|---|---|---|---|\n\
+         | DNN in dnn_inference (child process, iceoryx2) | {:.1} | {:.1} | {:.1} | {:.1} |\n\
+         | DNN in process (baseline, same run) | {:.1} | {:.1} | {:.1} | {:.1} |\n\
+         | ratio iceoryx2 / in process (p99) | | {} | | |\n\
+         | ratio to the thesis' 31 ms (p99) | | {} | | |\n",
+        SEQUENCE - 1,
+        child.cycle_missed,
+        cycle.p50_ns / 1e3,
+        cycle.p99_ns / 1e3,
+        cycle.p999_ns / 1e3,
+        cycle.max_ns / 1e3,
+        local_cycle.p50_ns / 1e3,
+        local_cycle.p99_ns / 1e3,
+        local_cycle.p999_ns / 1e3,
+        local_cycle.max_ns / 1e3,
+        cycle_ratio.map_or("–".into(), |x| format!("{x:.2}")),
+        thesis_ratio.map_or("–".into(), |x| format!("{x:.4}")),
+    ));
     md.push_str("\nThesis: 90 µs inference on the OBC, 31 ms LB-MPC cycle.\n");
     Ok(json!({
         "bench": "dnn",
@@ -374,9 +505,16 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
         "max_abs_diff_vs_candle": max_diff,
         "etna": {"median_ns": etna.median_ns, "p99_ns": etna.p99_ns},
         "candle": {"median_ns": candle_t.median_ns, "p99_ns": candle_t.p99_ns},
-        "ratios": [{"ratio": "etna/candle", "p50": r}],
+        "ratios": [
+            {"ratio": "etna/candle", "p50": r},
+            {"ratio": "lbmpc cycle iceoryx2/in-process", "p99": cycle_ratio},
+            {"ratio": "lbmpc cycle iceoryx2/thesis 31 ms", "p99": thesis_ratio},
+        ],
         "round_trip": rt,
         "round_trip_missed": late,
+        "lbmpc_cycle": cycle,
+        "lbmpc_cycle_in_process": local_cycle,
+        "lbmpc_cycle_missed": child.cycle_missed,
         "budgets": budgets,
         "markdown": md,
     }))
