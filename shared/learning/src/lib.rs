@@ -24,7 +24,7 @@ pub use client::{
 pub use features::{
     feature_vector, for_each_training_sample, training_target, CycleRecord, FeatureHistory,
 };
-pub use network::{Network, NetworkParameters, Workspace};
+pub use network::{Network, NetworkParameters, Workspace, TENSOR_SHAPES, TRAINABLE_TENSORS};
 pub use weights_file::{
     load_weights, parse_weights, read_parameters, weights_bytes, write_weights, WeightsError,
     WEIGHTS_FORMAT,

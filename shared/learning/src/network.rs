@@ -47,7 +47,9 @@ pub struct NetworkParameters {
     pub target_std: Vec<f32>,
 }
 
-/// Names and shapes of the tensors, in the order of [`NetworkParameters::tensors`].
+/// Names and shapes of the tensors, in the order of [`NetworkParameters::tensors`]:
+/// the [`TRAINABLE_TENSORS`] weights and biases, then the four
+/// standardisation buffers.
 pub const TENSOR_SHAPES: [(&str, &[usize]); 12] = [
     ("lstm.weight_ih_l0", &[GATES, FEATURES]),
     ("lstm.weight_hh_l0", &[GATES, HIDDEN]),
@@ -62,6 +64,11 @@ pub const TENSOR_SHAPES: [(&str, &[usize]); 12] = [
     ("standardization.target_mean", &[OUTPUTS]),
     ("standardization.target_std", &[OUTPUTS]),
 ];
+
+/// The first this many of [`TENSOR_SHAPES`] are the weights and biases a
+/// training optimises; the rest are the standardisation statistics.
+pub const TRAINABLE_TENSORS: usize = 8;
+const _: () = assert!(TENSOR_SHAPES.len() == TRAINABLE_TENSORS + 4);
 
 impl NetworkParameters {
     /// Every weight zero, means zero, standard deviations one.
@@ -152,20 +159,29 @@ impl NetworkParameters {
         }
     }
 
+    /// Replaces the values of the tensor `name` of [`TENSOR_SHAPES`] (the
+    /// way a training hands over its result); refuses an unknown name or a
+    /// length that does not fit the shape. Values are checked by
+    /// [`NetworkParameters::validate`].
+    pub fn set_tensor(&mut self, name: &str, values: &[f32]) -> Result<(), WeightsError> {
+        let Some(index) = TENSOR_SHAPES.iter().position(|(n, _)| *n == name) else {
+            return Err(WeightsError::tensor(
+                name,
+                "is not a tensor of the network".to_string(),
+            ));
+        };
+        check_length(name, TENSOR_SHAPES[index].1, values.len())?;
+        let slot = self.tensor_mut(index);
+        slot.clear();
+        slot.extend_from_slice(values);
+        Ok(())
+    }
+
     /// Refuses a wrong length, a NaN or infinite value, or a standard
     /// deviation ≤ 0, naming the tensor (and the element).
     pub fn validate(&self) -> Result<(), WeightsError> {
         for (name, shape, values) in self.tensors() {
-            let expected: usize = shape.iter().product();
-            if values.len() != expected {
-                return Err(WeightsError::tensor(
-                    name,
-                    format!(
-                        "has {} values, expected {expected} (shape {shape:?})",
-                        values.len()
-                    ),
-                ));
-            }
+            check_length(name, shape, values.len())?;
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
                 return Err(WeightsError::tensor(
                     name,
@@ -186,6 +202,18 @@ impl NetworkParameters {
         }
         Ok(())
     }
+}
+
+/// Refuses `len` values for the tensor `name` of `shape` unless they fill it.
+fn check_length(name: &str, shape: &[usize], len: usize) -> Result<(), WeightsError> {
+    let expected: usize = shape.iter().product();
+    if len == expected {
+        return Ok(());
+    }
+    Err(WeightsError::tensor(
+        name,
+        format!("has {len} values, expected {expected} (shape {shape:?})"),
+    ))
 }
 
 /// The weights rearranged for [`Network::forward`] (see the module doc).

@@ -175,3 +175,22 @@ fn a_refusal_names_the_file() {
         .to_string();
     assert!(e.contains("absent.safetensors: cannot be read"), "{e}");
 }
+
+#[test]
+fn a_tensor_is_set_by_name_and_a_wrong_name_or_length_is_refused() {
+    let mut p = NetworkParameters::zeros();
+    p.set_tensor("dense2.bias", &[0.5; 30]).unwrap();
+    assert_eq!(p.dense2_bias, vec![0.5; 30]);
+    let e = p.set_tensor("dense2.bias", &[0.5; 29]).unwrap_err();
+    assert_eq!(e.tensor.as_deref(), Some("dense2.bias"));
+    assert!(e.reason.contains("has 29 values, expected 30"), "{e}");
+    let e = p.set_tensor("dense3.bias", &[0.5; 30]).unwrap_err();
+    assert_eq!(e.tensor.as_deref(), Some("dense3.bias"));
+    // The trainable tensors come first, the standardisation buffers after.
+    assert!(TENSOR_SHAPES[..etna_learning::TRAINABLE_TENSORS]
+        .iter()
+        .all(|(n, _)| !n.starts_with("standardization.")));
+    assert!(TENSOR_SHAPES[etna_learning::TRAINABLE_TENSORS..]
+        .iter()
+        .all(|(n, _)| n.starts_with("standardization.")));
+}

@@ -3,9 +3,9 @@
 //! split into interleaved training and validation blocks and standardised
 //! with the statistics of the training part.
 
-use crate::features::{for_each_training_sample, CycleRecord, HORIZON, INPUTS, OUTPUTS, SEQUENCE};
 use crate::recording::{read_lbmpc_records, LbmpcRecord, RecordingError};
 use crate::standardization::Standardization;
+use etna_learning::{for_each_training_sample, CycleRecord, HORIZON, INPUTS, OUTPUTS, SEQUENCE};
 use std::path::{Path, PathBuf};
 
 /// Consecutive cycles of the shortest run that gives a training window:
@@ -215,12 +215,42 @@ impl Dataset {
     }
 }
 
+/// The first NaN or infinite value of `cycles`: "record i (t = … s):
+/// `field`[j] is NaN".
+fn first_non_finite(cycles: &[LbmpcRecord]) -> Option<String> {
+    cycles.iter().enumerate().find_map(|(index, r)| {
+        let c = &r.cycle;
+        let fields: [(&str, &[f64]); 5] = [
+            ("error", &c.error),
+            ("predicted", &c.predicted),
+            ("u_nlc", &c.u_nlc),
+            ("v_des", &c.v_des),
+            ("telemetry", &c.telemetry),
+        ];
+        let (field, i, v) = fields.iter().find_map(|(name, values)| {
+            let i = values.iter().position(|v| !v.is_finite())?;
+            Some((*name, i, values[i]))
+        })?;
+        Some(format!(
+            "NaN row: record {index} (t = {:.3} s): `{field}`[{i}] is {v}",
+            r.t
+        ))
+    })
+}
+
 /// Splits a drive into runs of consecutive cycles that have an MPC
-/// prediction, without time gaps; refuses a drive without one full window.
+/// prediction, without time gaps; refuses a drive with a NaN or infinite
+/// value and a drive without one full window.
 fn cut_runs<'a>(
     path: &Path,
     cycles: &'a [LbmpcRecord],
 ) -> Result<(RecordingSummary, Vec<&'a [LbmpcRecord]>), DatasetError> {
+    if let Some(reason) = first_non_finite(cycles) {
+        return Err(DatasetError {
+            path: Some(path.to_path_buf()),
+            reason,
+        });
+    }
     let mut periods: Vec<f64> = cycles.windows(2).map(|p| p[1].t - p[0].t).collect();
     periods.sort_by(f64::total_cmp);
     let median = periods.get(periods.len() / 2).copied().unwrap_or(0.0);
@@ -391,9 +421,41 @@ mod tests {
         assert_eq!(summary.windows, (30 + 1 - WINDOW_CYCLES) + 1);
 
         let err = cut_runs(Path::new("short.mcap"), &drive(15, 0.1)).unwrap_err();
+        assert_eq!(err.path.as_deref(), Some(Path::new("short.mcap")));
         let msg = err.to_string();
         assert!(msg.starts_with("short.mcap: too short for l = 10"), "{msg}");
         assert!(msg.contains("it has 15 cycles"), "{msg}");
         assert!(msg.contains("needs 20"), "{msg}");
+    }
+
+    #[test]
+    fn a_training_set_with_a_nan_row_is_refused_with_the_file_record_and_field() {
+        let mut cycles = drive(100, 0.1);
+        cycles[42].cycle.predicted[7] = f64::NAN;
+        let err = Dataset::from_cycles(
+            &[
+                (PathBuf::from("good.mcap"), drive(100, 0.1)),
+                (PathBuf::from("nan.mcap"), cycles),
+            ],
+            SplitOptions::default(),
+        )
+        .unwrap_err();
+        assert_eq!(err.path.as_deref(), Some(Path::new("nan.mcap")));
+        assert_eq!(
+            err.to_string(),
+            "nan.mcap: NaN row: record 42 (t = 4.200 s): `predicted`[7] is NaN"
+        );
+        let mut cycles = drive(100, 0.1);
+        cycles[3].cycle.telemetry[0] = f64::INFINITY;
+        let err = Dataset::from_cycles(
+            &[(PathBuf::from("inf.mcap"), cycles)],
+            SplitOptions::default(),
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string().starts_with("inf.mcap: NaN row: record 3"),
+            "{err}"
+        );
+        assert!(err.to_string().ends_with("`telemetry`[0] is inf"), "{err}");
     }
 }

@@ -14,8 +14,8 @@ use clap::Parser;
 use etna_train::learning_curve::plot_learning_curve;
 use etna_train::training::{explained_variance, Initialization};
 use etna_train::{
-    read_weights, train, write_weights, Dataset, SplitOptions, TrainOptions, TrainingProvenance,
-    WeightsFile,
+    read_trained_weights, train, write_trained_weights, Dataset, SplitOptions, TrainOptions,
+    TrainingProvenance,
 };
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -77,12 +77,12 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<(), String> {
     let previous = match &args.from {
-        Some(path) => Some(read_weights(path).map_err(|e| e.to_string())?),
+        Some(path) => Some(read_trained_weights(path)?.1),
         None => None,
     };
     let mut recordings: Vec<PathBuf> = previous
         .as_ref()
-        .map(|p| p.provenance.recordings.clone())
+        .map(|p| p.recordings.clone())
         .unwrap_or_default();
     for r in args.recordings.iter().chain(&args.add) {
         let canonical = std::fs::canonicalize(r)
@@ -102,7 +102,7 @@ fn run(args: Args) -> Result<(), String> {
         ));
     }
     let defaults = TrainOptions::default();
-    let old = previous.as_ref().map(|p| &p.provenance);
+    let old = previous.as_ref();
     let options = TrainOptions {
         epochs: args
             .epochs
@@ -155,32 +155,9 @@ fn run(args: Args) -> Result<(), String> {
     );
     let outcome = train(&dataset, &options, Initialization::Fresh).map_err(|e| e.to_string())?;
     let r2 = explained_variance(&outcome.parameters, &dataset).map_err(|e| e.to_string())?;
-    let provenance = TrainingProvenance {
-        recordings,
-        epochs_run: outcome.history.len(),
-        best_epoch: outcome.best.epoch,
-        train_loss: outcome.best.train,
-        validation_loss: outcome.best.validation,
-        train_windows: dataset.train_len(),
-        validation_windows: dataset.validation_len(),
-        learning_rate: options.learning_rate,
-        batch: options.batch,
-        patience: options.patience,
-        max_epochs: options.epochs,
-        validation_fraction: split.validation_fraction,
-        seed: options.seed,
-        training_s: outcome.wall_s,
-    };
-    let weights = WeightsFile {
-        parameters: outcome
-            .parameters
-            .iter()
-            .map(|(n, v)| (n.to_string(), v.clone()))
-            .collect(),
-        standardization: dataset.standardization.clone(),
-        provenance,
-    };
-    write_weights(&args.out, &weights).map_err(|e| e.to_string())?;
+    let provenance = TrainingProvenance::of(recordings, &dataset, split, &options, &outcome);
+    write_trained_weights(&args.out, &outcome.parameters, &provenance)
+        .map_err(|e| e.to_string())?;
     let curve = args.curve.clone().unwrap_or_else(|| {
         let mut name = args.out.file_stem().unwrap_or_default().to_os_string();
         name.push(".learning_curve.png");

@@ -1,61 +1,33 @@
-//! The residual network NN(Γ_k) of §4.2.1–4.2.2 in candle: an LSTM of 25
-//! units over the l feature steps, its last hidden state → dropout → dense
-//! (ReLU) → dropout → dense (linear) → the 3N standardised E_i of Eq. (4.60).
+//! The residual network NN(Γ_k) of §4.2.1–4.2.2 in candle, for training
+//! (autodiff) and as the reference forward pass: an LSTM of 25 units over the
+//! l feature steps, its last hidden state → dropout → dense (ReLU) → dropout
+//! → dense (linear) → the 3N standardised E_i of Eq. (4.60).
 //!
-//! Parameters carry PyTorch's `state_dict` names of `nn.LSTM(59, 25,
-//! batch_first=True)` named `lstm` and `nn.Linear`s named `dense1`,
-//! `dense2`; candle's LSTM uses PyTorch's gate order (i, f, g, o) in the
-//! row blocks of `weight_ih_l0`/`weight_hh_l0` and both bias vectors.
+//! The sizes, names and shapes are etna-learning's
+//! ([`etna_learning::TENSOR_SHAPES`], the PyTorch `state_dict` names of
+//! `nn.LSTM(59, 25, batch_first=True)` named `lstm` and `nn.Linear`s named
+//! `dense1`, `dense2`); candle's LSTM uses PyTorch's gate order (i, f, g, o)
+//! in the row blocks of `weight_ih_l0`/`weight_hh_l0` and both bias vectors,
+//! as etna-learning's forward pass does.
 
+use crate::standardization::Standardization;
 use candle_core::{DType, Device, Module, Result, Tensor, Var};
 use candle_nn::rnn::{lstm, LSTMConfig, LSTM, RNN};
 use candle_nn::{linear, Linear, VarBuilder, VarMap};
-use etna_contracts::samples::nn::{NN_FEATURES, NN_OUTPUTS, NN_SEQUENCE};
+use etna_learning::{
+    NetworkParameters, DENSE, FEATURES, HIDDEN, OUTPUTS, TENSOR_SHAPES, TRAINABLE_TENSORS,
+};
 use rand::Rng;
 use std::collections::HashMap;
 
-/// Layer sizes of the network.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NetworkShape {
-    /// n_γ, Eq. (4.59).
-    pub features: usize,
-    /// l, Eq. (4.58).
-    pub sequence: usize,
-    /// LSTM units ("about 25", §4.2.2).
-    pub hidden: usize,
-    /// Units of the first dense layer.
-    pub dense: usize,
-    /// 3N, Eq. (4.60).
-    pub outputs: usize,
-    /// Drop probability of both dropout layers (training only).
-    pub dropout: f32,
-}
+/// Drop probability of both dropout layers (training only; they are the
+/// identity at inference).
+pub const DROPOUT: f32 = 0.2;
 
-/// The network of the LB-MPC, shared with `dnn_inference`.
-pub const SHAPE: NetworkShape = NetworkShape {
-    features: NN_FEATURES,
-    sequence: NN_SEQUENCE,
-    hidden: 25,
-    dense: 64,
-    outputs: NN_OUTPUTS,
-    dropout: 0.2,
-};
-
-impl NetworkShape {
-    /// Names and shapes of the trainable parameters, PyTorch `state_dict` order.
-    pub fn parameters(&self) -> [(&'static str, Vec<usize>); 8] {
-        let gates = 4 * self.hidden;
-        [
-            ("lstm.weight_ih_l0", vec![gates, self.features]),
-            ("lstm.weight_hh_l0", vec![gates, self.hidden]),
-            ("lstm.bias_ih_l0", vec![gates]),
-            ("lstm.bias_hh_l0", vec![gates]),
-            ("dense1.weight", vec![self.dense, self.hidden]),
-            ("dense1.bias", vec![self.dense]),
-            ("dense2.weight", vec![self.outputs, self.dense]),
-            ("dense2.bias", vec![self.outputs]),
-        ]
-    }
+/// Names and shapes of the trainable tensors (weights and biases), in
+/// etna-learning's order.
+pub fn trainable_tensors() -> &'static [(&'static str, &'static [usize])] {
+    &TENSOR_SHAPES[..TRAINABLE_TENSORS]
 }
 
 /// Dropout keep-masks of one mini-batch, already scaled by 1/(1 − p).
@@ -69,7 +41,7 @@ pub struct DropoutMasks {
 impl DropoutMasks {
     /// Bernoulli(1 − p) masks from `rng`, so that a seed fixes the training.
     pub fn draw(batch: usize, rng: &mut impl Rng, device: &Device) -> Result<Self> {
-        let keep = 1.0 - SHAPE.dropout;
+        let keep = 1.0 - DROPOUT;
         let mut mask = |n: usize, width: usize| {
             let values: Vec<f32> = (0..n * width)
                 .map(|_| {
@@ -83,8 +55,8 @@ impl DropoutMasks {
             Tensor::from_vec(values, (n, width), device)
         };
         Ok(Self {
-            after_lstm: mask(batch, SHAPE.hidden)?,
-            after_dense1: mask(batch, SHAPE.dense)?,
+            after_lstm: mask(batch, HIDDEN)?,
+            after_dense1: mask(batch, DENSE)?,
         })
     }
 }
@@ -96,18 +68,17 @@ pub struct ResidualNetwork {
     dense2: Linear,
 }
 
+fn weights_error(e: etna_learning::WeightsError) -> candle_core::Error {
+    candle_core::Error::Msg(e.to_string())
+}
+
 impl ResidualNetwork {
     /// Builds the layers from `vb` (creating the variables of a [`VarMap`]).
     pub fn new(vb: VarBuilder) -> Result<Self> {
         Ok(Self {
-            lstm: lstm(
-                SHAPE.features,
-                SHAPE.hidden,
-                LSTMConfig::default(),
-                vb.pp("lstm"),
-            )?,
-            dense1: linear(SHAPE.hidden, SHAPE.dense, vb.pp("dense1"))?,
-            dense2: linear(SHAPE.dense, SHAPE.outputs, vb.pp("dense2"))?,
+            lstm: lstm(FEATURES, HIDDEN, LSTMConfig::default(), vb.pp("lstm"))?,
+            dense1: linear(HIDDEN, DENSE, vb.pp("dense1"))?,
+            dense2: linear(DENSE, OUTPUTS, vb.pp("dense2"))?,
         })
     }
 
@@ -117,24 +88,31 @@ impl ResidualNetwork {
     pub fn init(varmap: &VarMap, rng: &mut impl Rng, device: &Device) -> Result<Self> {
         let network = Self::new(VarBuilder::from_varmap(varmap, DType::F32, device))?;
         let vars = varmap.data().lock().expect("var map lock");
-        for (name, shape) in SHAPE.parameters() {
+        for (name, shape) in trainable_tensors() {
             // LSTM and dense1 read the hidden state, dense2 the dense layer.
             let fan_in = if name.starts_with("dense2.") {
-                SHAPE.dense
+                DENSE
             } else {
-                SHAPE.hidden
+                HIDDEN
             };
             let bound = 1.0 / (fan_in as f32).sqrt();
             let n: usize = shape.iter().product();
             let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
-            vars[name].set(&Tensor::from_vec(values, shape, device)?)?;
+            vars[*name].set(&Tensor::from_vec(values, *shape, device)?)?;
         }
         drop(vars);
         Ok(network)
     }
 
-    /// A network over fixed tensors named as in [`NetworkShape::parameters`].
-    pub fn from_tensors(tensors: HashMap<String, Tensor>, device: &Device) -> Result<Self> {
+    /// A network over the fixed weights and biases of `p`.
+    pub fn from_parameters(p: &NetworkParameters, device: &Device) -> Result<Self> {
+        let mut tensors = HashMap::new();
+        for (name, shape, values) in &p.tensors()[..TRAINABLE_TENSORS] {
+            tensors.insert(
+                name.to_string(),
+                Tensor::from_slice(values, *shape, device)?,
+            );
+        }
         Self::new(VarBuilder::from_tensors(tensors, DType::F32, device))
     }
 
@@ -154,15 +132,28 @@ impl ResidualNetwork {
     }
 }
 
-/// The variables of `varmap` by name, as plain values in PyTorch's layout.
-pub fn parameter_values(varmap: &VarMap) -> Result<Vec<(&'static str, Vec<f32>)>> {
+/// Copies the weights and biases of `p` into the variables of `varmap`.
+pub fn set_variables(varmap: &VarMap, p: &NetworkParameters, device: &Device) -> Result<()> {
     let vars = varmap.data().lock().expect("var map lock");
-    SHAPE
-        .parameters()
-        .into_iter()
-        .map(|(name, _)| {
-            let v: &Var = &vars[name];
-            Ok((name, v.as_tensor().flatten_all()?.to_vec1::<f32>()?))
-        })
-        .collect()
+    for (name, shape, values) in &p.tensors()[..TRAINABLE_TENSORS] {
+        let Some(var) = vars.get(*name) else {
+            candle_core::bail!("the network has no variable {name}");
+        };
+        var.set(&Tensor::from_slice(values, *shape, device)?)?;
+    }
+    Ok(())
+}
+
+/// The variables of `varmap` and the standardisation `s` as etna-learning's
+/// [`NetworkParameters`] (what the weights file holds).
+pub fn network_parameters(varmap: &VarMap, s: &Standardization) -> Result<NetworkParameters> {
+    let vars = varmap.data().lock().expect("var map lock");
+    let mut p = NetworkParameters::zeros();
+    for (name, _) in trainable_tensors() {
+        let v: &Var = &vars[*name];
+        let values = v.as_tensor().flatten_all()?.to_vec1::<f32>()?;
+        p.set_tensor(name, &values).map_err(weights_error)?;
+    }
+    s.store_in(&mut p).map_err(weights_error)?;
+    Ok(p)
 }

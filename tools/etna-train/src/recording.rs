@@ -1,7 +1,7 @@
 //! The `etna/obc/lbmpc` channel of a recorded drive: one [`LbmpcRecord`] per
 //! MPC cycle, read by the JSON field names of the `LbmpcStatus` sample.
 
-use crate::features::{CycleRecord, HORIZON};
+use etna_learning::{CycleRecord, HORIZON};
 use etna_telemetry::read_recording;
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -1,8 +1,10 @@
 //! Feature and target standardisation (§4.2.1: "standardization techniques
 //! in order to ensure that all features have a similar scale"), computed on
-//! the training split and stored with the weights.
+//! the training split and stored with the weights (the
+//! `standardization.*` tensors of [`etna_learning::TENSOR_SHAPES`], which
+//! etna-learning's forward pass applies).
 
-use etna_contracts::samples::nn::{NN_FEATURES, NN_OUTPUTS};
+use etna_learning::{NetworkParameters, WeightsError, FEATURES, OUTPUTS};
 
 /// A column whose standard deviation is below this is constant in the
 /// training data: it is only centred (std stored as 1), so that a feature
@@ -26,14 +28,32 @@ impl Standardization {
     /// Statistics of `features` (rows of n_γ, every step of every training
     /// sequence) and `targets` (rows of 3N).
     pub fn fit(features: &[f32], targets: &[f32]) -> Self {
-        let (feature_mean, feature_std) = column_stats(features, NN_FEATURES);
-        let (target_mean, target_std) = column_stats(targets, NN_OUTPUTS);
+        let (feature_mean, feature_std) = column_stats(features, FEATURES);
+        let (target_mean, target_std) = column_stats(targets, OUTPUTS);
         Self {
             feature_mean,
             feature_std,
             target_mean,
             target_std,
         }
+    }
+
+    /// The statistics stored in `p`.
+    pub fn of(p: &NetworkParameters) -> Self {
+        Self {
+            feature_mean: p.feature_mean.clone(),
+            feature_std: p.feature_std.clone(),
+            target_mean: p.target_mean.clone(),
+            target_std: p.target_std.clone(),
+        }
+    }
+
+    /// Stores the statistics in the `standardization.*` tensors of `p`.
+    pub fn store_in(&self, p: &mut NetworkParameters) -> Result<(), WeightsError> {
+        p.set_tensor("standardization.feature_mean", &self.feature_mean)?;
+        p.set_tensor("standardization.feature_std", &self.feature_std)?;
+        p.set_tensor("standardization.target_mean", &self.target_mean)?;
+        p.set_tensor("standardization.target_std", &self.target_std)
     }
 
     /// Standardises rows of n_γ features in place.
@@ -92,18 +112,18 @@ mod tests {
     fn standardised_training_columns_have_zero_mean_unit_std_and_constants_are_centred() {
         let mut features = Vec::new();
         for i in 0..4 {
-            let mut row = vec![7.0f32; NN_FEATURES];
+            let mut row = vec![7.0f32; FEATURES];
             row[0] = i as f32; // 0 1 2 3: mean 1.5, std sqrt(1.25)
             features.extend(row);
         }
-        let targets = vec![2.0f32; 4 * NN_OUTPUTS];
+        let targets = vec![2.0f32; 4 * OUTPUTS];
         let s = Standardization::fit(&features, &targets);
         assert_eq!(s.feature_mean[0], 1.5);
         assert!((s.feature_std[0] - 1.25f32.sqrt()).abs() < 1e-6);
         assert_eq!((s.feature_mean[1], s.feature_std[1]), (7.0, 1.0));
         assert_eq!((s.target_mean[0], s.target_std[0]), (2.0, 1.0));
         s.apply_features(&mut features);
-        assert!((features[NN_FEATURES * 3] - 1.5 / 1.25f32.sqrt()).abs() < 1e-6);
+        assert!((features[FEATURES * 3] - 1.5 / 1.25f32.sqrt()).abs() < 1e-6);
         assert_eq!(features[1], 0.0);
     }
 }

@@ -5,8 +5,8 @@
 //! predictions omit the drift, so E_i holds it: a residual that the network
 //! can learn from the telemetry in γ, Eq. (4.59), up to the noise.
 
-use crate::features::{CycleRecord, HORIZON};
 use crate::recording::{LbmpcRecord, LBMPC_TOPIC};
+use etna_learning::{CycleRecord, HORIZON};
 use etna_telemetry::mcap_writer::RecorderError;
 use etna_telemetry::McapRecorder;
 use rand::{Rng, SeedableRng};

@@ -3,10 +3,10 @@
 //! (the weights of the best epoch are kept).
 
 use crate::dataset::Dataset;
-use crate::features::{INPUTS, OUTPUTS};
-use crate::network::{parameter_values, DropoutMasks, ResidualNetwork, SHAPE};
+use crate::network::{network_parameters, set_variables, DropoutMasks, ResidualNetwork};
 use candle_core::{Device, Result, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarMap};
+use etna_learning::{NetworkParameters, FEATURES, INPUTS, OUTPUTS, SEQUENCE};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -62,8 +62,9 @@ pub struct EpochLosses {
 
 /// Result of a training.
 pub struct TrainOutcome {
-    /// Parameters of the best epoch, PyTorch names and layout.
-    pub parameters: Vec<(&'static str, Vec<f32>)>,
+    /// Parameters of the best epoch with the dataset's standardisation:
+    /// what the weights file holds.
+    pub parameters: NetworkParameters,
     /// Losses per epoch run.
     pub history: Vec<EpochLosses>,
     /// The epoch whose parameters were kept.
@@ -78,12 +79,9 @@ pub struct TrainOutcome {
 pub enum Initialization<'a> {
     /// U(±1/√fan-in) from the seed.
     Fresh,
-    /// Continue from these parameters (names as in the weights file).
-    From(&'a [(String, Vec<f32>)]),
+    /// Continue from the weights and biases of these parameters.
+    From(&'a NetworkParameters),
 }
-
-/// Parameter values by PyTorch name (a snapshot of the best epoch).
-type NamedParameters = Vec<(&'static str, Vec<f32>)>;
 
 /// Trains a network on `dataset`.
 pub fn train(
@@ -97,13 +95,7 @@ pub fn train(
     let varmap = VarMap::new();
     let network = ResidualNetwork::init(&varmap, &mut rng, &device)?;
     if let Initialization::From(parameters) = init {
-        let mut vm = varmap.clone();
-        for (name, shape) in SHAPE.parameters() {
-            let Some((_, values)) = parameters.iter().find(|(n, _)| n == name) else {
-                candle_core::bail!("initial parameters lack {name}");
-            };
-            vm.set_one(name, Tensor::from_slice(values, shape.as_slice(), &device)?)?;
-        }
+        set_variables(&varmap, parameters, &device)?;
     }
     let mut optimizer = AdamW::new(
         varmap.all_vars(),
@@ -117,7 +109,7 @@ pub fn train(
     let batch = options.batch.clamp(1, n_train);
     let validation_x = Tensor::from_slice(
         &dataset.validation_features,
-        (dataset.validation_len(), SHAPE.sequence, SHAPE.features),
+        (dataset.validation_len(), SEQUENCE, FEATURES),
         &device,
     )?;
     let validation_y = Tensor::from_slice(
@@ -138,7 +130,7 @@ pub fn train(
     let mut batch_x = vec![0.0f32; batch * INPUTS];
     let mut batch_y = vec![0.0f32; batch * OUTPUTS];
     let mut history = Vec::new();
-    let mut best: Option<(EpochLosses, NamedParameters)> = None;
+    let mut best: Option<(EpochLosses, NetworkParameters)> = None;
     let mut since_best = 0;
     for epoch in 1..=options.epochs {
         order.shuffle(&mut rng);
@@ -151,11 +143,7 @@ pub fn train(
                 batch_y[row * OUTPUTS..(row + 1) * OUTPUTS]
                     .copy_from_slice(&dataset.train_targets[w * OUTPUTS..(w + 1) * OUTPUTS]);
             }
-            let x = Tensor::from_slice(
-                &batch_x[..b * INPUTS],
-                (b, SHAPE.sequence, SHAPE.features),
-                &device,
-            )?;
+            let x = Tensor::from_slice(&batch_x[..b * INPUTS], (b, SEQUENCE, FEATURES), &device)?;
             let y = Tensor::from_slice(&batch_y[..b * OUTPUTS], (b, OUTPUTS), &device)?;
             let masks = DropoutMasks::draw(b, &mut rng, &device)?;
             let prediction = network.forward(&x, Some(&masks))?;
@@ -178,7 +166,10 @@ pub fn train(
             .as_ref()
             .is_none_or(|(b, _)| losses.validation < b.validation);
         if improved {
-            best = Some((losses, parameter_values(&varmap)?));
+            best = Some((
+                losses,
+                network_parameters(&varmap, &dataset.standardization)?,
+            ));
             since_best = 0;
         } else {
             since_best += 1;
@@ -216,26 +207,13 @@ pub fn evaluate(network: &ResidualNetwork, x: &Tensor, y: &Tensor) -> Result<f64
 
 /// R² of the validation windows per error component (x, y, θ), pooled over
 /// the N horizon steps: 1 − SSE / SST in standardised units.
-pub fn explained_variance(
-    parameters: &[(&'static str, Vec<f32>)],
-    dataset: &Dataset,
-) -> Result<[f64; 3]> {
+pub fn explained_variance(parameters: &NetworkParameters, dataset: &Dataset) -> Result<[f64; 3]> {
     let device = Device::Cpu;
-    let tensors = parameters
-        .iter()
-        .zip(SHAPE.parameters())
-        .map(|((name, values), (_, shape))| {
-            Ok((
-                name.to_string(),
-                Tensor::from_slice(values, shape.as_slice(), &device)?,
-            ))
-        })
-        .collect::<Result<_>>()?;
-    let network = ResidualNetwork::from_tensors(tensors, &device)?;
+    let network = ResidualNetwork::from_parameters(parameters, &device)?;
     let n = dataset.validation_len();
     let x = Tensor::from_slice(
         &dataset.validation_features,
-        (n, SHAPE.sequence, SHAPE.features),
+        (n, SEQUENCE, FEATURES),
         &device,
     )?;
     let prediction: Vec<f32> = network.forward(&x, None)?.flatten_all()?.to_vec1()?;

@@ -2,7 +2,7 @@
 //! refusal of unusable recordings.
 
 use etna_train::synthetic_drive::{simulate, write_channel, write_recording, SyntheticDrive};
-use etna_train::{read_weights, LbmpcRecord};
+use etna_train::{read_trained_weights, LbmpcRecord};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -33,14 +33,14 @@ fn trains_then_retrains_with_an_added_drive() {
     let o = etna_train(&[path(&a), "--out", path(&w1), "--epochs", "3", "--seed", "9"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("w1.learning_curve.png").is_file());
-    let first = read_weights(&w1).unwrap().provenance;
+    let first = read_trained_weights(&w1).unwrap().1;
     assert_eq!(first.recordings, [a.canonicalize().unwrap()]);
     assert_eq!((first.max_epochs, first.seed), (3, 9));
 
     let w2 = dir.path().join("w2.safetensors");
     let o = etna_train(&["--add", path(&b), "--from", path(&w1), "--out", path(&w2)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let second = read_weights(&w2).unwrap().provenance;
+    let second = read_trained_weights(&w2).unwrap().1;
     assert_eq!(
         second.recordings,
         [a.canonicalize().unwrap(), b.canonicalize().unwrap()]
@@ -68,9 +68,12 @@ fn a_nan_row_is_refused_with_the_file_record_and_time() {
     cycles[57].cycle.telemetry[1] = f64::NAN;
     write_recording(&rec, &cycles).unwrap();
     let msg = refused(&rec, &dir.path().join("w.safetensors"));
-    assert!(msg.contains("nan.mcap"), "{msg}");
+    assert!(msg.contains("nan.mcap: "), "{msg}");
     assert!(msg.contains("record 57 (t = 5.700 s)"), "{msg}");
-    assert!(msg.contains("`telemetry`[1]"), "{msg}");
+    assert!(
+        msg.contains("NaN row: `telemetry`[1] is null (NaN or infinite when recorded)"),
+        "{msg}"
+    );
 }
 
 #[test]
