@@ -307,7 +307,12 @@ fn same_seed_gives_bit_identical_state_and_another_seed_does_not() {
 #[test]
 fn body_angular_velocity_integrates_to_the_orientation() {
     let model = PlatformModel::lru();
-    let mut sim = sim_on(Terrain::pel(), &PhysicsParams::default(), [5.0, 2.5, 0.0], 3);
+    let mut sim = sim_on(
+        Terrain::pel(),
+        &PhysicsParams::default(),
+        [5.0, 2.5, 0.0],
+        3,
+    );
     let cmd = twist_command(&model, [0.25, 0.0, 0.15]);
     let yaw0 = sim.state().orientation_rpy[2];
     let mut integrated_yaw = 0.0;
@@ -323,7 +328,12 @@ fn body_angular_velocity_integrates_to_the_orientation() {
     );
 
     // Straight up the slope (x > 7 m is the 15° incline, rising with x).
-    let mut sim = sim_on(Terrain::pel(), &PhysicsParams::default(), [6.0, 2.5, 0.0], 3);
+    let mut sim = sim_on(
+        Terrain::pel(),
+        &PhysicsParams::default(),
+        [6.0, 2.5, 0.0],
+        3,
+    );
     let cmd = twist_command(&model, [0.3, 0.0, 0.0]);
     let pitch0 = sim.state().orientation_rpy[1];
     let mut integrated_pitch = 0.0;

@@ -83,7 +83,8 @@ fn record(s: &LbmpcStatus) -> CycleRecord {
 /// Whether cycle `s` ran an LB-MPC mode with a DNN answer.
 fn answered(s: &LbmpcStatus) -> bool {
     (s.mode == lbmpc_mode::LBMPC_OPEN || s.mode == lbmpc_mode::LBMPC_CLOSED)
-        && s.flags & (lbmpc_flags::NN_LATE | lbmpc_flags::NN_WARMUP | lbmpc_flags::STALE_FEEDBACK) == 0
+        && s.flags & (lbmpc_flags::NN_LATE | lbmpc_flags::NN_WARMUP | lbmpc_flags::STALE_FEEDBACK)
+            == 0
         && s.nn_offset.iter().any(|v| *v != 0.0)
 }
 
