@@ -374,7 +374,7 @@ fn bad_hosts_are_refused_at_their_line() {
 
 /// The default graph's processes with the shipped binary names, for graphs
 /// that name them.
-const SERVICES: [&str; 9] = [
+const SERVICES: [&str; 10] = [
     "recorder",
     "hal_sim",
     "rtc_loops",
@@ -384,6 +384,7 @@ const SERVICES: [&str; 9] = [
     "ekf",
     "planner",
     "lbmpc",
+    "dnn_inference",
 ];
 
 #[test]
