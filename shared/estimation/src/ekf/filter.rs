@@ -25,6 +25,7 @@
 //!
 //! No allocation: every matrix is a fixed-size nalgebra matrix on the stack.
 
+use super::covariance::{joseph_update, propagate, ImuBlocks, TransitionBlocks};
 use super::model::{EkfModel, Input, N_INPUTS};
 use super::state::{
     euler_rates_from_world_rotation, skew, ErrorCovariance, NominalState, ATT, BA, BG, N_ERROR,
@@ -286,12 +287,8 @@ impl PoseEkf {
         let imu_timeout = self.model.input(Input::Imu).timeout_s;
         let imu = self.imu.filter(|i| t - i.time <= imu_timeout);
         let r = *self.x.attitude.to_rotation_matrix().matrix();
-        let mut f = ErrorCovariance::identity();
-        for k in 0..3 {
-            f[(POS + k, VEL + k)] = dt;
-        }
         let scale = 1.0 + noise.velocity_scaling * self.x.velocity.norm();
-        let (q_vel, q_att) = match imu {
+        let (q_vel, q_att, imu_blocks) = match imu {
             Some(imu) => {
                 let omega = imu.gyro - self.x.gyro_bias;
                 let specific_force = imu.accel - self.x.accel_bias;
@@ -306,13 +303,14 @@ impl PoseEkf {
                     interval.gyro_rotation *= step;
                     interval.gyro_variance += gyro_var;
                 }
-                f.fixed_view_mut::<3, 3>(VEL, ATT)
-                    .copy_from(&(-skew(&rf) * dt));
-                f.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-r * dt));
-                f.fixed_view_mut::<3, 3>(ATT, BG).copy_from(&(-r * dt));
                 (
                     noise.accel_noise_density.powi(2) * scale,
                     noise.gyro_noise_density.powi(2) * scale,
+                    Some(ImuBlocks {
+                        vel_att: -skew(&rf) * dt,
+                        vel_accel_bias: -r * dt,
+                        att_gyro_bias: -r * dt,
+                    }),
                 )
             }
             None => {
@@ -320,17 +318,24 @@ impl PoseEkf {
                 (
                     noise.silent_imu_accel_density.powi(2) * scale,
                     noise.silent_imu_rate_density.powi(2) * scale,
+                    None,
                 )
             }
         };
-        let mut p = f * self.p * f.transpose();
+        let p = &mut self.p;
+        propagate(
+            p,
+            &TransitionBlocks {
+                dt,
+                imu: imu_blocks,
+            },
+        );
         for k in 0..3 {
             p[(VEL + k, VEL + k)] += q_vel * dt;
             p[(ATT + k, ATT + k)] += q_att * dt;
             p[(BG + k, BG + k)] += noise.gyro_bias_random_walk.powi(2) * dt;
             p[(BA + k, BA + k)] += noise.accel_bias_random_walk.powi(2) * dt;
         }
-        self.p = p;
         self.time = t;
         self.hold_planar();
     }
@@ -595,18 +600,14 @@ impl PoseEkf {
         }
         // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ, S and P symmetric.
         let k: Gain = chol.solve(&hp).transpose();
-        for row in 0..6 {
-            if !rows[row] {
-                r[(row, row)] = 0.0;
-            }
-        }
-        let a = ErrorCovariance::identity() - k * h;
-        let p = a * self.p * a.transpose() + k * r * k.transpose();
+        // Masked rows have a zero column in K, so their unit entry of R
+        // (kept for the Cholesky factor) does not enter K S Kᵀ.
+        let p = joseph_update(&self.p, &k, &hp, &s);
         let dx = k * *y;
         if !(dx.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
             return Outcome::Refused;
         }
-        self.p = 0.5 * (p + p.transpose());
+        self.p = p;
         self.inject(&dx);
         self.hold_planar();
         Outcome::Accepted(d2)

@@ -7,6 +7,7 @@
 
 pub mod chi_square;
 pub mod config;
+pub mod covariance;
 pub mod filter;
 pub mod model;
 pub mod state;
