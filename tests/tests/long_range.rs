@@ -4,7 +4,8 @@
 //! the full 926 m drive is `etna_long_range.toml`, same properties):
 //!
 //! - the final distance error of slip-aware WO is ≤ 30 % of plain WO's;
-//! - online adaption raises p2 on the loosened patch and lowers it after.
+//! - online adaption raises p2 on the loosened patch and lowers it after;
+//! - the pose EKF's final position error is ≤ 1 % of the distance.
 //!
 //! Then the same report through a replay of the estimator.
 
@@ -42,6 +43,9 @@ fn slip_aware_wo_beats_plain_wo_and_the_adaption_follows_the_loosened_soil() {
     let calibrated = num("final_error_calibrated_m");
     assert!(calibrated.abs() <= 0.3 * plain.abs(), "{d}");
     assert!(num("final_error_adapted_m").abs() < plain.abs(), "{d}");
+    // Must show: the pose EKF (VO + IMU + plain WO, default noise) ends
+    // within 1 % of the distance, on soil where plain WO is off by > 2 %.
+    assert!(num("estimator_final_error_fraction") <= 0.01, "{d}");
 
     // Must show: the adapted p2 rises on the loosened soil and falls after.
     let p2 = &d["p2"];

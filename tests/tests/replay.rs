@@ -136,7 +136,7 @@ fn changed_ekf_noise_gives_a_new_recording_and_the_differences() {
     let tuned = dir.path().join("tuned.toml");
     std::fs::write(
         &tuned,
-        format!("{base}\n[estimator.wheel_odometry]\nvelocity_std = 0.05\n"),
+        format!("{base}\n[estimator.vo]\nstd_scale = 3.0\n"),
     )
     .unwrap();
     let (status, log, out) = replay(

@@ -36,6 +36,10 @@ kind = "kinematic"
 seed = 7
 [simulator.ground_truth]
 rate_hz = 100
+# The kinematic simulator does not slip: its wheel odometry is exact up to
+# the encoders, so it is trusted more than the default (tuned for slip).
+[estimator.wheel_odometry]
+velocity_std_per_speed = 0.05
 "#;
 
 /// Collects the published poses and the ground truth by tick.

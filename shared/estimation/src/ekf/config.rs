@@ -257,6 +257,16 @@ pub struct WheelOdometryInputConfig {
     /// Velocity noise floor per axis, m/s.
     pub velocity_std: f64,
     /// Velocity noise growing with the speed (unmodelled slip), –.
+    ///
+    /// Default 0.3. The WO error is slip: a bias that persists for seconds
+    /// to minutes (loose soil, a slope), not white noise. Fused at 100 Hz as
+    /// white noise, its σ has to stand for that correlation, so it is the
+    /// true per-sample slip spread (a few % of the speed) times roughly
+    /// √(rate × correlation time). Measured on the physics simulator's
+    /// 95 m loop (`etna_long_range_short.toml`, plain WO off by 7.7 %), the
+    /// final EKF error was 1.25 % of the distance at 0.05, 0.75 % at 0.15,
+    /// 0.28 % at 0.3 and 0.15 % at 0.5; with WO off (VO + IMU only) 0.44 %.
+    /// 0.3 keeps WO informative when VO drops out.
     pub velocity_std_per_speed: f64,
     /// Noise of the v_z = 0 pseudo-measurement, m/s.
     pub vz_std: f64,
@@ -273,7 +283,7 @@ impl Default for WheelOdometryInputConfig {
             rate_hz: 100,
             mask: vec![Component::Vx, Component::Vy, Component::Vz],
             velocity_std: 0.005,
-            velocity_std_per_speed: 0.05,
+            velocity_std_per_speed: 0.3,
             vz_std: 0.01,
             gate_probability: 0.9999,
             timeout_s: 0.1,
