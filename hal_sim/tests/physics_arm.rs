@@ -186,3 +186,50 @@ fn end_effector_wrench_pushes_the_whole_robot_by_its_jacobian_transpose() {
         "off-centre push turns the base"
     );
 }
+
+#[test]
+fn scripted_joint_torques_do_exactly_their_work_on_the_wmm() {
+    // Unactuated, frictionless WMM hanging from the mast; a scripted 2 N m
+    // on joint 1 and −1 N m on joint 3 over [0.2, 1.2) s. The energy of
+    // the WMM then changes by the work of those torques, ∫ τ_extᵀ η̇ dt,
+    // and by nothing else (passivity test above: < 0.1 % drift unforced).
+    let text = "[physics]\nterrain = \"flat\"\n[physics.contact]\nfrictionless = true\n[physics.arm]\nwmm = \"tests/data/jaco2_hanging_from_mast.toml\"\n[[physics.external_wrench]]\nstart = 0.2\nduration = 1.0\nwrench = [2.0, 0.0, -1.0, 0.0, 0.0, 0.0]\nat = \"joints\"\n";
+    let mut params =
+        PhysicsParams::from_toml_str(std::path::Path::new("joints.toml"), text).unwrap();
+    params.wheel.gear_coulomb = 0.0;
+    params.wheel.gear_viscous = 0.0;
+    params.wheel.current_noise = 0.0;
+    params.arm.joint_viscous = 0.0;
+    params.arm.joint_coulomb = 0.0;
+    params.arm.limit_damping = 0.0;
+    let mut sim = lru2_on_flat(&params, &HANGING_Q);
+    sim.set_arm_state(&HANGING_Q, &HANGING_QD);
+    let cmd = free_command();
+    let e0 = sim.energy();
+    let mut work = 0.0;
+    let mut max_energy_gain = 0.0f64;
+    for k in 0..2000 {
+        let t = k as f64 * DT;
+        let qd_before = sim.state().arm_qd;
+        sim.step(&cmd, DT);
+        let qd_after = sim.state().arm_qd;
+        if (0.2..1.2).contains(&t) {
+            // Trapezoidal power over the step.
+            let power = |qd: &[f64]| 2.0 * qd[0] - qd[2];
+            work += 0.5 * (power(&qd_before) + power(&qd_after)) * DT;
+        }
+        max_energy_gain = max_energy_gain.max(sim.energy() - e0);
+    }
+    let gained = sim.energy() - e0;
+    println!("scripted joint torques: work {work:.4} J, energy change {gained:.4} J");
+    assert!(
+        work.abs() > 0.05,
+        "the torques did almost no work: {work} J"
+    );
+    assert!(
+        (gained - work).abs() <= 0.02 * work.abs() + 1e-3 * e0.abs(),
+        "energy change {gained} J against the work {work} J"
+    );
+    // After the window the energy stays where the torques left it.
+    assert!(max_energy_gain >= gained - 1e-3 * e0.abs());
+}

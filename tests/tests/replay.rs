@@ -134,11 +134,7 @@ fn changed_ekf_noise_gives_a_new_recording_and_the_differences() {
     let base =
         std::fs::read_to_string(workspace().join("deploy/scenarios/figure_eight.toml")).unwrap();
     let tuned = dir.path().join("tuned.toml");
-    std::fs::write(
-        &tuned,
-        format!("{base}\n[estimator.vo]\nstd_scale = 3.0\n"),
-    )
-    .unwrap();
+    std::fs::write(&tuned, format!("{base}\n[estimator.vo]\nstd_scale = 3.0\n")).unwrap();
     let (status, log, out) = replay(
         dir.path(),
         "tuned",

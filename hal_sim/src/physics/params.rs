@@ -160,7 +160,8 @@ pub struct ExternalWrenchEntry {
     pub duration: f64,
     /// Wrench (f_x, f_y, f_z, m_x, m_y, m_z), N and N m: at the platform
     /// centre in the body frame (`at = "platform"`), or at the end-effector
-    /// frame origin with world-aligned axes (`at = "end_effector"`).
+    /// frame origin with world-aligned axes (`at = "end_effector"`); or the
+    /// external torques of arm joints 1–6, N m (`at = "joints"`).
     pub wrench: [f64; 6],
     /// Where the wrench acts (default the platform).
     #[serde(default)]

@@ -613,9 +613,19 @@ struct ArmEvaluation {
     eta_dot: [f64; MAX_ARM_JOINTS],
 }
 
+/// Scripted external loads on the arm in a step.
+#[derive(Debug, Clone, Copy)]
+struct ArmExternal {
+    /// End-effector wrench, world-aligned axes.
+    ee_wrench: [f64; 6],
+    /// External torques on joints 1–6.
+    joint_torque: [f64; 6],
+}
+
 /// Adds a dynamic arm to the step's linear system: M̄_arm(q) into the
-/// inertia, −h (C̄ q̇ + ḡ) and h J(q)ᵀ w (end-effector wrench) into the right
-/// side at `eval`; the commanded torques, joint friction and end stops
+/// inertia, −h (C̄ q̇ + ḡ), h J(q)ᵀ w (end-effector wrench) and h τ_m,ext
+/// (external joint torques) into the right side at `eval`; the commanded
+/// torques, joint friction and end stops
 /// (linearly implicit, at the joint state of step k); the brakes as rows
 /// that zero the joint rates.
 #[allow(clippy::too_many_arguments)]
@@ -624,7 +634,7 @@ fn add_arm_rows(
     joints: &mut ArmJoints,
     eval: &ArmEvaluation,
     gravity: [f64; 3],
-    ee_wrench: &[f64; 6],
+    external: &ArmExternal,
     cmd: &ActuatorCommand,
     dt: f64,
     mass: &mut SMatrix<f64, NT, NT>,
@@ -643,12 +653,16 @@ fn add_arm_rows(
         }
         rhs[sr] -= dt * bias[r];
     }
+    let ee_wrench = &external.ee_wrench;
     if ee_wrench.iter().any(|w| *w != 0.0) {
         let j = model.tip_jacobian();
         for r in 0..N_BASE + n {
             let generalised: f64 = (0..6).map(|k| j[(k, r)] * ee_wrench[k]).sum();
             rhs[system_row(r)] += dt * generalised;
         }
+    }
+    for (k, tau_ext) in external.joint_torque.iter().enumerate().take(n) {
+        rhs[NV + k] += dt * tau_ext;
     }
     let friction = model.joint_forces(&joints.q, &joints.qd);
     for k in 0..n {
@@ -763,9 +777,14 @@ impl RobotSimulator for PhysicsSim {
             }
         }
         let gravity = tree_gravity(&geo, self.q[2]);
-        let ee_wrench = self
-            .schedule
-            .wrench_at(self.state.time, WrenchTarget::EndEffector);
+        let external = ArmExternal {
+            ee_wrench: self
+                .schedule
+                .wrench_at(self.state.time, WrenchTarget::EndEffector),
+            joint_torque: self
+                .schedule
+                .wrench_at(self.state.time, WrenchTarget::Joints),
+        };
         let (base_mass, base_system, base_rhs) = (mass, system, rhs);
         let mut arm_joints = 0;
         match &mut self.arm {
@@ -786,7 +805,7 @@ impl RobotSimulator for PhysicsSim {
                     joints,
                     &at_k,
                     gravity,
-                    &ee_wrench,
+                    &external,
                     &cmd,
                     dt,
                     &mut mass,
@@ -831,8 +850,7 @@ impl RobotSimulator for PhysicsSim {
                 }
                 let (mut m2, mut s2, mut r2) = (base_mass, base_system, base_rhs);
                 add_arm_rows(
-                    model, joints, &at_mid, gravity, &ee_wrench, &cmd, dt, &mut m2, &mut s2,
-                    &mut r2,
+                    model, joints, &at_mid, gravity, &external, &cmd, dt, &mut m2, &mut s2, &mut r2,
                 );
                 for r in NV + arm_joints..NT {
                     s2[(r, r)] = 1.0;

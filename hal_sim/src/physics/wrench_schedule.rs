@@ -13,6 +13,10 @@ pub enum WrenchTarget {
     /// At the end-effector frame origin, world-aligned axes; it enters the
     /// dynamics as the generalised force J(q)ᵀ w on (ξ, η) (Eq. 2.37).
     EndEffector,
+    /// On the arm joints directly: the six entries are the external joint
+    /// torques τ_m,ext of joints 1–6, N m (the "virtual external torques"
+    /// of Exp. 3.10 and the operator of Exp. 3.11).
+    Joints,
 }
 
 /// A constant wrench applied over [start, start + duration).
@@ -22,7 +26,8 @@ pub struct ScheduledWrench {
     pub start: f64,
     /// Duration, s.
     pub duration: f64,
-    /// (f_x, f_y, f_z, m_x, m_y, m_z), N / N m, in the frame of `target`.
+    /// (f_x, f_y, f_z, m_x, m_y, m_z), N / N m, in the frame of `target`
+    /// (`Joints`: joint torques 1–6, N m).
     pub wrench: [f64; 6],
     /// Where it acts.
     pub target: WrenchTarget,
@@ -79,6 +84,12 @@ mod tests {
                 wrench: [0.0, 0.0, -7.0, 0.0, 0.0, 0.0],
                 target: WrenchTarget::EndEffector,
             },
+            ScheduledWrench {
+                start: 1.0,
+                duration: 2.0,
+                wrench: [2.0, -2.0, 2.0, 0.0, 0.0, 0.0],
+                target: WrenchTarget::Joints,
+            },
         ]);
         let p = WrenchTarget::Platform;
         assert_eq!(s.wrench_at(0.5, p), [0.0; 6]);
@@ -88,5 +99,8 @@ mod tests {
         assert_eq!(s.wrench_at(3.0, p), [0.0; 6]);
         let ee = s.wrench_at(2.2, WrenchTarget::EndEffector);
         assert_eq!(ee, [0.0, 0.0, -7.0, 0.0, 0.0, 0.0]);
+        let j = s.wrench_at(2.2, WrenchTarget::Joints);
+        assert_eq!(j, [2.0, -2.0, 2.0, 0.0, 0.0, 0.0]);
+        assert_eq!(s.wrench_at(3.0, WrenchTarget::Joints), [0.0; 6]);
     }
 }

@@ -194,7 +194,10 @@ mod tests {
                 let product = a * p * a.transpose() + k * r * k.transpose();
                 let expanded = joseph_update(&p, &k, &hp, &s);
                 let err = (expanded - product).abs().max();
-                assert!(err <= 1e-11 * product.abs().max(), "optimal {optimal}: {err:e}");
+                assert!(
+                    err <= 1e-11 * product.abs().max(),
+                    "optimal {optimal}: {err:e}"
+                );
                 assert_eq!(expanded, expanded.transpose());
             }
         }
