@@ -4,8 +4,9 @@
 //! limits and the end-effector wrench.
 
 use etna_hal::CommandLimits;
-use etna_hal_sim::physics::params::PhysicsParams;
+use etna_hal_sim::physics::params::{ExternalWrenchEntry, PhysicsParams};
 use etna_hal_sim::physics::terrain::Terrain;
+use etna_hal_sim::physics::wrench_schedule::WrenchTarget;
 use etna_hal_sim::physics::PhysicsSim;
 use etna_hal_sim::{ActuatorCommand, RobotSimulator, WheelMode};
 use etna_model::PlatformModel;
@@ -193,15 +194,14 @@ fn scripted_joint_torques_do_exactly_their_work_on_the_wmm() {
     // on joint 1 and −1 N m on joint 3 over [0.2, 1.2) s. The energy of
     // the WMM then changes by the work of those torques, ∫ τ_extᵀ η̇ dt,
     // and by nothing else (passivity test above: < 0.1 % drift unforced).
-    let text = "[physics]\nterrain = \"flat\"\n[physics.contact]\nfrictionless = true\n[physics.arm]\nwmm = \"tests/data/jaco2_hanging_from_mast.toml\"\n[[physics.external_wrench]]\nstart = 0.2\nduration = 1.0\nwrench = [2.0, 0.0, -1.0, 0.0, 0.0, 0.0]\nat = \"joints\"\n";
-    let mut params =
-        PhysicsParams::from_toml_str(std::path::Path::new("joints.toml"), text).unwrap();
-    params.wheel.gear_coulomb = 0.0;
-    params.wheel.gear_viscous = 0.0;
-    params.wheel.current_noise = 0.0;
-    params.arm.joint_viscous = 0.0;
-    params.arm.joint_coulomb = 0.0;
-    params.arm.limit_damping = 0.0;
+    let mut params = ideal_params();
+    params.arm.wmm = "tests/data/jaco2_hanging_from_mast.toml".into();
+    params.external_wrench.push(ExternalWrenchEntry {
+        start: 0.2,
+        duration: 1.0,
+        wrench: [2.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+        at: WrenchTarget::Joints,
+    });
     let mut sim = lru2_on_flat(&params, &HANGING_Q);
     sim.set_arm_state(&HANGING_Q, &HANGING_QD);
     let cmd = free_command();
