@@ -94,7 +94,8 @@ pub fn propagate(p: &mut ErrorCovariance, f: &TransitionBlocks) {
 
 /// The Joseph-form covariance after an update with gain `k` (15 × M), from
 /// `hp` = H P (M × 15) and `s` = H P Hᵀ + R (M × M), expanded as in the
-/// module doc. Symmetrised against rounding.
+/// module doc. Each entry is computed once for the upper triangle and
+/// mirrored, so the result is exactly symmetric.
 pub fn joseph_update<const M: usize>(
     p: &ErrorCovariance,
     k: &SMatrix<f64, N_ERROR, M>,
@@ -103,14 +104,19 @@ pub fn joseph_update<const M: usize>(
 ) -> ErrorCovariance {
     let khp = k * hp;
     let ks = k * s;
-    let mut out = *p;
-    out.gemm(1.0, &ks, &k.transpose(), 1.0);
-    for r in 0..N_ERROR {
-        for c in 0..N_ERROR {
-            out[(r, c)] -= khp[(r, c)] + khp[(c, r)];
+    let mut out = ErrorCovariance::zeros();
+    for c in 0..N_ERROR {
+        for r in 0..=c {
+            let mut kskt = 0.0;
+            for i in 0..M {
+                kskt += ks[(r, i)] * k[(c, i)];
+            }
+            let v = 0.5 * (p[(r, c)] + p[(c, r)]) - khp[(r, c)] - khp[(c, r)] + kskt;
+            out[(r, c)] = v;
+            out[(c, r)] = v;
         }
     }
-    0.5 * (out + out.transpose())
+    out
 }
 
 #[cfg(test)]

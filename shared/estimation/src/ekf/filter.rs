@@ -40,7 +40,6 @@ const GRAVITY: f64 = etna_model::STANDARD_GRAVITY;
 /// Measurement Jacobian (six rows at most).
 type Jacobian = SMatrix<f64, 6, N_ERROR>;
 type Vector6 = SVector<f64, 6>;
-type Gain = SMatrix<f64, N_ERROR, 6>;
 
 /// Error-state indices the two-D mode holds at zero: z, v_z, roll and pitch
 /// errors, the gyro x/y biases and the accelerometer z bias.
@@ -410,7 +409,9 @@ impl PoseEkf {
 
     /// The wheel-odometry body velocity (v_x, v_y) of Eq. (4.1) at `t`, with
     /// v_z = 0 in the plane of motion (Fig. 4.1: only the translational WO
-    /// velocity is fused). Noise σ = σ₀ + σ_v ‖v̄‖ per axis.
+    /// velocity is fused). Noise σ = σ₀ + σ_v ‖v̂‖ per axis, with the
+    /// filter's predicted planar speed ‖v̂‖ rather than the measured one, so
+    /// that an implausible measurement cannot widen its own gate.
     pub fn wheel_odometry(&mut self, t: f64, v_body: &[f64; 2]) -> Outcome {
         let m = *self.model.input(Input::WheelOdometry);
         if !m.enabled || !self.started {
@@ -422,7 +423,8 @@ impl PoseEkf {
         self.predict_to(t);
         self.seen(Input::WheelOdometry, t);
         let c = &self.model.config.wheel_odometry;
-        let sd = c.velocity_std + c.velocity_std_per_speed * v_body[0].hypot(v_body[1]);
+        let predicted = self.x.body_velocity();
+        let sd = c.velocity_std + c.velocity_std_per_speed * predicted.x.hypot(predicted.y);
         let variance = Vector6::new(sd * sd, sd * sd, c.vz_std.powi(2), 1.0, 1.0, 1.0);
         let mut y = Vector6::zeros();
         let mut h = Jacobian::zeros();
@@ -567,31 +569,62 @@ impl PoseEkf {
     }
 
     /// Gated update with the Joseph form (see the module doc). Rows not in
-    /// `rows` are dropped (zero row of H, zero innovation).
+    /// `rows` are dropped (zero innovation), and the update runs on the
+    /// remaining m rows only (S is m × m, K is 15 × m).
     fn update(
         &mut self,
         y: &mut Vector6,
-        mut h: Jacobian,
+        h: Jacobian,
         variance: Vector6,
         rows: [bool; 6],
         gate: f64,
     ) -> Outcome {
-        let mut r = SMatrix::<f64, 6, 6>::zeros();
+        let mut active = [0usize; 6];
+        let mut m = 0;
         for k in 0..6 {
             if rows[k] {
-                r[(k, k)] = variance[k];
+                active[m] = k;
+                m += 1;
             } else {
                 y[k] = 0.0;
-                h.row_mut(k).fill(0.0);
-                r[(k, k)] = 1.0;
             }
         }
-        let hp = h * self.p;
-        let s = hp * h.transpose() + r;
+        let (y, h, v, a) = (&*y, &h, &variance, &active);
+        match m {
+            1 => self.update_rows::<1>(y, h, v, a, gate),
+            2 => self.update_rows::<2>(y, h, v, a, gate),
+            3 => self.update_rows::<3>(y, h, v, a, gate),
+            4 => self.update_rows::<4>(y, h, v, a, gate),
+            5 => self.update_rows::<5>(y, h, v, a, gate),
+            6 => self.update_rows::<6>(y, h, v, a, gate),
+            // Nothing to fuse: an empty mask leaves the state as it is.
+            _ => Outcome::Accepted(0.0),
+        }
+    }
+
+    /// [`Self::update`] on the `M` rows `active[..M]` of `y`, `h` and `variance`.
+    fn update_rows<const M: usize>(
+        &mut self,
+        y: &Vector6,
+        h: &Jacobian,
+        variance: &Vector6,
+        active: &[usize; 6],
+        gate: f64,
+    ) -> Outcome {
+        let mut hm = SMatrix::<f64, M, N_ERROR>::zeros();
+        let mut ym = SVector::<f64, M>::zeros();
+        let mut r = SMatrix::<f64, M, M>::zeros();
+        for (i, &k) in active[..M].iter().enumerate() {
+            hm.row_mut(i).copy_from(&h.row(k));
+            ym[i] = y[k];
+            r[(i, i)] = variance[k];
+        }
+        let hp = hm * self.p;
+        let s = hp * hm.transpose() + r;
         let Some(chol) = s.cholesky() else {
             return Outcome::Refused;
         };
-        let d2 = y.dot(&chol.solve(y));
+        let d2 = ym.dot(&chol.solve(&ym));
         if !d2.is_finite() {
             return Outcome::Refused;
         }
@@ -599,11 +632,9 @@ impl PoseEkf {
             return Outcome::Rejected(d2);
         }
         // K = P Hᵀ S⁻¹ = (S⁻¹ H P)ᵀ, S and P symmetric.
-        let k: Gain = chol.solve(&hp).transpose();
-        // Masked rows have a zero column in K, so their unit entry of R
-        // (kept for the Cholesky factor) does not enter K S Kᵀ.
+        let k: SMatrix<f64, N_ERROR, M> = chol.solve(&hp).transpose();
         let p = joseph_update(&self.p, &k, &hp, &s);
-        let dx = k * *y;
+        let dx = k * ym;
         if !(dx.iter().all(|v| v.is_finite()) && p.iter().all(|v| v.is_finite())) {
             return Outcome::Refused;
         }

@@ -186,7 +186,9 @@ fn two_d_mode_holds_the_out_of_plane_states_at_zero() {
         two_d_mode: true,
         ..EkfConfig::default()
     };
-    let mut f = started(config, 0.5);
+    // Started driving at the wheel-odometry speed, as the estimator node does.
+    let mut f = filter(config);
+    f.start(0.0, &[0.0; 3], &[0.0, 0.0, 0.5], &[0.3, 0.0, 0.0]);
     for k in 1..=100 {
         let t = k as f64 * 0.01;
         // A tilted, rolling IMU and a climbing delta: none of it may leak out of the plane.
