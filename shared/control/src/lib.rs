@@ -1,6 +1,6 @@
 //! Pure controllers of the platform and the arm: steering position loop and
 //! wheel velocity interface (§2.1.4, §2.2.1), Kanayama NLC (§4.2.1), joint
-//! PD for the arm, the linear MPC on the NLC (§4.2.1), and platform
+//! PD for the arm, the generalized tracking controller of the arm (§3.4), the linear MPC on the NLC (§4.2.1), and platform
 //! reference trajectories.
 //!
 //! Everything here is a plain struct with a step-style method: no IO and no
@@ -9,6 +9,7 @@
 pub mod allocation;
 pub mod arm_pd;
 pub mod drive_friction;
+pub mod gtc;
 pub mod mpc;
 pub mod nlc;
 pub mod parameter;
