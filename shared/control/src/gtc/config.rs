@@ -79,8 +79,11 @@ pub struct GtcConfig {
     /// carries Table 2.2's peak torques).
     pub torque_limit: Option<Vec<f64>>,
     /// Reflected rotor inertia added to the diagonal of M_m, kg m² per joint,
-    /// so that the controller's model matches the plant's. Default 0 (the
-    /// URDF's link inertias only).
+    /// so that the controller's model matches the plant's. Default 0.02, the
+    /// simulator's `joint_armature` (a placeholder for the Jaco2's harmonic
+    /// drives). The URDF's link inertias alone give the wrist M_66 ≈ 6e-4
+    /// kg m², so H_66 / M_66 ≈ 800 1/s with the default gains: beyond what a
+    /// 1 kHz loop can realise (it goes unstable).
     pub armature: Vec<f64>,
 }
 
@@ -95,7 +98,7 @@ impl Default for GtcConfig {
             stiffness: Some(StiffnessGain::ScaledDamping { gamma: 1.0 }),
             pd_damping: None,
             torque_limit: None,
-            armature: vec![0.0; 6],
+            armature: vec![0.02; 6],
         }
     }
 }
