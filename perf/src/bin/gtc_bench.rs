@@ -135,15 +135,18 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::FAILURE;
         }
     };
-    let observer =
-        match MomentumObserver::new(model.clone(), EXP_3_11_OBSERVER_GAIN, 1e-3, &config.armature)
-        {
-            Ok(o) => o,
-            Err(e) => {
-                eprintln!("gtc_bench: {e}");
-                return std::process::ExitCode::FAILURE;
-            }
-        };
+    let observer = match MomentumObserver::new(
+        model.clone(),
+        EXP_3_11_OBSERVER_GAIN,
+        1e-3,
+        &config.armature,
+    ) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("gtc_bench: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
     let mut ws = GtcWorkspace::new(&gtc);
     let mut ows = ObserverWorkspace::new(&observer);
     let mut data = ArmData::new(&model);
@@ -179,7 +182,12 @@ fn main() -> std::process::ExitCode {
         black_box(arm::crba(&model, &mut data, black_box(&s.q)));
     });
     let cor_ns = time(&input, cycles, |s| {
-        black_box(arm::coriolis_matrix(&model, &mut data, black_box(&s.q), &s.qd));
+        black_box(arm::coriolis_matrix(
+            &model,
+            &mut data,
+            black_box(&s.q),
+            &s.qd,
+        ));
     });
 
     let allocations = {

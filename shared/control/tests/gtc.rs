@@ -4,6 +4,9 @@
 //! ("perfect model"): RK4 at 1 kHz, the plant's C η̇ + g from RNEA (not the
 //! controller's Coriolis matrix).
 
+// Joint-indexed numerics read best with index loops.
+#![allow(clippy::needless_range_loop)]
+
 use etna_control::gtc::{
     ArmState, DampingGain, Gtc, GtcConfig, GtcDesired, GtcFault, GtcFaultCounters, GtcOutcome,
     GtcWorkspace, Law, MomentumObserver, ObserverWorkspace, StiffnessGain, EXP_3_11_OBSERVER_GAIN,
@@ -136,7 +139,7 @@ fn norm(v: &[f64]) -> f64 {
 
 /// Closed-loop run of `gtc` on the sinusoid; `tau_ext(t)` disturbs the
 /// plant. Returns per 1 ms sample (t, V_GTC, V*_GTC, supply ∫σᵀτ_ext, η̃, η̃̇).
-#[allow(clippy::type_complexity)]
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 fn run(
     gtc: &Gtc,
     armature: f64,

@@ -178,7 +178,7 @@ impl Gtc {
             Some(l) => vec(l),
             None => DVector::from_iterator(n, model.joints.iter().map(|j| j.limits.effort)),
         };
-        if let Some(i) = torque_limit.iter().position(|l| !(*l > 0.0)) {
+        if let Some(i) = torque_limit.iter().position(|l| l.is_nan() || *l <= 0.0) {
             return Err(InvalidParameter::new(
                 "torque_limit",
                 format!(
@@ -357,8 +357,8 @@ impl Gtc {
             arm::gravity(&self.model, &mut ws.data, q);
             for i in 0..n {
                 let mut t = ws.data.gravity[i];
-                for j in 0..n {
-                    t -= (ws.m[(i, j)] * self.omega[j] + ws.h[(i, j)]) * qd[j];
+                for (j, v) in qd.iter().enumerate() {
+                    t -= (ws.m[(i, j)] * self.omega[j] + ws.h[(i, j)]) * v;
                 }
                 ws.torque[i] = t;
             }

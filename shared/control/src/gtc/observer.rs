@@ -121,8 +121,8 @@ impl MomentumObserver {
         arm::crba(&self.model, &mut ws.data, q);
         for i in 0..n {
             let mut p = self.armature[i] * qd[i];
-            for j in 0..n {
-                p += ws.data.mass_matrix[(i, j)] * qd[j];
+            for (j, v) in qd.iter().enumerate() {
+                p += ws.data.mass_matrix[(i, j)] * v;
             }
             ws.momentum[i] = p;
         }
@@ -136,13 +136,13 @@ impl MomentumObserver {
         }
         arm::coriolis_matrix(&self.model, &mut ws.data, q, qd);
         arm::gravity(&self.model, &mut ws.data, q);
-        for i in 0..n {
+        for (i, t) in tau.iter().enumerate() {
             // (Cᵀ η̇)_i = Σ_j C_ji η̇_j.
             let mut ct_qd = 0.0;
-            for j in 0..n {
-                ct_qd += ws.data.coriolis_matrix[(j, i)] * qd[j];
+            for (j, v) in qd.iter().enumerate() {
+                ct_qd += ws.data.coriolis_matrix[(j, i)] * v;
             }
-            ws.integral[i] += self.dt * (tau[i] + ct_qd - ws.data.gravity[i] + ws.estimate[i]);
+            ws.integral[i] += self.dt * (t + ct_qd - ws.data.gravity[i] + ws.estimate[i]);
         }
         ws.estimate.as_slice()
     }
