@@ -9,10 +9,11 @@
 
 use etna_control::gtc::{
     ArmState, DampingGain, Gtc, GtcConfig, GtcDesired, GtcFault, GtcFaultCounters, GtcOutcome,
-    GtcWorkspace, Law, MomentumObserver, ObserverWorkspace, StiffnessGain, EXP_3_11_OBSERVER_GAIN,
+    GtcWorkspace, Law, MomentumObserver, ObserverWorkspace, StiffnessGain, TaskDesired,
+    TaskSpaceGtc, TaskSpaceGtcConfig, TaskSpaceWorkspace, EXP_3_11_OBSERVER_GAIN,
 };
 use etna_model::arm::{self, ArmData, ArmModel};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector6};
 use std::path::Path;
 
 const N: usize = 6;
@@ -949,4 +950,84 @@ fn default_torque_limits_are_table_2_2_and_torques_are_clipped() {
     for (t, l) in ws.torque().iter().zip(gtc.torque_limit().iter()) {
         assert_eq!(t.abs(), *l);
     }
+}
+
+/// Tip pose, twist and twist rate of the joint trajectory `s` (η, η̇, η̈).
+fn tip_sample(model: &ArmModel, s: &[[f64; N]; 3]) -> TaskDesired {
+    let mut data = ArmData::new(model);
+    arm::frame_jacobian_time_variation(model, &mut data, &s[0], &s[1], model.tip);
+    let pose = arm::frame_placement(model, &data, model.tip);
+    let j = data.jacobian.clone();
+    let bias = arm::frame_acceleration_bias(model, &mut data, &s[0], &s[1], model.tip);
+    let twist = &j * DVector::from_row_slice(&s[1]);
+    let acc = &j * DVector::from_row_slice(&s[2]);
+    TaskDesired {
+        position: pose.translation,
+        rotation: pose.rotation,
+        twist: Vector6::from_fn(|i, _| twist[i]),
+        acceleration: Vector6::from_fn(|i, _| acc[i] + bias[i]),
+    }
+}
+
+#[test]
+fn task_space_gtc_tracks_the_tip_pose_of_a_joint_trajectory() {
+    // Remark 14: the GTC in task space. The desired tip motion is the
+    // forward kinematics of the sinusoid, so the arm can follow it exactly;
+    // the plant starts off it by OFFSET.
+    let model = jaco();
+    let cfg = TaskSpaceGtcConfig::default();
+    let gtc = TaskSpaceGtc::new(model.clone(), &cfg).unwrap();
+    let mut ws = TaskSpaceWorkspace::new(&gtc);
+    let mut plant = Plant::new(cfg.armature[0]);
+    let traj = Sinusoid { amplitude: 0.2 };
+    let s0 = traj.sample(0.0);
+    let mut q: [f64; N] = std::array::from_fn(|i| s0[0][i] + 0.3 * OFFSET.0[i]);
+    let mut qd: [f64; N] = std::array::from_fn(|i| s0[1][i] + 0.3 * OFFSET.1[i]);
+    let mut supply = 0.0;
+    let mut first = None;
+    let mut v_max = 0.0f64;
+    for k in 0..=3000 {
+        let t = k as f64 * DT;
+        let des = tip_sample(&model, &traj.sample(t));
+        let step = gtc.step(&mut ws, &q, &qd, &des);
+        assert_eq!(step.outcome, GtcOutcome::Tracking, "t = {t}");
+        let v = step.storage.unwrap().v_gtc;
+        let e = ws.task_error().norm();
+        let v0 = *first.get_or_insert((e, v));
+        v_max = v_max.max(v);
+        if k == 3000 {
+            let s = traj.sample(t);
+            let dq: Vec<f64> = (0..N).map(|i| q[i] - s[0][i]).collect();
+            // What remains is the 1 kHz zero-order hold of the feed-forward.
+            assert!(e < 2e-3 * v0.0, "‖x̃(3 s)‖ = {e}, initial {}", v0.0);
+            assert!(norm(&dq) < 1e-3, "joints back on the trajectory: {dq:?}");
+            assert!(v < 1e-6 * v0.1, "V(3 s) = {v}, V(0) = {}", v0.1);
+            break;
+        }
+        let tau = *ws.torque();
+        rk4(
+            &mut plant,
+            t,
+            &mut q,
+            &mut qd,
+            &mut supply,
+            true,
+            |_, _, _| (tau, 0.0),
+        );
+    }
+    assert!(
+        v_max <= first.unwrap().1 * 1.05,
+        "V grew from {:?} to {v_max}",
+        first
+    );
+    // A NaN in the desired pose holds with gravity compensation.
+    let mut des = tip_sample(&model, &traj.sample(0.0));
+    des.position[1] = f64::NAN;
+    let step = gtc.step(&mut ws, &q, &[0.0; N], &des);
+    assert_eq!(
+        step.outcome,
+        GtcOutcome::Hold(GtcFault::NonFiniteDesired { joint: 0 })
+    );
+    let (_, _, g) = model_terms(&model, &q, &[0.0; N], cfg.armature[0]);
+    assert!((DVector::from_row_slice(ws.torque()) - g).abs().max() < 1e-12);
 }

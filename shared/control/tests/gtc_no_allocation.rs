@@ -1,12 +1,14 @@
-//! One GTC step (all laws and H_m / K_m choices, the hold path) and one
-//! observer step never touch the heap. (Own test binary: dhat allows a
+//! One GTC step (all laws and H_m / K_m choices, the hold path), one
+//! task-space GTC step and one observer step never touch the heap. (Own test binary: dhat allows a
 //! single profiler per process.)
 
 use etna_control::gtc::{
     ArmState, DampingGain, Gtc, GtcConfig, GtcDesired, GtcWorkspace, Law, MomentumObserver,
-    ObserverWorkspace, StiffnessGain,
+    ObserverWorkspace, StiffnessGain, TaskDesired, TaskSpaceGtc, TaskSpaceGtcConfig,
+    TaskSpaceWorkspace,
 };
 use etna_model::arm::ArmModel;
+use nalgebra::{Matrix3, Vector3, Vector6};
 use std::path::Path;
 
 #[global_allocator]
@@ -53,6 +55,14 @@ fn gtc_and_observer_steps_do_not_allocate() {
         .collect();
     let observer = MomentumObserver::new(model.clone(), 25.0, 1e-3, &[0.02; 6]).unwrap();
     let mut ows = ObserverWorkspace::new(&observer);
+    let task = TaskSpaceGtc::new(model.clone(), &TaskSpaceGtcConfig::default()).unwrap();
+    let mut tws = TaskSpaceWorkspace::new(&task);
+    let tip = TaskDesired {
+        position: Vector3::new(0.3, 0.1, 0.5),
+        rotation: Matrix3::identity(),
+        twist: Vector6::repeat(0.05),
+        acceleration: Vector6::repeat(0.1),
+    };
     let q = [0.3, 2.8, 2.2, 0.7, -0.4, 0.9];
     let qd = [0.2, -0.3, 0.4, 0.5, -0.6, 0.7];
     let good = [0.25, 2.85, 2.1, 0.6, -0.3, 0.8];
@@ -81,6 +91,8 @@ fn gtc_and_observer_steps_do_not_allocate() {
             sum += s.storage.map_or(0.0, |s| s.v_gtc) + ws.torque()[0];
         }
         sum += observer.step(&mut ows, &q, &qd, controllers[0].1.torque())[0];
+        task.step(&mut tws, &q, &qd, &tip);
+        sum += tws.torque()[0];
     }
     let after = dhat::HeapStats::get();
     assert!(sum.is_finite());

@@ -12,6 +12,8 @@ pub enum GtcFault {
     DesiredBeyondVelocityLimit { joint: usize },
     /// β(t) of H_m = (α + β(t)) M_m (3.114) is negative or not finite.
     InvalidBeta,
+    /// The task-space variant's Jacobian is (nearly) singular.
+    SingularJacobian,
     /// The measured η or η̇ of this joint is not finite: no model term can
     /// be evaluated, the step commands zero torque.
     NonFiniteState { joint: usize },
@@ -48,6 +50,7 @@ pub struct GtcFaultCounters {
     pub desired_beyond_position_limit: u64,
     pub desired_beyond_velocity_limit: u64,
     pub invalid_beta: u64,
+    pub singular_jacobian: u64,
     pub non_finite_state: u64,
     /// Steps whose torque was clipped to the torque limits on some joint.
     pub saturated_steps: u64,
@@ -66,6 +69,7 @@ impl GtcFaultCounters {
                 self.desired_beyond_velocity_limit += 1
             }
             Some(GtcFault::InvalidBeta) => self.invalid_beta += 1,
+            Some(GtcFault::SingularJacobian) => self.singular_jacobian += 1,
             Some(GtcFault::NonFiniteState { .. }) => self.non_finite_state += 1,
         }
     }
@@ -76,6 +80,7 @@ impl GtcFaultCounters {
             + self.desired_beyond_position_limit
             + self.desired_beyond_velocity_limit
             + self.invalid_beta
+            + self.singular_jacobian
             + self.non_finite_state
     }
 }
