@@ -152,7 +152,7 @@ fn main() -> std::process::ExitCode {
     let mut data = ArmData::new(&model);
     let input = samples(1024);
     let mut tracked = 0usize;
-    let mut step = |ws: &mut GtcWorkspace, s: &Sample| {
+    let step = |ws: &mut GtcWorkspace, s: &Sample| {
         let out = gtc.step(
             ws,
             &ArmState {
