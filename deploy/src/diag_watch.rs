@@ -16,6 +16,10 @@ pub struct DiagWatch {
     subs: BTreeMap<String, Sub<Diag>>,
     latest: BTreeMap<String, Diag>,
     hal: String,
+    /// Why the node could not be created (yet); reported once.
+    node_error: Option<String>,
+    /// `false` after [`Self::close`]: no node is created again.
+    open: bool,
 }
 
 impl DiagWatch {
@@ -27,17 +31,40 @@ impl DiagWatch {
             .flat_map(|p| p.nodes())
             .map(str::to_string)
             .collect();
-        Self {
-            node: ipc::create_node("etna_deploy").ok(),
+        let mut watch = Self {
+            node: None,
             names,
             subs: BTreeMap::new(),
             latest: BTreeMap::new(),
             hal: graph.hal().map(|h| h.name.clone()).unwrap_or_default(),
+            node_error: None,
+            open: true,
+        };
+        watch.ensure_node();
+        watch
+    }
+
+    /// Creates the iceoryx2 node if there is none yet: a failed creation
+    /// is retried at the next poll rather than leaving the watch blind for
+    /// the whole run, and its reason is printed once.
+    fn ensure_node(&mut self) {
+        if self.node.is_some() || !self.open {
+            return;
+        }
+        match ipc::create_node("etna_deploy") {
+            Ok(node) => self.node = Some(node),
+            Err(e) => {
+                if self.node_error.is_none() {
+                    eprintln!("etna-deploy: diagnostics watch: {e} (retrying)");
+                }
+                self.node_error = Some(e);
+            }
         }
     }
 
     /// Drains every subscriber; subscribes to services that appeared.
     pub fn poll(&mut self) {
+        self.ensure_node();
         let Some(node) = self.node.as_ref() else {
             return;
         };
@@ -63,10 +90,19 @@ impl DiagWatch {
             .collect()
     }
 
+    /// Why the watch's iceoryx2 node could not be created, if it never was.
+    pub fn node_error(&self) -> Option<&str> {
+        match (&self.node, self.subs.is_empty(), &self.node_error) {
+            (None, true, Some(e)) if self.latest.is_empty() => Some(e),
+            _ => None,
+        }
+    }
+
     /// Drops the iceoryx2 node (before the graph's cleanup check).
     pub fn close(&mut self) {
         self.subs.clear();
         self.node = None;
+        self.open = false;
     }
 }
 

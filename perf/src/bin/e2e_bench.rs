@@ -196,7 +196,10 @@ fn run(args: &Args) -> Result<Value, String> {
     }
     let results = results?;
     if diags.is_empty() {
-        return Err("no diagnostics received from the graph".into());
+        return Err(match obs.watch.node_error() {
+            Some(e) => format!("no diagnostics received from the graph: {e}"),
+            None => "no diagnostics received from the graph".into(),
+        });
     }
     let compare: Vec<PathBuf> = if !args.compare.is_empty() {
         args.compare.clone()
