@@ -7,6 +7,7 @@
 
 pub mod bench_line;
 pub mod bench_mode;
+pub mod call_times;
 pub mod iox_files;
 pub mod latency;
 pub mod percentile_plot;

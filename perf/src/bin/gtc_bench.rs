@@ -18,6 +18,7 @@ use etna_control::gtc::{
 };
 use etna_model::arm::{self, ArmData, ArmModel};
 use etna_perf::bench_line::print_result;
+use etna_perf::call_times::{stats, Rng};
 use serde_json::json;
 use std::hint::black_box;
 use std::path::Path;
@@ -43,18 +44,6 @@ struct Args {
     quick: bool,
 }
 
-/// Deterministic numbers in [lo, hi) (xorshift64*).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-        lo + (hi - lo) * (x as f64 / (1u64 << 53) as f64)
-    }
-}
-
 /// State and desired sample of one step, inside the Jaco2's limits.
 struct Sample {
     q: [f64; 6],
@@ -77,25 +66,6 @@ fn samples(n: usize) -> Vec<Sample> {
             Sample { q, qd, des }
         })
         .collect()
-}
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((p * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
-}
-
-struct Stats {
-    median_us: f64,
-    p99_us: f64,
-    max_us: f64,
-}
-
-fn stats(mut ns: Vec<f64>) -> Stats {
-    ns.sort_by(f64::total_cmp);
-    Stats {
-        median_us: percentile(&ns, 0.5) * 1e-3,
-        p99_us: percentile(&ns, 0.99) * 1e-3,
-        max_us: ns[ns.len() - 1] * 1e-3,
-    }
 }
 
 /// Times `f` on every sample in turn, `cycles` times; ns per call.

@@ -1,0 +1,58 @@
+//! What the per-call compute benchmarks (`ekf_bench`, `gtc_bench`) share:
+//! deterministic inputs and the summary of per-call times.
+
+/// Deterministic numbers in [lo, hi) (xorshift64*), so that every run
+/// times the same inputs.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next number in [lo, hi).
+    pub fn next(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
+        lo + (hi - lo) * (x as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// Nearest-rank percentile `p` ∈ [0, 1] of ascending `sorted`.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((p * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
+}
+
+/// Median, p99 and maximum of per-call times, µs.
+pub struct Stats {
+    /// Median, µs.
+    pub median_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Maximum, µs.
+    pub max_us: f64,
+}
+
+/// [`Stats`] of per-call times in ns (at least one).
+pub fn stats(mut ns: Vec<f64>) -> Stats {
+    ns.sort_by(f64::total_cmp);
+    Stats {
+        median_us: percentile(&ns, 0.5) * 1e-3,
+        p99_us: percentile(&ns, 0.99) * 1e-3,
+        max_us: ns[ns.len() - 1] * 1e-3,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_of_known_times() {
+        let ns: Vec<f64> = (1..=100).rev().map(|k| k as f64 * 1000.0).collect();
+        let s = stats(ns);
+        assert_eq!((s.median_us, s.p99_us, s.max_us), (51.0, 99.0, 100.0));
+        let mut r = Rng(7);
+        assert!((0..1000)
+            .map(|_| r.next(-2.0, 3.0))
+            .all(|x| (-2.0..3.0).contains(&x)));
+    }
+}
