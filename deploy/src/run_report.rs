@@ -83,6 +83,8 @@ pub fn write_run_results(
             scenario.run.settle_s,
             out_dir,
         )?;
+        let mut r = r;
+        r.arm = crate::sim::arm_tracking(scenario, &recording, out_dir)?;
         let m = &r.metrics;
         extra.push((
             format!(

@@ -117,7 +117,46 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
         &opts.out_dir,
     )?;
     results.odometry_distance = odometry_distance(&scenario, &recording, &opts.out_dir)?;
+    results.arm = arm_tracking(&scenario, &recording, &opts.out_dir)?;
     Ok(results)
+}
+
+/// The arm controller's metrics and plots ([`etna_evaluation::arm_tracking`])
+/// of a run whose scenario moves the arm or scripts external joint torques.
+pub fn arm_tracking(
+    scenario: &Scenario,
+    recording: &Path,
+    out_dir: &Path,
+) -> Result<Option<etna_evaluation::arm_tracking::ArmMetrics>, String> {
+    use etna_evaluation::arm_tracking::{write, JointTorqueWindow};
+    use etna_hal_sim::physics::wrench_schedule::WrenchTarget;
+    let arm: etna_control::arm_section::ArmSection =
+        scenario.section("arm").parse().map_err(|e| e.to_string())?;
+    let sim =
+        etna_hal_sim::config::SimConfig::from_scenario(scenario).map_err(|e| e.to_string())?;
+    let mut windows = Vec::new();
+    if let Some(table) = &sim.physics {
+        let physics = etna_hal_sim::physics::PhysicsParams::from_table(&scenario.file, table)
+            .map_err(|e| e.to_string())?;
+        for w in physics
+            .external_wrench
+            .iter()
+            .filter(|w| w.at == WrenchTarget::Joints)
+        {
+            windows.push(JointTorqueWindow {
+                start_s: w.start,
+                duration_s: w.duration,
+                torque: w.wrench,
+            });
+        }
+    }
+    if !arm.planner_publishes() && windows.is_empty() {
+        return Ok(None);
+    }
+    let rec =
+        etna_telemetry::mcap_reader::read_recording_topics(recording, &["etna/rtc/arm_status"])
+            .map_err(|e| e.to_string())?;
+    write(&rec, scenario.run.settle_s, &windows, out_dir)
 }
 
 /// Drives shorter than this get no odometry distance report, m.
@@ -200,6 +239,30 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
     );
     if let Some(s) = &r.slip {
         println!("{}", s.summary_line());
+    }
+    if let Some(a) = &r.arm {
+        println!(
+            "arm: GTC from {} s, RMSE ‖η̃‖ {:.5} rad, ‖η̃̇‖ {:.5} rad/s, max ‖η̃‖ {:.5} rad, final {:.5} rad; {} refused switches, {} reference faults",
+            a.gtc_from_s.map_or("never".to_string(), |t| format!("{t:.3}")),
+            a.rmse_position_rad,
+            a.rmse_velocity_rad_s,
+            a.max_position_error_rad,
+            a.final_position_error_rad,
+            a.refused_switches,
+            a.reference_faults
+        );
+        for w in &a.windows {
+            println!(
+                "  joint {} τ_ext {:+.2} N m: deflection {:+.5} rad (before {:+.5}), τ̂ {:+.3} N m, error at 0.2 s {:.2} %, settles (5 %) after {}",
+                w.joint,
+                w.applied_nm,
+                w.deflection_rad,
+                w.baseline_rad,
+                w.estimate_nm,
+                100.0 * w.estimate_error_at_0_2_s,
+                w.observer_settling_s.map_or("never".into(), |t| format!("{t:.3} s"))
+            );
+        }
     }
     if let Some(d) = &r.odometry_distance {
         println!("{}", d.summary_line());

@@ -73,6 +73,7 @@ impl Hardware for SimHardware {
         a.q = s.arm_q;
         a.qd = s.arm_qd;
         a.tau = s.arm_tau;
+        a.ee_wrench = s.arm_ee_wrench;
         state.imu = sensed.imu.map(|r| ImuMeasurement {
             angular_velocity: r.angular_velocity,
             linear_acceleration: r.linear_acceleration,

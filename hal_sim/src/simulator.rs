@@ -45,6 +45,9 @@ pub struct RobotState {
     pub arm_qd: [f64; MAX_ARM_JOINTS],
     /// Arm joint torques applied, N m.
     pub arm_tau: [f64; MAX_ARM_JOINTS],
+    /// External wrench at the end effector as a wrist force/torque sensor
+    /// measures it (world-aligned axes), when the simulator has one.
+    pub arm_ee_wrench: Option<[f64; 6]>,
 }
 
 /// A simulated robot advanced at a fixed step (1 kHz in etna).

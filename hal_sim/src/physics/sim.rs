@@ -223,6 +223,24 @@ impl PhysicsSim {
     ) -> Result<(ArmCoupling, PlatformBody), String> {
         let mut body = PlatformBody::new(platform);
         if arm_q.is_empty() || params.arm.coupling == ArmCouplingKind::Held {
+            // A rigid arm cannot take a wrench on its joints or tip: refuse
+            // the scenario rather than silently ignore its operator.
+            if let Some(w) = params
+                .external_wrench
+                .iter()
+                .find(|w| w.at != WrenchTarget::Platform)
+            {
+                return Err(format!(
+                    "`physics.external_wrench` at {:?} (start {} s) needs a dynamic arm, but the arm is {}",
+                    w.at,
+                    w.start,
+                    if arm_q.is_empty() {
+                        "absent (`arm.initial_q` is empty)"
+                    } else {
+                        "held (`physics.arm.coupling = \"held\"`)"
+                    }
+                ));
+            }
             return Ok((ArmCoupling::Held(HeldArm::new(arm_q)), body));
         }
         let (model, mount) = params.build_arm().map_err(|e| e.to_string())?;
@@ -601,6 +619,9 @@ impl PhysicsSim {
         st.arm_q = joints.q;
         st.arm_qd = joints.qd;
         st.arm_tau = joints.tau;
+        // The simulated wrist sensor sees the scripted end-effector wrench.
+        st.arm_ee_wrench = matches!(self.arm, ArmCoupling::Dynamic { .. })
+            .then(|| self.schedule.wrench_at(st.time, WrenchTarget::EndEffector));
     }
 }
 

@@ -1,23 +1,25 @@
 //! Node of the RTC whole-body controller (the `arm_torque_loop` process).
-//! Arm: holds the Jaco2 at the pose it had when the loop started with a
-//! joint PD (gravity compensation joins with the whole-body controller);
-//! stale arm state → brakes (hold mode). Platform: with
+//! Arm ([`arm_control`]): joint hold (PD + gravity compensation) at the
+//! pose it had when the loop started, the GTC (3.95) tracking
+//! `etna/obc/arm_reference` on request (`etna/obc/arm_mode`), bumpless
+//! switching, the momentum observer, and `etna/rtc/arm_status`; stale arm
+//! state → brakes (hold mode). Platform: with
 //! `controller.kind = "passivity_torque"` it runs the passivity-based
 //! platform tracking controller, with `"platform_impedance"` the platform
 //! impedance of Exp. 3.1/3.2 ([`platform_tracking`]).
 
+pub mod arm_control;
 pub mod platform_tracking;
 
+use arm_control::ArmController;
+pub use arm_control::STATE_TIMEOUT_TICKS;
 use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
-use etna_control::arm_pd::JointPdConfig;
-use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
+use etna_control::arm_pd::JACO2_JOINTS;
+use etna_control::arm_section::ArmSection;
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 use platform_tracking::PlatformTrackingStage;
-
-/// Arm state older than this many ticks engages the brakes.
-pub const STATE_TIMEOUT_TICKS: u64 = 20;
 
 etna_runtime::named_counters! {
     /// Counters of the whole-body controller node's diagnostics.
@@ -26,6 +28,12 @@ etna_runtime::named_counters! {
         stale_arm_state,
         /// Ticks with a saturated joint torque.
         saturated_torque,
+        /// Arm mode switches applied.
+        mode_switches,
+        /// Arm mode requests refused (stale or invalid inputs, unavailable mode).
+        refused_switches,
+        /// Arm reference faults (bad sample: hold with gravity compensation; stale: hold).
+        reference_faults,
         /// Platform tracking: ticks with a stale pose.
         stale_pose,
         /// Platform tracking: ticks without a reference.
@@ -39,10 +47,7 @@ etna_runtime::named_counters! {
 
 /// The arm loop node.
 pub struct ArmNode {
-    pd: JointPd,
-    holding_set: bool,
-    stale: u64,
-    saturated: u64,
+    arm: ArmController,
     platform: Option<PlatformTrackingStage>,
     pose_source: PoseSource,
 }
@@ -51,11 +56,11 @@ impl ArmNode {
     /// Builds the node from the scenario's `[arm]` gains and, for
     /// `controller.kind = "passivity_torque"`, its `[controller]` section.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
-        let arm = s
-            .section("arm")
-            .parse_checked(JointPdConfig::validate)
+        let section = s.section("arm");
+        let arm: ArmSection = section
+            .parse_checked(|a: &ArmSection| a.validate(JACO2_JOINTS))
             .map_err(|e| e.to_string())?;
-        let pd = JointPd::new(&arm, &[0.0; JACO2_JOINTS]).map_err(|e| e.to_string())?;
+        let arm = ArmController::new(&arm)?;
         let controller: ControllerSection = s
             .section("controller")
             .parse_checked(ControllerSection::validate)
@@ -67,10 +72,7 @@ impl ArmNode {
             _ => None,
         };
         Ok(Self {
-            pd,
-            holding_set: false,
-            stale: 0,
-            saturated: 0,
+            arm,
             platform,
             pose_source: controller.pose_source,
         })
@@ -90,9 +92,13 @@ impl ArmNode {
             .as_ref()
             .map(|p| p.counters())
             .unwrap_or_default();
+        let a = self.arm.counters();
         ArmCounters {
-            stale_arm_state: self.stale,
-            saturated_torque: self.saturated,
+            stale_arm_state: a.stale_arm_state,
+            saturated_torque: a.saturated_torque,
+            mode_switches: a.mode_switches,
+            refused_switches: a.refused_switches,
+            reference_faults: a.reference_faults,
             stale_pose: p.stale_pose,
             no_reference: p.no_reference,
             steering_held: p.holding,
@@ -112,27 +118,30 @@ impl Node for ArmNode {
         Side::Rtc
     }
     fn inputs(&self) -> TopicSet {
+        let arm = TopicSet::of(&[
+            Topic::platform_state,
+            Topic::arm_state,
+            Topic::arm_reference,
+            Topic::arm_mode,
+        ]);
         match (&self.platform, self.pose_source) {
-            (None, _) => TopicSet::of(&[Topic::platform_state, Topic::arm_state]),
-            (Some(_), PoseSource::GroundTruth) => TopicSet::of(&[
-                Topic::platform_state,
-                Topic::arm_state,
-                Topic::trajectory,
-                Topic::ground_truth,
-            ]),
-            (Some(_), PoseSource::Estimator) => TopicSet::of(&[
-                Topic::platform_state,
-                Topic::arm_state,
-                Topic::trajectory,
-                Topic::pose,
-            ]),
+            (None, _) => arm,
+            (Some(_), PoseSource::GroundTruth) => {
+                arm.with(Topic::trajectory).with(Topic::ground_truth)
+            }
+            (Some(_), PoseSource::Estimator) => arm.with(Topic::trajectory).with(Topic::pose),
         }
     }
     fn outputs(&self) -> TopicSet {
         if self.platform.is_some() {
-            TopicSet::of(&[Topic::arm_cmd, Topic::platform_wrench, Topic::steering_ref])
+            TopicSet::of(&[
+                Topic::arm_cmd,
+                Topic::arm_status,
+                Topic::platform_wrench,
+                Topic::steering_ref,
+            ])
         } else {
-            TopicSet::of(&[Topic::arm_cmd])
+            TopicSet::of(&[Topic::arm_cmd, Topic::arm_status])
         }
     }
     fn period_ticks(&self) -> u64 {
@@ -143,36 +152,14 @@ impl Node for ArmNode {
         if let Some(platform) = self.platform.as_mut() {
             platform.step(ctx, bus, out);
         }
-        let mut cmd = ArmCmd::zeroed();
-        cmd.header.flags = flags::VALID;
-        cmd.n_joints = JACO2_JOINTS as u32;
-        match bus.arm_state.filter(|s| {
-            s.header.is_fresh_at(ctx.tick, STATE_TIMEOUT_TICKS)
-                && s.n_joints as usize >= JACO2_JOINTS
-        }) {
-            Some(state) => {
-                let mut q = [0.0; JACO2_JOINTS];
-                let mut qd = [0.0; JACO2_JOINTS];
-                q.copy_from_slice(&state.q[..JACO2_JOINTS]);
-                qd.copy_from_slice(&state.qd[..JACO2_JOINTS]);
-                if !self.holding_set {
-                    self.pd.set_hold(&q);
-                    self.holding_set = true;
-                }
-                let r = self.pd.step(&q, &qd, None);
-                if r.saturated.iter().any(|s| *s) {
-                    self.saturated += 1;
-                }
-                cmd.mode = arm_mode::TORQUE;
-                cmd.tau[..JACO2_JOINTS].copy_from_slice(&r.torque);
-            }
-            None => {
-                self.stale += 1;
-                cmd.mode = arm_mode::HOLD;
-                cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
-            }
-        }
-        out.arm_cmd = Some(cmd);
+        let cycle = self.arm.step(
+            ctx.tick,
+            bus.arm_state.as_ref(),
+            bus.arm_reference.as_ref(),
+            bus.arm_mode.as_ref(),
+        );
+        out.arm_cmd = Some(cycle.cmd);
+        out.arm_status = Some(cycle.status);
     }
 
     fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
@@ -187,7 +174,9 @@ impl Node for ArmNode {
     }
 
     fn faults(&self) -> u64 {
-        self.stale
+        let a = self.arm.counters();
+        a.stale_arm_state
+            + a.reference_faults
             + self
                 .platform
                 .as_ref()

@@ -6,8 +6,18 @@
 //! with the NLC or the velocity-level passivity controller), the newest
 //! reference time τ of `etna/obc/tracking` (0 before the first one): τ only
 //! advances by the controller's steps, so it stays inside the window.
+//!
+//! With `[arm.reference]` or `[[arm.mode_schedule]]` it also publishes the
+//! arm's desired motion every tick (`etna/obc/arm_reference`, for the tick
+//! it will be used at: one tick ahead) and the scheduled mode requests
+//! (`etna/obc/arm_mode`, repeated every 100 ms so a late subscriber sees them).
 
-use etna_contracts::{flags, Sample, SourceId, Trajectory as TrajectorySample, TRAJECTORY_POINTS};
+use etna_contracts::{
+    flags, ArmModeCmd, ArmReference, Sample, SourceId, Trajectory as TrajectorySample, TICK_S,
+    TRAJECTORY_POINTS,
+};
+use etna_control::arm_pd::JACO2_JOINTS;
+use etna_control::arm_section::{ArmModeName, ArmSection};
 use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
@@ -22,6 +32,23 @@ pub struct PlannerNode {
     dt: f64,
     trajectory_id: u32,
     follows_reference_time: bool,
+    /// `[arm]`, when the planner publishes arm samples.
+    arm: Option<ArmSection>,
+    /// Centre of the arm reference: configured, or latched from the first arm state.
+    arm_center: Option<[f64; JACO2_JOINTS]>,
+    /// Index of the newest mode request sent.
+    arm_request: Option<usize>,
+}
+
+/// Mode requests are repeated this often, ticks.
+const MODE_REPEAT_TICKS: u64 = 100;
+
+fn mode_value(m: ArmModeName) -> u32 {
+    match m {
+        ArmModeName::Hold => etna_contracts::arm_control_mode::HOLD,
+        ArmModeName::Gtc => etna_contracts::arm_control_mode::GTC,
+        ArmModeName::WholeBody => etna_contracts::arm_control_mode::WHOLE_BODY,
+    }
 }
 
 impl PlannerNode {
@@ -40,12 +67,24 @@ impl PlannerNode {
         // needs to know whether it runs one.
         let controller: etna_control::tracking_controller::ControllerSection =
             s.section("controller").parse().map_err(|e| e.to_string())?;
+        let arm: ArmSection = s
+            .section("arm")
+            .parse_checked(|a: &ArmSection| a.validate(JACO2_JOINTS))
+            .map_err(|e| e.to_string())?;
+        let arm_center = arm.reference.configured_center().map(|c| {
+            let mut q = [0.0; JACO2_JOINTS];
+            q.copy_from_slice(&c[..JACO2_JOINTS]);
+            q
+        });
         Ok(Self {
             trajectory: s.trajectory.clone(),
             period,
             dt: config.window_dt_s,
             trajectory_id: 1,
             follows_reference_time: controller.follows_reference_clock(),
+            arm: arm.planner_publishes().then_some(arm),
+            arm_center,
+            arm_request: None,
         })
     }
 }
@@ -61,20 +100,38 @@ impl Node for PlannerNode {
         Side::Obc
     }
     fn inputs(&self) -> TopicSet {
-        if self.follows_reference_time {
+        let mut t = if self.follows_reference_time {
             TopicSet::of(&[Topic::tracking])
         } else {
             TopicSet::EMPTY
+        };
+        if self.arm.is_some() && self.arm_center.is_none() {
+            t = t.with(Topic::arm_state);
         }
+        t
     }
     fn outputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::trajectory])
+        if self.arm.is_some() {
+            TopicSet::of(&[Topic::trajectory, Topic::arm_reference, Topic::arm_mode])
+        } else {
+            TopicSet::of(&[Topic::trajectory])
+        }
     }
     fn period_ticks(&self) -> u64 {
-        self.period
+        if self.arm.is_some() {
+            1
+        } else {
+            self.period
+        }
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        if self.arm.is_some() {
+            self.step_arm(ctx, bus, out);
+            if !ctx.tick.is_multiple_of(self.period) {
+                return;
+            }
+        }
         let mut w = TrajectorySample::zeroed();
         let t0 = if self.follows_reference_time {
             bus.tracking
@@ -103,5 +160,49 @@ impl Node for PlannerNode {
         w.t0 = t0;
         w.finished = u32::from(fill.finished);
         out.trajectory = Some(w);
+    }
+}
+
+impl PlannerNode {
+    /// The arm reference for the next tick and the scheduled mode request.
+    fn step_arm(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        let Some(arm) = &self.arm else {
+            return;
+        };
+        if self.arm_center.is_none() {
+            if let Some(s) = bus
+                .arm_state
+                .filter(|s| s.header.is_valid() && s.n_joints as usize >= JACO2_JOINTS)
+            {
+                let mut q = [0.0; JACO2_JOINTS];
+                q.copy_from_slice(&s.q[..JACO2_JOINTS]);
+                self.arm_center = Some(q);
+            }
+        }
+        if let (true, Some(center)) = (arm.reference.is_some(), self.arm_center) {
+            // Used by the arm loop at the next tick (one hop).
+            let t = (ctx.tick + 1) as f64 * TICK_S;
+            let d = arm.reference.sample(t, &center);
+            let mut r = ArmReference::zeroed();
+            r.header.flags = flags::VALID;
+            r.n_joints = JACO2_JOINTS as u32;
+            r.t = t;
+            r.q[..JACO2_JOINTS].copy_from_slice(&d.q);
+            r.qd[..JACO2_JOINTS].copy_from_slice(&d.qd);
+            r.qdd[..JACO2_JOINTS].copy_from_slice(&d.qdd);
+            out.arm_reference = Some(r);
+        }
+        let now = etna_contracts::seconds_from_ticks(ctx.tick);
+        let due = arm.mode_schedule.iter().rposition(|m| m.at_s <= now + 1e-9);
+        if let Some(i) = due {
+            if self.arm_request != Some(i) || ctx.tick.is_multiple_of(MODE_REPEAT_TICKS) {
+                self.arm_request = Some(i);
+                let mut c = ArmModeCmd::zeroed();
+                c.header.flags = flags::VALID;
+                c.mode = mode_value(arm.mode_schedule[i].mode);
+                c.request_id = i as u32 + 1;
+                out.arm_mode = Some(c);
+            }
+        }
     }
 }

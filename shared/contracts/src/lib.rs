@@ -27,8 +27,12 @@ pub use samples::hal::{
 };
 pub use samples::lbmpc::{lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, LBMPC_HORIZON};
 pub use samples::nn::{NnReloadCmd, NnRequest, NnResponse};
-pub use samples::obc::{Pose, TrackingStatus, Trajectory, VelocityCmd};
-pub use samples::rtc::{wrench_kind, PlatformWrench, SteeringRef, SteeringStatus};
+pub use samples::obc::{
+    arm_control_mode, ArmModeCmd, ArmReference, Pose, TrackingStatus, Trajectory, VelocityCmd,
+};
+pub use samples::rtc::{
+    arm_outcome, arm_refusal, wrench_kind, ArmStatus, PlatformWrench, SteeringRef, SteeringStatus,
+};
 
 /// Number of wheels of the LRU platform.
 pub const N_WHEELS: usize = 4;

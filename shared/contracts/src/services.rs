@@ -22,6 +22,7 @@ macro_rules! for_each_topic {
             platform_wrench: $crate::PlatformWrench = "etna/rtc/platform_wrench", Node;
             steering_ref: $crate::SteeringRef = "etna/rtc/steering_ref", Node;
             steering_status: $crate::SteeringStatus = "etna/rtc/steering_status", Node;
+            arm_status: $crate::ArmStatus = "etna/rtc/arm_status", Node;
             velocity_cmd: $crate::VelocityCmd = "etna/obc/velocity_cmd", Node;
             pose: $crate::Pose = "etna/obc/pose", Node;
             trajectory: $crate::Trajectory = "etna/obc/trajectory", Node;
@@ -30,6 +31,8 @@ macro_rules! for_each_topic {
             slip: $crate::SlipEstimate = "etna/obc/slip", Node;
             lbmpc: $crate::LbmpcStatus = "etna/obc/lbmpc", Node;
             lbmpc_mode: $crate::LbmpcModeCmd = "etna/obc/lbmpc_mode", Node;
+            arm_reference: $crate::ArmReference = "etna/obc/arm_reference", Node;
+            arm_mode: $crate::ArmModeCmd = "etna/obc/arm_mode", Node;
         }
     };
 }

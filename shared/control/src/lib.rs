@@ -8,6 +8,8 @@
 
 pub mod allocation;
 pub mod arm_pd;
+pub mod arm_reference;
+pub mod arm_section;
 pub mod drive_friction;
 pub mod gtc;
 pub mod mpc;

@@ -17,6 +17,7 @@
 //! the runs and calls this.
 
 pub mod allocation;
+pub mod arm_tracking;
 pub mod lbmpc_prediction;
 pub mod metrics_file;
 pub mod odometry_distance;

@@ -71,6 +71,8 @@ pub struct ScenarioResults {
     pub odometry_distance: Option<crate::odometry_distance::DistanceReport>,
     /// R² of the DNN's predictions in an LB-MPC run ([`crate::lbmpc_prediction`]).
     pub lbmpc_prediction: Option<crate::lbmpc_prediction::PredictionMetrics>,
+    /// Arm controller metrics ([`crate::arm_tracking`]), when the runner asked for them.
+    pub arm: Option<crate::arm_tracking::ArmMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -158,5 +160,6 @@ pub fn evaluate(
         allocation,
         odometry_distance: None,
         lbmpc_prediction,
+        arm: None,
     })
 }

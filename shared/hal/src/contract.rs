@@ -43,6 +43,10 @@ pub fn publish(
     arm.q = a.q;
     arm.qd = a.qd;
     arm.tau = a.tau;
+    if let Some(w) = a.ee_wrench {
+        arm.ee_wrench = w;
+        arm.ee_wrench_valid = 1;
+    }
     arm.limit_violations = limit_violations;
     out.arm_state = Some(arm);
 

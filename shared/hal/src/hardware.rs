@@ -64,6 +64,9 @@ pub struct ArmMeasurement {
     pub qd: [f64; MAX_ARM_JOINTS],
     /// Joint torques applied, N m.
     pub tau: [f64; MAX_ARM_JOINTS],
+    /// End-effector wrench (f, m) from a wrist force/torque sensor,
+    /// world-aligned axes, N and N m; `None` without one.
+    pub ee_wrench: Option<[f64; 6]>,
 }
 
 /// One IMU sample (body frame).

@@ -48,7 +48,7 @@ sample! {
 
 sample! {
     /// Arm joint state at 1 kHz.
-    pub struct ArmState = "etna.ArmState", size 240 {
+    pub struct ArmState = "etna.ArmState", size 296 {
         /// Number of valid joints (≤ 8).
         n_joints: u32 => "",
         /// Cumulative count of commands clipped to the Table 2.2 limits.
@@ -57,8 +57,17 @@ sample! {
         q: [f64; MAX_ARM_JOINTS] => "rad",
         /// Joint velocities η̇.
         qd: [f64; MAX_ARM_JOINTS] => "rad/s",
-        /// Measured joint torques.
+        /// Measured joint torques (the Jaco2's joint torque sensors; the
+        /// simulator reports the actuator torque it applied).
         tau: [f64; MAX_ARM_JOINTS] => "N m",
+        /// External wrench at the end effector (f_x, f_y, f_z, m_x, m_y, m_z),
+        /// world-aligned axes at the end-effector origin, as a wrist
+        /// force/torque sensor measures it; zero unless `ee_wrench_valid`.
+        ee_wrench: [f64; 6] => "N, N m",
+        /// 1 if the robot has a wrist force/torque sensor (`ee_wrench` is measured).
+        ee_wrench_valid: u32 => "",
+        /// Reserved, zero.
+        reserved: u32 => "",
     }
 }
 
@@ -168,6 +177,13 @@ impl RangeCheck for ArmState {
                 type_name: "etna.ArmState",
                 field: "n_joints",
                 reason: format!("{} > {MAX_ARM_JOINTS}", self.n_joints),
+            });
+        }
+        if self.ee_wrench_valid > 1 {
+            return Err(SampleError {
+                type_name: "etna.ArmState",
+                field: "ee_wrench_valid",
+                reason: format!("{} is neither 0 nor 1", self.ee_wrench_valid),
             });
         }
         Ok(())

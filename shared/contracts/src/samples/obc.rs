@@ -1,7 +1,7 @@
 //! Samples of the on-board-computer side (`etna/obc/*`).
 
 use crate::sample::{RangeCheck, SampleError};
-use crate::{sample, TRAJECTORY_POINTS};
+use crate::{sample, MAX_ARM_JOINTS, TRAJECTORY_POINTS};
 use iceoryx2::prelude::ZeroCopySend;
 
 sample! {
@@ -81,6 +81,95 @@ sample! {
         reference_time: f64 => "s",
         /// Time scaling s = dτ/dt of the last step: 0 while the reference is held.
         time_scaling: f64 => "",
+    }
+}
+
+/// Arm controller of [`ArmModeCmd::mode`] and [`crate::ArmStatus::mode`].
+pub mod arm_control_mode {
+    /// Joint hold: PD with gravity compensation around the pose at the switch.
+    pub const HOLD: u32 = 0;
+    /// Joint-space tracking of `etna/obc/arm_reference` (GTC, Eq. 3.95).
+    pub const GTC: u32 = 1;
+    /// Whole-body Cartesian impedance (§3.2).
+    pub const WHOLE_BODY: u32 = 2;
+    /// Largest valid mode.
+    pub const MAX: u32 = WHOLE_BODY;
+    /// The mode's name, as in the scenario and the CLI.
+    pub fn name(mode: u32) -> &'static str {
+        match mode {
+            HOLD => "hold",
+            GTC => "gtc",
+            WHOLE_BODY => "whole_body",
+            _ => "invalid",
+        }
+    }
+}
+
+sample! {
+    /// Desired arm motion at one instant (OBC → RTC): the joint-space
+    /// reference η_des, η̇_des, η̈_des of the GTC (3.95) and the desired
+    /// end-effector pose of the whole-body impedance (3.15).
+    pub struct ArmReference = "etna.ArmReference", size 304 {
+        /// Number of valid joints (≤ 8).
+        n_joints: u32 => "",
+        /// 1 if `ee_pose` is given.
+        ee_pose_valid: u32 => "",
+        /// Time the reference is for, since the run started.
+        t: f64 => "s",
+        /// η_des.
+        q: [f64; MAX_ARM_JOINTS] => "rad",
+        /// η̇_des.
+        qd: [f64; MAX_ARM_JOINTS] => "rad/s",
+        /// η̈_des.
+        qdd: [f64; MAX_ARM_JOINTS] => "rad/s^2",
+        /// β(t) ≥ 0 of H_m = (α + β(t)) M_m, Eq. (3.114).
+        beta: f64 => "1/s",
+        /// Desired end-effector pose (x, y, z, roll, pitch, yaw), world frame.
+        ee_pose: [f64; 6] => "m, rad",
+    }
+}
+
+sample! {
+    /// Run-time switch of the arm controller ([`arm_control_mode`]). A new
+    /// `request_id` is a new request; the arm loop answers each once (applied
+    /// or refused, see [`crate::ArmStatus`]).
+    pub struct ArmModeCmd = "etna.ArmModeCmd", size 48 {
+        /// Requested mode, 0…2.
+        mode: u32 => "",
+        /// Identifier of the request, > 0, increasing.
+        request_id: u32 => "",
+    }
+}
+
+impl RangeCheck for ArmReference {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.n_joints as usize > MAX_ARM_JOINTS || self.ee_pose_valid > 1 {
+            return Err(SampleError {
+                type_name: "etna.ArmReference",
+                field: "n_joints",
+                reason: format!(
+                    "n_joints {} (≤ {MAX_ARM_JOINTS}) / ee_pose_valid {} (0 or 1) out of range",
+                    self.n_joints, self.ee_pose_valid
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl RangeCheck for ArmModeCmd {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.mode > arm_control_mode::MAX {
+            return Err(SampleError {
+                type_name: "etna.ArmModeCmd",
+                field: "mode",
+                reason: format!(
+                    "mode {} is not 0 (hold), 1 (gtc) or 2 (whole_body)",
+                    self.mode
+                ),
+            });
+        }
+        Ok(())
     }
 }
 

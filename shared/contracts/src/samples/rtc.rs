@@ -1,7 +1,7 @@
 //! Samples between the whole-body / steering layer and the platform loops (`etna/rtc/*`).
 
 use crate::sample::{RangeCheck, SampleError};
-use crate::{sample, N_WHEELS};
+use crate::{arm_control_mode, sample, MAX_ARM_JOINTS, N_WHEELS};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Meaning of [`PlatformWrench::kind`].
@@ -10,6 +10,105 @@ pub mod wrench_kind {
     pub const BODY: u32 = 0;
     /// Reduced wrench in the constraint-consistent coordinate ν, Eq. (2.33).
     pub const REDUCED: u32 = 1;
+}
+
+/// Why the arm loop refused a mode request ([`ArmStatus::refusal`]).
+pub mod arm_refusal {
+    /// Nothing refused.
+    pub const NONE: u32 = 0;
+    /// The mode's reference (`etna/obc/arm_reference`) is missing or stale.
+    pub const STALE_REFERENCE: u32 = 1;
+    /// The reference is there but invalid (NaN, beyond the joint limits).
+    pub const INVALID_REFERENCE: u32 = 2;
+    /// The arm or platform state the mode needs is stale.
+    pub const STALE_STATE: u32 = 3;
+    /// The mode is not configured in this scenario.
+    pub const UNAVAILABLE: u32 = 4;
+}
+
+/// What the arm controller did this cycle ([`ArmStatus::outcome`]).
+pub mod arm_outcome {
+    /// The active mode's law ran.
+    pub const CONTROLLING: u32 = 0;
+    /// The reference was bad this cycle: hold with gravity compensation (a counted fault).
+    pub const HOLD_FAULT: u32 = 1;
+    /// A non-finite measurement: zero torque.
+    pub const ZERO_TORQUE: u32 = 2;
+    /// Stale arm state: brakes.
+    pub const BRAKES: u32 = 3;
+}
+
+sample! {
+    /// Status of the arm controller (RTC, 1 kHz): the mode, the answer to the
+    /// last mode request, the tracking errors and storage functions of the
+    /// GTC (3.98, 3.105), and the momentum observer's τ̂_ext.
+    pub struct ArmStatus = "etna.ArmStatus", size 368 {
+        /// Active mode ([`arm_control_mode`]).
+        mode: u32 => "",
+        /// Mode of the newest request.
+        requested_mode: u32 => "",
+        /// `request_id` of the newest request answered (0: none yet).
+        request_id: u32 => "",
+        /// Requests refused so far.
+        refused_switches: u32 => "",
+        /// Why the newest request was refused ([`arm_refusal`]); NONE if applied.
+        refusal: u32 => "",
+        /// Reference samples refused so far (hold with gravity compensation).
+        reference_faults: u32 => "",
+        /// [`arm_outcome`] of this cycle.
+        outcome: u32 => "",
+        /// Joints whose torque was clipped this cycle.
+        saturated_joints: u32 => "",
+        /// Weight of the new mode's torque during a bumpless switch (1 outside one).
+        blend: f64 => "",
+        /// V_GTC, Eq. (3.98) (0 outside GTC).
+        v_gtc: f64 => "J",
+        /// V*_GTC, Eq. (3.105), with a diagonal H_m (0 otherwise).
+        v_gtc_star: f64 => "J",
+        /// ‖η̃‖₂.
+        position_error_norm: f64 => "rad",
+        /// ‖η̃̇‖₂.
+        velocity_error_norm: f64 => "rad/s",
+        /// η_des used this cycle (the hold pose in hold mode).
+        q_des: [f64; MAX_ARM_JOINTS] => "rad",
+        /// η̃ = η − η_des.
+        position_error: [f64; MAX_ARM_JOINTS] => "rad",
+        /// Momentum observer's estimate of the external joint torques (gain 25 1/s, Exp. 3.11).
+        tau_ext_estimate: [f64; MAX_ARM_JOINTS] => "N m",
+        /// Commanded joint torques.
+        tau_cmd: [f64; MAX_ARM_JOINTS] => "N m",
+    }
+}
+
+impl RangeCheck for ArmStatus {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        let bad = |field: &'static str, reason: String| {
+            Err(SampleError {
+                type_name: "etna.ArmStatus",
+                field,
+                reason,
+            })
+        };
+        if self.mode > arm_control_mode::MAX || self.requested_mode > arm_control_mode::MAX {
+            return bad(
+                "mode",
+                format!("mode {} / requested {} > 2", self.mode, self.requested_mode),
+            );
+        }
+        if self.refusal > arm_refusal::UNAVAILABLE || self.outcome > arm_outcome::BRAKES {
+            return bad(
+                "refusal",
+                format!(
+                    "refusal {} / outcome {} out of range",
+                    self.refusal, self.outcome
+                ),
+            );
+        }
+        if !(0.0..=1.0).contains(&self.blend) {
+            return bad("blend", format!("{} is outside [0, 1]", self.blend));
+        }
+        Ok(())
+    }
 }
 
 sample! {

@@ -235,7 +235,7 @@ impl Gtc {
     }
 
     /// The first fault of a desired sample, if any.
-    fn check_desired(&self, des: &GtcDesired) -> Option<GtcFault> {
+    pub fn desired_fault(&self, des: &GtcDesired) -> Option<GtcFault> {
         for i in 0..self.nq() {
             let (q, qd, qdd) = (des.position[i], des.velocity[i], des.acceleration[i]);
             if !(q.is_finite() && qd.is_finite() && qdd.is_finite()) {
@@ -350,7 +350,7 @@ impl Gtc {
                 saturated_joints: 0,
             };
         }
-        if let Some(fault) = self.check_desired(des) {
+        if let Some(fault) = self.desired_fault(des) {
             // Hold: η_des = η, η̇_des = η̈_des = 0, K_m = 0:
             // τ = g − M Ω η̇ − H η̇ (η̇_ref = 0, η̈_ref = −Ω η̇, σ = η̇).
             self.mass_and_damping(ws, q, 0.0);

@@ -19,4 +19,4 @@ pub use kinematics::{
 };
 pub use model::{ArmModel, Frame, FrameId, Joint, JointKind, JointLimits};
 pub use spatial::{Force, Inertia, Motion, Pose};
-pub use urdf::check_urdf;
+pub use urdf::{check_urdf, jaco2};

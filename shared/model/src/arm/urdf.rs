@@ -559,3 +559,14 @@ fn has_inertial(text: &str, name: &str) -> bool {
     let body_end = text[end..].find("</link>").map_or(text.len(), |e| end + e);
     text[end..body_end].contains("<inertial")
 }
+
+/// The Jaco2 j2n6s300 of the LRU2 (`config/robots/j2n6s300.urdf`, built into
+/// the binary), with its tip frame `ee`.
+pub fn jaco2() -> ArmModel {
+    ArmModel::from_urdf_str(
+        Path::new("config/robots/j2n6s300.urdf"),
+        include_str!("../../../../config/robots/j2n6s300.urdf"),
+        Some("ee"),
+    )
+    .expect("the built-in j2n6s300.urdf is valid (tested)")
+}

@@ -1,0 +1,422 @@
+//! The arm controllers of the RTC arm loop and the switching between them:
+//! joint hold (PD + gravity compensation), the GTC (3.95) tracking the OBC's
+//! `etna/obc/arm_reference`, and the momentum observer (Exp. 3.11) beside
+//! both. Mode requests (`etna/obc/arm_mode`) are checked before they are
+//! applied: a mode whose inputs are stale or invalid is refused and the
+//! refusal reported. An applied switch is bumpless: for `switch_blend_s`
+//! both laws run and the torque moves from the old law's to the new law's
+//! with a C¹ blend, so the command has no jump at the switch.
+//!
+//! Plain struct, no IO: the node ([`crate::ArmNode`]) hands it the newest
+//! samples and publishes what it returns.
+
+use etna_contracts::{
+    arm_control_mode, arm_mode, arm_outcome, arm_refusal, flags, ArmCmd, ArmModeCmd, ArmReference,
+    ArmState as ArmStateSample, ArmStatus, Sample, MAX_ARM_JOINTS, TICK_S,
+};
+use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
+use etna_control::arm_section::ArmSection;
+use etna_control::gtc::{
+    ArmState, Gtc, GtcDesired, GtcOutcome, GtcWorkspace, MomentumObserver, ObserverWorkspace,
+};
+use etna_model::arm::{self, ArmData, ArmModel};
+
+const N: usize = JACO2_JOINTS;
+const _: () = assert!(N <= MAX_ARM_JOINTS);
+
+/// Arm state older than this many ticks engages the brakes.
+pub const STATE_TIMEOUT_TICKS: u64 = 20;
+
+/// Counters of the arm controller.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ArmControlCounters {
+    /// Ticks with stale arm state (brakes).
+    pub stale_arm_state: u64,
+    /// Ticks with a clipped joint torque.
+    pub saturated_torque: u64,
+    /// Mode switches applied.
+    pub mode_switches: u64,
+    /// Mode requests refused.
+    pub refused_switches: u64,
+    /// Reference faults: a bad sample (hold with gravity compensation for
+    /// that cycle) or a stale one (fall back to hold).
+    pub reference_faults: u64,
+}
+
+/// A switch in progress.
+#[derive(Debug, Clone, Copy)]
+struct Switch {
+    from: u32,
+    start_tick: u64,
+}
+
+/// The arm controller.
+pub struct ArmController {
+    model: ArmModel,
+    data: ArmData,
+    pd: JointPd,
+    gravity_compensation: bool,
+    gtc: Option<(Gtc, GtcWorkspace)>,
+    observer: MomentumObserver,
+    observer_ws: ObserverWorkspace,
+    blend_ticks: u64,
+    reference_timeout_ticks: u64,
+    mode: u32,
+    switch: Option<Switch>,
+    hold_set: bool,
+    last_request: u32,
+    requested_mode: u32,
+    refusal: u32,
+    counters: ArmControlCounters,
+    torque_limit: [f64; N],
+}
+
+/// What one cycle gives the node to publish.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmCycle {
+    pub cmd: ArmCmd,
+    pub status: ArmStatus,
+}
+
+/// Result of one law's step.
+struct LawTorque {
+    torque: [f64; N],
+    outcome: u32,
+    saturated: usize,
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+impl ArmController {
+    /// Builds the controllers of `section` (validated here; the error names the key).
+    pub fn new(section: &ArmSection) -> Result<Self, String> {
+        section.validate(N).map_err(|e| e.to_string())?;
+        let model = arm::jaco2();
+        if model.nq() != N {
+            return Err(format!(
+                "[arm] model has {} joints, the arm loop drives {N}",
+                model.nq()
+            ));
+        }
+        let pd = JointPd::new(&section.hold, &[0.0; N]).map_err(|e| e.to_string())?;
+        let gtc = match &section.gtc {
+            Some(c) => {
+                let g = Gtc::new(model.clone(), c).map_err(|e| format!("[arm.gtc] {e}"))?;
+                let ws = GtcWorkspace::new(&g);
+                Some((g, ws))
+            }
+            None => None,
+        };
+        let armature = section
+            .gtc
+            .as_ref()
+            .map_or_else(|| vec![0.02; N], |c| c.armature.clone());
+        let observer =
+            MomentumObserver::new(model.clone(), section.observer_gain, TICK_S, &armature)
+                .map_err(|e| format!("[arm] {e}"))?;
+        let observer_ws = ObserverWorkspace::new(&observer);
+        let ticks = |s: f64| (s / TICK_S).round() as u64;
+        let mut torque_limit = section.hold.torque_limit;
+        if let Some((g, _)) = &gtc {
+            for (l, g) in torque_limit.iter_mut().zip(g.torque_limit().iter()) {
+                *l = l.min(*g);
+            }
+        }
+        Ok(Self {
+            data: ArmData::new(&model),
+            model,
+            pd,
+            gravity_compensation: section.gravity_compensation,
+            gtc,
+            observer,
+            observer_ws,
+            blend_ticks: ticks(section.switch_blend_s),
+            reference_timeout_ticks: ticks(section.reference_timeout_s).max(1),
+            mode: arm_control_mode::HOLD,
+            switch: None,
+            hold_set: false,
+            last_request: 0,
+            requested_mode: arm_control_mode::HOLD,
+            refusal: arm_refusal::NONE,
+            counters: ArmControlCounters::default(),
+            torque_limit,
+        })
+    }
+
+    /// The active mode ([`arm_control_mode`]).
+    pub fn mode(&self) -> u32 {
+        self.mode
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> ArmControlCounters {
+        self.counters
+    }
+
+    /// The reference at `tick`, extrapolated with its velocity and
+    /// acceleration over the time since it was computed for; `None` if
+    /// missing, stale or for fewer joints.
+    #[allow(clippy::needless_range_loop)] // three arrays filled from four
+    fn desired_at(&self, tick: u64, r: Option<&ArmReference>) -> Option<[[f64; N]; 3]> {
+        let r = r.filter(|r| {
+            r.header.is_fresh_at(tick, self.reference_timeout_ticks) && r.n_joints as usize >= N
+        })?;
+        let dt = (tick as f64 * TICK_S - r.t).clamp(
+            -(self.reference_timeout_ticks as f64) * TICK_S,
+            self.reference_timeout_ticks as f64 * TICK_S,
+        );
+        let mut d = [[0.0; N]; 3];
+        for i in 0..N {
+            d[0][i] = r.q[i] + r.qd[i] * dt + 0.5 * r.qdd[i] * dt * dt;
+            d[1][i] = r.qd[i] + r.qdd[i] * dt;
+            d[2][i] = r.qdd[i];
+        }
+        Some(d)
+    }
+
+    /// Why `mode` cannot run now, if it cannot.
+    fn refusal_for(&self, mode: u32, desired: Option<&[[f64; N]; 3]>, beta: f64) -> u32 {
+        match mode {
+            arm_control_mode::HOLD => arm_refusal::NONE,
+            arm_control_mode::GTC => {
+                let Some((gtc, _)) = &self.gtc else {
+                    return arm_refusal::UNAVAILABLE;
+                };
+                let Some(d) = desired else {
+                    return arm_refusal::STALE_REFERENCE;
+                };
+                let des = GtcDesired {
+                    position: &d[0],
+                    velocity: &d[1],
+                    acceleration: &d[2],
+                    beta,
+                };
+                if gtc.desired_fault(&des).is_some() {
+                    arm_refusal::INVALID_REFERENCE
+                } else {
+                    arm_refusal::NONE
+                }
+            }
+            // The whole-body impedance is not wired into the arm loop yet.
+            _ => arm_refusal::UNAVAILABLE,
+        }
+    }
+
+    /// The torque of `mode`'s law.
+    fn law(
+        &mut self,
+        mode: u32,
+        q: &[f64; N],
+        qd: &[f64; N],
+        desired: Option<&[[f64; N]; 3]>,
+        beta: f64,
+        status: &mut ArmStatus,
+    ) -> LawTorque {
+        match (mode, &mut self.gtc, desired) {
+            (arm_control_mode::GTC, Some((gtc, ws)), Some(d)) => {
+                let step = gtc.step(
+                    ws,
+                    &ArmState {
+                        position: q,
+                        velocity: qd,
+                    },
+                    &GtcDesired {
+                        position: &d[0],
+                        velocity: &d[1],
+                        acceleration: &d[2],
+                        beta,
+                    },
+                );
+                let mut torque = [0.0; N];
+                torque.copy_from_slice(ws.torque());
+                let outcome = match step.outcome {
+                    GtcOutcome::Tracking => arm_outcome::CONTROLLING,
+                    GtcOutcome::Hold(_) => arm_outcome::HOLD_FAULT,
+                    GtcOutcome::ZeroTorque(_) => arm_outcome::ZERO_TORQUE,
+                };
+                if let Some(s) = step.storage {
+                    status.v_gtc = s.v_gtc;
+                    status.v_gtc_star = s.v_gtc_star.unwrap_or(0.0);
+                }
+                status.q_des[..N].copy_from_slice(&d[0]);
+                for i in 0..N {
+                    status.position_error[i] = ws.position_error()[i];
+                }
+                LawTorque {
+                    torque,
+                    outcome,
+                    saturated: step.saturated_joints,
+                }
+            }
+            _ => {
+                if !self.hold_set {
+                    self.pd.set_hold(q);
+                    self.hold_set = true;
+                }
+                let gravity = if self.gravity_compensation {
+                    let g = arm::gravity(&self.model, &mut self.data, q);
+                    let mut out = [0.0; N];
+                    out.copy_from_slice(&g.as_slice()[..N]);
+                    Some(out)
+                } else {
+                    None
+                };
+                let r = self.pd.step(q, qd, gravity.as_ref());
+                let hold = *self.pd.hold();
+                status.q_des[..N].copy_from_slice(&hold);
+                for i in 0..N {
+                    status.position_error[i] = q[i] - hold[i];
+                }
+                LawTorque {
+                    torque: r.torque,
+                    outcome: arm_outcome::CONTROLLING,
+                    saturated: r.saturated.iter().filter(|s| **s).count(),
+                }
+            }
+        }
+    }
+
+    fn start_switch(&mut self, to: u32, tick: u64) {
+        if to == self.mode {
+            return;
+        }
+        if to == arm_control_mode::HOLD {
+            // Hold the pose the arm has at the switch.
+            self.hold_set = false;
+        }
+        self.switch = (self.blend_ticks > 0).then_some(Switch {
+            from: self.mode,
+            start_tick: tick,
+        });
+        self.mode = to;
+        self.counters.mode_switches += 1;
+    }
+
+    /// One cycle at `tick` with the newest samples.
+    pub fn step(
+        &mut self,
+        tick: u64,
+        state: Option<&ArmStateSample>,
+        reference: Option<&ArmReference>,
+        mode_cmd: Option<&ArmModeCmd>,
+    ) -> ArmCycle {
+        let mut cmd = ArmCmd::zeroed();
+        cmd.header.flags = flags::VALID;
+        cmd.n_joints = N as u32;
+        let mut status = ArmStatus::zeroed();
+        status.header.flags = flags::VALID;
+        status.blend = 1.0;
+        let state = state.filter(|s| {
+            s.header.is_fresh_at(tick, STATE_TIMEOUT_TICKS) && s.n_joints as usize >= N
+        });
+        let Some(state) = state else {
+            // Brakes; the next fresh state starts over in hold at its pose.
+            self.counters.stale_arm_state += 1;
+            self.mode = arm_control_mode::HOLD;
+            self.switch = None;
+            self.hold_set = false;
+            self.observer_ws.reset();
+            cmd.mode = arm_mode::HOLD;
+            cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
+            status.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
+            status.outcome = arm_outcome::BRAKES;
+            self.fill_status_common(&mut status);
+            return ArmCycle { cmd, status };
+        };
+        let mut q = [0.0; N];
+        let mut qd = [0.0; N];
+        q.copy_from_slice(&state.q[..N]);
+        qd.copy_from_slice(&state.qd[..N]);
+        let desired = self.desired_at(tick, reference);
+        let beta = reference.map_or(0.0, |r| r.beta);
+
+        if let Some(c) =
+            mode_cmd.filter(|c| c.header.is_valid() && c.request_id != self.last_request)
+        {
+            self.last_request = c.request_id;
+            self.requested_mode = c.mode;
+            self.refusal = self.refusal_for(c.mode, desired.as_ref(), beta);
+            if self.refusal == arm_refusal::NONE {
+                self.start_switch(c.mode, tick);
+            } else {
+                self.counters.refused_switches += 1;
+            }
+        }
+        if self.mode == arm_control_mode::GTC && desired.is_none() {
+            // The OBC stopped sending: hold where the arm is.
+            self.counters.reference_faults += 1;
+            self.start_switch(arm_control_mode::HOLD, tick);
+        }
+
+        status.mode = self.mode;
+        let new = self.law(self.mode, &q, &qd, desired.as_ref(), beta, &mut status);
+        let mut torque = new.torque;
+        let mut saturated = new.saturated;
+        if let Some(s) = self.switch {
+            let elapsed = tick.saturating_sub(s.start_tick);
+            if elapsed >= self.blend_ticks {
+                self.switch = None;
+            } else {
+                let w = smoothstep(elapsed as f64 / self.blend_ticks as f64);
+                // The old law's errors are not reported: only its torque blends in.
+                let mut scratch = ArmStatus::zeroed();
+                let old = self.law(s.from, &q, &qd, desired.as_ref(), beta, &mut scratch);
+                for ((t, o), n) in torque.iter_mut().zip(&old.torque).zip(&new.torque) {
+                    *t = (1.0 - w) * o + w * n;
+                }
+                saturated = saturated.max(old.saturated);
+                status.blend = w;
+            }
+        }
+        if new.outcome == arm_outcome::HOLD_FAULT {
+            self.counters.reference_faults += 1;
+        }
+        for (t, l) in torque.iter_mut().zip(&self.torque_limit) {
+            *t = t.clamp(-l, *l);
+        }
+        if saturated > 0 {
+            self.counters.saturated_torque += 1;
+        }
+        let estimate = self.observer.step(&mut self.observer_ws, &q, &qd, &torque);
+        status.tau_ext_estimate[..N].copy_from_slice(estimate);
+        status.outcome = new.outcome;
+        status.saturated_joints = saturated as u32;
+        status.position_error_norm = norm(&status.position_error[..N]);
+        let mut ed = [0.0; N];
+        if self.mode == arm_control_mode::GTC {
+            if let Some(d) = &desired {
+                for i in 0..N {
+                    ed[i] = qd[i] - d[1][i];
+                }
+            }
+        } else {
+            ed = qd;
+        }
+        status.velocity_error_norm = norm(&ed);
+        status.tau_cmd[..N].copy_from_slice(&torque);
+        self.fill_status_common(&mut status);
+        cmd.mode = arm_mode::TORQUE;
+        cmd.tau[..N].copy_from_slice(&torque);
+        ArmCycle { cmd, status }
+    }
+
+    fn fill_status_common(&self, status: &mut ArmStatus) {
+        status.mode = self.mode;
+        status.requested_mode = self.requested_mode;
+        status.request_id = self.last_request;
+        status.refusal = self.refusal;
+        status.refused_switches = sat_u32(self.counters.refused_switches);
+        status.reference_faults = sat_u32(self.counters.reference_faults);
+    }
+}
+
+fn sat_u32(v: u64) -> u32 {
+    v.min(u64::from(u32::MAX)) as u32
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
