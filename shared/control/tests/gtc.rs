@@ -861,6 +861,11 @@ fn configuration_is_read_from_toml_and_bad_values_are_refused_by_key() {
     "#;
     let cfg: GtcConfig = toml::from_str(text).unwrap();
     assert!(Gtc::new(jaco(), &cfg).is_ok());
+    // `law = "slc"` needs no stiffness; `law = "gtc"` must state one.
+    let slc: GtcConfig = toml::from_str("law = \"slc\"\n").unwrap();
+    assert!(slc.stiffness.is_none() && Gtc::new(jaco(), &slc).is_ok());
+    let gtc: GtcConfig = toml::from_str("law = \"gtc\"\n").unwrap();
+    assert_eq!(Gtc::new(jaco(), &gtc).unwrap_err().key, "stiffness");
     let unknown = "law = \"gtc\"\nomegaa = [1]\n";
     assert!(toml::from_str::<GtcConfig>(unknown).is_err());
     let unknown_law = "law = \"pid\"\n";

@@ -71,6 +71,10 @@ pub struct GtcConfig {
     pub damping: DampingGain,
     /// K_m, Eq. (3.95). Must be absent (`None`) for the SLC (K_m = 0); for
     /// PD+ (Ω_m = 0) only `diagonal` or `effective` (both give K_m,eff).
+    /// Absent from a TOML table means absent (not the Rust default's
+    /// γ = 1), so `law = "slc"` needs no `stiffness` and `law = "gtc"`
+    /// states its K_m.
+    #[serde(default)]
     pub stiffness: Option<StiffnessGain>,
     /// D_m of PD+ (3.86), N m s/rad per joint: required for `pd_plus`,
     /// refused otherwise.
