@@ -33,6 +33,16 @@ enum Command {
         #[arg(long, value_parser = existing_file)]
         trajectory: Option<PathBuf>,
     },
+    /// Run scenarios in process, each into OUT/<name>/, and compare them
+    /// (OUT/sweep.md, sweep.json; GTC runs: arm_rmse_vs_km.png).
+    Sweep {
+        /// Scenario files (TOML).
+        #[arg(required = true, value_parser = existing_file)]
+        scenarios: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Re-run nodes on a recording's inputs (lockstep) and compare their
     /// outputs with the recorded ones: DIR/recording.mcap, comparison.md/json.
     Replay {
@@ -70,6 +80,13 @@ enum SetCommand {
         /// nlc, mpc, open (LB-MPC open loop) or closed (LB-MPC closed loop).
         #[arg(value_enum)]
         mode: crate::set_command::LbmpcModeName,
+    },
+    /// The arm controller's mode (`etna/obc/arm_mode`), e.g. `set arm-mode gtc`;
+    /// the answer (applied or refused, and why) is on `etna/rtc/arm_status`.
+    ArmMode {
+        /// hold, gtc or whole-body.
+        #[arg(value_enum)]
+        mode: crate::set_command::ArmModeName,
     },
 }
 
@@ -161,6 +178,16 @@ pub fn main() -> ExitCode {
                 }
             }
         }
+        Command::Sweep { scenarios, out } => match crate::sweep::sweep(&scenarios, &out) {
+            Ok(_) => {
+                println!("comparison in {}", out.join("sweep.md").display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("etna-deploy sweep: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Replay {
             recording,
             nodes,
@@ -195,6 +222,15 @@ pub fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("etna-deploy set lbmpc-mode: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Set {
+            what: SetCommand::ArmMode { mode },
+        } => match crate::set_command::send_arm_mode(mode) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("etna-deploy set arm-mode: {e}");
                 ExitCode::from(2)
             }
         },

@@ -7,6 +7,7 @@
 //! - [`cyclictest`]: the machine floor ([`cyclictest::MachineFloor`]);
 //! - [`iceoryx`]: dead-node cleanup and service probes;
 //! - [`replay`]: re-running nodes on a recording, compared with it;
+//! - [`sweep`]: scenarios that differ in a gain, run and compared;
 //! - [`cli`]: the command line.
 
 pub mod cli;
@@ -20,3 +21,4 @@ pub mod run_report;
 pub mod set_command;
 pub mod sim;
 pub mod supervisor;
+pub mod sweep;

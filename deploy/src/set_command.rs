@@ -2,7 +2,9 @@
 //! once on their topic (e.g. the tracking controller's mode on
 //! `etna/obc/lbmpc_mode`).
 
-use etna_contracts::{flags, lbmpc_mode, LbmpcModeCmd, Sample, SourceId};
+use etna_contracts::{
+    arm_control_mode, flags, lbmpc_mode, ArmModeCmd, LbmpcModeCmd, Sample, SourceId,
+};
 use etna_runtime::ipc::{create_node, OutputPort};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -47,6 +49,49 @@ pub fn send_lbmpc_mode(mode: LbmpcModeName) -> Result<(), String> {
     cmd.header.seq = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(1, |d| d.as_nanos() as u64);
+    cmd.mode = mode.code();
+    port.publish(&cmd)?;
+    std::thread::sleep(LINGER);
+    Ok(())
+}
+
+/// The arm controller modes by name (`ArmStatus.mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ArmModeName {
+    /// Joint hold: PD + gravity compensation at the pose of the switch.
+    Hold,
+    /// Joint-space tracking of `etna/obc/arm_reference`, Eq. (3.95).
+    Gtc,
+    /// Whole-body Cartesian impedance, §3.2.
+    WholeBody,
+}
+
+impl ArmModeName {
+    /// The value of `ArmModeCmd.mode`.
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Hold => arm_control_mode::HOLD,
+            Self::Gtc => arm_control_mode::GTC,
+            Self::WholeBody => arm_control_mode::WHOLE_BODY,
+        }
+    }
+}
+
+/// Publishes one arm mode request on `etna/obc/arm_mode`. The arm loop
+/// answers it once on `etna/rtc/arm_status` (applied, or refused with the
+/// reason); the request id comes from the wall clock, so every invocation
+/// is a new request.
+pub fn send_arm_mode(mode: ArmModeName) -> Result<(), String> {
+    let node = create_node("etna_deploy_set")?;
+    let port = OutputPort::<ArmModeCmd>::new(&node, "etna/obc/arm_mode")?;
+    let mut cmd = ArmModeCmd::zeroed();
+    cmd.header.flags = flags::VALID;
+    cmd.header.source_id = SourceId::Deploy as u32;
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64);
+    cmd.header.seq = nanos;
+    cmd.request_id = (nanos as u32) | 1;
     cmd.mode = mode.code();
     port.publish(&cmd)?;
     std::thread::sleep(LINGER);

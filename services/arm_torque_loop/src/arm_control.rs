@@ -24,6 +24,9 @@ use etna_model::arm::{self, ArmData, ArmModel};
 const N: usize = JACO2_JOINTS;
 const _: () = assert!(N <= MAX_ARM_JOINTS);
 
+/// Publishers of mode requests told apart (source ids beyond share the last slot).
+const REQUEST_SOURCES: usize = 16;
+
 /// Arm state older than this many ticks engages the brakes.
 pub const STATE_TIMEOUT_TICKS: u64 = 20;
 
@@ -64,7 +67,11 @@ pub struct ArmController {
     mode: u32,
     switch: Option<Switch>,
     hold_set: bool,
-    last_request: u32,
+    /// Newest request id answered, per publisher (`header.source_id`): the
+    /// planner repeats its scheduled request, the CLI sends its own.
+    last_request: [u32; REQUEST_SOURCES],
+    /// Newest request id answered, of any publisher.
+    answered_request: u32,
     requested_mode: u32,
     refusal: u32,
     counters: ArmControlCounters,
@@ -138,7 +145,8 @@ impl ArmController {
             mode: arm_control_mode::HOLD,
             switch: None,
             hold_set: false,
-            last_request: 0,
+            last_request: [0; REQUEST_SOURCES],
+            answered_request: 0,
             requested_mode: arm_control_mode::HOLD,
             refusal: arm_refusal::NONE,
             counters: ArmControlCounters::default(),
@@ -333,10 +341,12 @@ impl ArmController {
         let desired = self.desired_at(tick, reference);
         let beta = reference.map_or(0.0, |r| r.beta);
 
-        if let Some(c) =
-            mode_cmd.filter(|c| c.header.is_valid() && c.request_id != self.last_request)
+        let source = |c: &ArmModeCmd| (c.header.source_id as usize).min(REQUEST_SOURCES - 1);
+        if let Some(c) = mode_cmd
+            .filter(|c| c.header.is_valid() && c.request_id != self.last_request[source(c)])
         {
-            self.last_request = c.request_id;
+            self.last_request[source(c)] = c.request_id;
+            self.answered_request = c.request_id;
             self.requested_mode = c.mode;
             self.refusal = self.refusal_for(c.mode, desired.as_ref(), beta);
             if self.refusal == arm_refusal::NONE {
@@ -406,7 +416,7 @@ impl ArmController {
     fn fill_status_common(&self, status: &mut ArmStatus) {
         status.mode = self.mode;
         status.requested_mode = self.requested_mode;
-        status.request_id = self.last_request;
+        status.request_id = self.answered_request;
         status.refusal = self.refusal;
         status.refused_switches = sat_u32(self.counters.refused_switches);
         status.reference_faults = sat_u32(self.counters.reference_faults);

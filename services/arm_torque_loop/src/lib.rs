@@ -48,6 +48,8 @@ etna_runtime::named_counters! {
 /// The arm loop node.
 pub struct ArmNode {
     arm: ArmController,
+    /// The scenario has the planner publish an arm reference and mode requests.
+    arm_inputs: bool,
     platform: Option<PlatformTrackingStage>,
     pose_source: PoseSource,
 }
@@ -60,6 +62,7 @@ impl ArmNode {
         let arm: ArmSection = section
             .parse_checked(|a: &ArmSection| a.validate(JACO2_JOINTS))
             .map_err(|e| e.to_string())?;
+        let arm_inputs = arm.planner_publishes();
         let arm = ArmController::new(&arm)?;
         let controller: ControllerSection = s
             .section("controller")
@@ -73,6 +76,7 @@ impl ArmNode {
         };
         Ok(Self {
             arm,
+            arm_inputs,
             platform,
             pose_source: controller.pose_source,
         })
@@ -118,12 +122,18 @@ impl Node for ArmNode {
         Side::Rtc
     }
     fn inputs(&self) -> TopicSet {
-        let arm = TopicSet::of(&[
-            Topic::platform_state,
-            Topic::arm_state,
-            Topic::arm_reference,
-            Topic::arm_mode,
-        ]);
+        // Without an arm reference in the scenario only hold can run: the
+        // arm loop then does not read the planner's arm topics.
+        let arm = if self.arm_inputs {
+            TopicSet::of(&[
+                Topic::platform_state,
+                Topic::arm_state,
+                Topic::arm_reference,
+                Topic::arm_mode,
+            ])
+        } else {
+            TopicSet::of(&[Topic::platform_state, Topic::arm_state])
+        };
         match (&self.platform, self.pose_source) {
             (None, _) => arm,
             (Some(_), PoseSource::GroundTruth) => {

@@ -172,7 +172,7 @@ mod tests {
     #[test]
     fn a_schedule_parses_and_bad_orders_name_their_key() {
         let s = parse(
-            "[arm]\n[arm.gtc]\n[arm.reference]\nkind = \"setpoint\"\n\
+            "[arm]\n[arm.gtc]\nlaw = \"slc\"\n[arm.reference]\nkind = \"setpoint\"\n\
              [[arm.mode_schedule]]\nat_s = 0.5\nmode = \"gtc\"\n\
              [[arm.mode_schedule]]\nat_s = 2.0\nmode = \"hold\"\n",
         );
