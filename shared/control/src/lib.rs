@@ -1,6 +1,7 @@
 //! Pure controllers of the platform and the arm: steering position loop and
 //! wheel velocity interface (§2.1.4, §2.2.1), Kanayama NLC (§4.2.1), joint
-//! PD for the arm, the generalized tracking controller of the arm (§3.4), the linear MPC on the NLC (§4.2.1), and platform
+//! PD for the arm, the generalized tracking controller of the arm (§3.4), the
+//! whole-body Cartesian impedance controller with QP redundancy resolution (§3.2), the linear MPC on the NLC (§4.2.1), and platform
 //! reference trajectories.
 //!
 //! Everything here is a plain struct with a step-style method: no IO and no
@@ -21,6 +22,7 @@ pub mod tracking_controller;
 pub mod trajectory;
 pub mod velocity_profile;
 pub mod wheel_velocity;
+pub mod whole_body;
 pub mod yaw_rate_limit;
 
 pub use arm_pd::{JointPd, JointPdConfig, JointPdOutput, JACO2_JOINTS};
