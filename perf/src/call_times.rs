@@ -1,5 +1,6 @@
-//! What the per-call compute benchmarks (`ekf_bench`, `gtc_bench`) share:
-//! deterministic inputs and the summary of per-call times.
+//! What the per-call compute benchmarks (`ekf_bench`, `gtc_bench`,
+//! `wbc_bench`) share: deterministic inputs and the summary of per-call
+//! times.
 
 /// Deterministic numbers in [lo, hi) (xorshift64*), so that every run
 /// times the same inputs.
@@ -14,6 +15,19 @@ impl Rng {
         let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
         lo + (hi - lo) * (x as f64 / (1u64 << 53) as f64)
     }
+}
+
+/// Times `f` on every item in turn (wrapping around), `cycles` calls; ns
+/// per call.
+pub fn time_calls<T, F: FnMut(&T)>(items: &[T], cycles: usize, mut f: F) -> Vec<f64> {
+    let mut out = Vec::with_capacity(cycles);
+    for k in 0..cycles {
+        let item = &items[k % items.len()];
+        let start = std::time::Instant::now();
+        f(item);
+        out.push(start.elapsed().as_nanos() as f64);
+    }
+    out
 }
 
 /// Nearest-rank percentile `p` ∈ [0, 1] of ascending `sorted`.

@@ -18,11 +18,10 @@ use etna_control::gtc::{
 };
 use etna_model::arm::{self, ArmData, ArmModel};
 use etna_perf::bench_line::print_result;
-use etna_perf::call_times::{stats, Rng};
+use etna_perf::call_times::{stats, time_calls as time, Rng};
 use serde_json::json;
 use std::hint::black_box;
 use std::path::Path;
-use std::time::Instant;
 
 #[global_allocator]
 static ALLOC: dhat::Alloc = dhat::Alloc;
@@ -66,18 +65,6 @@ fn samples(n: usize) -> Vec<Sample> {
             Sample { q, qd, des }
         })
         .collect()
-}
-
-/// Times `f` on every sample in turn, `cycles` times; ns per call.
-fn time<F: FnMut(&Sample)>(input: &[Sample], cycles: usize, mut f: F) -> Vec<f64> {
-    let mut out = Vec::with_capacity(cycles);
-    for k in 0..cycles {
-        let s = &input[k % input.len()];
-        let start = Instant::now();
-        f(s);
-        out.push(start.elapsed().as_nanos() as f64);
-    }
-    out
 }
 
 fn main() -> std::process::ExitCode {

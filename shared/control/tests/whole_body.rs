@@ -13,12 +13,11 @@ mod whole_body_common;
 use etna_control::mpc::QpStatus;
 use etna_control::whole_body::reference::solve_with_clarabel;
 use etna_control::whole_body::{
-    double_diagonalization_damping, StaticSteering, TorqueLimitOverride, WholeBodyDesired,
-    WholeBodyFault, WholeBodyFaultCounters, WholeBodyImpedance, WholeBodyImpedanceConfig,
-    WholeBodyInput, WholeBodyOutcome, WholeBodyState,
+    double_diagonalization_damping, TorqueLimitOverride, WholeBodyFault, WholeBodyFaultCounters,
+    WholeBodyImpedance, WholeBodyImpedanceConfig, WholeBodyOutcome,
 };
 use nalgebra::{DMatrix, DVector, Matrix6, SymmetricEigen, Vector6};
-use whole_body_common::{cases, controller, ee_coordinates, lru2, step, HOME};
+use whole_body_common::{cases, controller, ee_coordinates, lru2, step, step_moving, HOME};
 
 fn dm<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
     DMatrix::from_fn(R, C, |r, c| m[(r, c)])
@@ -357,27 +356,8 @@ fn feed_forward_adds_task_inertia_times_desired_acceleration() {
     let (plain, mut wp) = controller(&unlimited());
     let case = &cases(&lru2(), 1, 19, 0.3, 0.05)[0];
     let acc = Vector6::new(0.2, -0.1, 0.3, 0.1, -0.2, 0.05);
-    let run = |w: &WholeBodyImpedance, ws: &mut _, a: Vector6<f64>| {
-        w.step(
-            ws,
-            &WholeBodyInput {
-                state: WholeBodyState {
-                    q: &case.q,
-                    v: &case.v,
-                    wheel_speeds: &case.wheel_speeds,
-                },
-                steering: StaticSteering::default(),
-                desired: WholeBodyDesired {
-                    pose: case.desired,
-                    velocity: Vector6::zeros(),
-                    acceleration: a,
-                    posture: None,
-                },
-            },
-        )
-    };
-    run(&wbc, &mut ws, acc);
-    run(&plain, &mut wp, acc);
+    step_moving(&wbc, &mut ws, case, Vector6::zeros(), acc);
+    step_moving(&plain, &mut wp, case, Vector6::zeros(), acc);
     let expected = wp.impedance_wrench + ws.projection().task_inertia * acc;
     assert!((ws.impedance_wrench - expected).amax() < 1e-9 * expected.amax());
 }

@@ -92,11 +92,22 @@ pub fn cases(model: &WmmModel, n: usize, seed: u64, spread: f64, offset: f64) ->
     out
 }
 
-/// Runs one step for `case` with φ_i = 0.
+/// Runs one step for `case` with φ_i = 0 and a resting desired pose.
 pub fn step(
     wbc: &WholeBodyImpedance,
     ws: &mut WholeBodyWorkspace,
     case: &Case,
+) -> etna_control::whole_body::WholeBodyStep {
+    step_moving(wbc, ws, case, Vector6::zeros(), Vector6::zeros())
+}
+
+/// Runs one step for `case` with φ_i = 0 and ẋ_des, ẍ_des.
+pub fn step_moving(
+    wbc: &WholeBodyImpedance,
+    ws: &mut WholeBodyWorkspace,
+    case: &Case,
+    velocity: Vector6<f64>,
+    acceleration: Vector6<f64>,
 ) -> etna_control::whole_body::WholeBodyStep {
     wbc.step(
         ws,
@@ -109,8 +120,8 @@ pub fn step(
             steering: StaticSteering::default(),
             desired: WholeBodyDesired {
                 pose: case.desired,
-                velocity: Vector6::zeros(),
-                acceleration: Vector6::zeros(),
+                velocity,
+                acceleration,
                 posture: None,
             },
         },
