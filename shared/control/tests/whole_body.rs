@@ -180,43 +180,53 @@ fn exp_3_5() -> WholeBodyImpedanceConfig {
 
 #[test]
 fn joint_2_limited_to_5_nm_stays_within_and_matches_clarabel() {
-    let (wbc, mut ws) = controller(&exp_3_5());
-    assert_eq!(wbc.arm_torque_limits()[1], 5.0);
-    let mut limited = 0;
-    for case in cases(&lru2(), 60, 7, 0.5, 0.1) {
-        let s = step(&wbc, &mut ws, &case);
-        assert_eq!(s.outcome, WholeBodyOutcome::Controlled);
-        let tau = ws.generalized_force;
-        for i in 0..6 {
-            let lim = wbc.arm_torque_limits()[i];
+    for limits_include_gravity in [true, false] {
+        let (wbc, mut ws) = controller(&WholeBodyImpedanceConfig {
+            limits_include_gravity,
+            ..exp_3_5()
+        });
+        assert_eq!(wbc.arm_torque_limits()[1], 5.0);
+        let mut limited = 0;
+        for case in cases(&lru2(), 60, 7, 0.5, 0.1) {
+            let s = step(&wbc, &mut ws, &case);
+            assert_eq!(s.outcome, WholeBodyOutcome::Controlled);
+            // (3.27) on g + τ, or on τ = τ_R + τ_N alone.
+            let tau = if limits_include_gravity {
+                ws.generalized_force
+            } else {
+                ws.control_torque
+            };
+            for i in 0..6 {
+                let lim = wbc.arm_torque_limits()[i];
+                assert!(
+                    tau[1 + i].abs() <= lim * (1.0 + 1e-12),
+                    "joint {} at {}",
+                    i + 1,
+                    tau[1 + i]
+                );
+            }
+            assert!(ws.generalized_force.iter().all(|t| t.is_finite()));
+            limited += usize::from(ws.limit_active[2]);
+            let reference = solve_with_clarabel(ws.qp(), 1e-10).expect("clarabel solves it");
+            let z = ws.control_torque;
+            let scale = z.amax().max(1.0);
+            let diff = (0..7).fold(0.0_f64, |a, i| a.max((z[i] - reference.z[i]).abs()));
             assert!(
-                tau[1 + i].abs() <= lim * (1.0 + 1e-12),
-                "joint {} at {}",
-                i + 1,
-                tau[1 + i]
+                diff < 1e-5 * scale,
+                "GI vs clarabel: {diff} (scale {scale})"
             );
+            // The exact active set is never worse than the interior point.
+            let (o_gi, o_cl) = (
+                ws.qp().objective(&z.into()),
+                ws.qp().objective(&reference.z),
+            );
+            assert!(o_gi <= o_cl + 1e-9 * o_cl.abs().max(1.0), "{o_gi} > {o_cl}");
         }
-        assert!(tau.iter().all(|t| t.is_finite()));
-        limited += usize::from(ws.limit_active[2]);
-        let reference = solve_with_clarabel(ws.qp(), 1e-10).expect("clarabel solves it");
-        let z = ws.control_torque;
-        let scale = z.amax().max(1.0);
-        let diff = (0..7).fold(0.0_f64, |a, i| a.max((z[i] - reference.z[i]).abs()));
         assert!(
-            diff < 1e-5 * scale,
-            "GI vs clarabel: {diff} (scale {scale})"
+            limited >= 10,
+            "joint 2 was limited in only {limited} of 60 cases"
         );
-        // The exact active set is never worse than the interior point.
-        let (o_gi, o_cl) = (
-            ws.qp().objective(&z.into()),
-            ws.qp().objective(&reference.z),
-        );
-        assert!(o_gi <= o_cl + 1e-9 * o_cl.abs().max(1.0), "{o_gi} > {o_cl}");
     }
-    assert!(
-        limited >= 10,
-        "joint 2 was limited in only {limited} of 60 cases"
-    );
 }
 
 #[test]

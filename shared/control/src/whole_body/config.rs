@@ -70,6 +70,12 @@ pub struct WholeBodyImpedanceConfig {
     pub torque_limit: Option<[f64; N_ARM]>,
     /// Single joints with a lower (or higher) limit than `torque_limit`.
     pub torque_limit_override: Vec<TorqueLimitOverride>,
+    /// `true`: the limits (3.27) bound the actuator command g + τ (they are
+    /// the actuators' peak torques). `false`: they bound τ = τ_R + τ_N
+    /// alone and the gravity compensation (3.20) comes on top, which is how
+    /// Fig. 3.5 b) plots Exp. 3.5 (the Jaco2 holding its own weight would
+    /// need more than 5 N m at joint 2 in many poses).
+    pub limits_include_gravity: bool,
     /// |f_w,i| ≤ this, N, per wheel. `None`: the platform's peak wheel torque
     /// over its wheel radius.
     pub wheel_force_limit: Option<f64>,
@@ -97,6 +103,7 @@ impl Default for WholeBodyImpedanceConfig {
             posture: [4.8046852, 2.92482, 1.002, 4.2031852, 1.4458, 1.3233],
             torque_limit: None,
             torque_limit_override: Vec::new(),
+            limits_include_gravity: true,
             wheel_force_limit: None,
             regularization: 1e-12,
         }

@@ -351,8 +351,13 @@ impl WholeBodyImpedance {
             } else {
                 self.arm_torque_limit[r - 1]
             };
-            ws.lower[r] = -lim - ws.gravity[r];
-            ws.upper[r] = lim - ws.gravity[r];
+            let g = if self.config.limits_include_gravity {
+                ws.gravity[r]
+            } else {
+                0.0
+            };
+            ws.lower[r] = -lim - g;
+            ws.upper[r] = lim - g;
         }
         let d = &input.desired;
         let posture = d.posture.unwrap_or(&self.config.posture);
@@ -524,7 +529,8 @@ impl WholeBodyImpedance {
         true
     }
 
-    /// Gravity compensation only (3.20 with F_imp = 0, τ_N = 0), clipped.
+    /// Gravity compensation only (3.20 with F_imp = 0, τ_N = 0), clipped
+    /// (with `limits_include_gravity`; otherwise g itself).
     fn hold(
         &self,
         ws: &mut WholeBodyWorkspace,
