@@ -31,7 +31,8 @@ pub const N_TASK: usize = 6;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TorqueLimitOverride {
-    /// Arm joint, 1-based (joint 2 is the Jaco2's shoulder/elbow pitch of Exp. 3.5).
+    /// Arm joint, 1-based as in the thesis (Exp. 3.5 lowers joint 2, "the
+    /// elbow joint").
     pub joint: usize,
     /// |τ| ≤ this, N m.
     pub limit: f64,
