@@ -103,7 +103,13 @@ fn write(rows: &[SweepRow], out: &Path) -> Result<(), String> {
     std::fs::write(out.join("sweep.json"), json + "\n").map_err(|e| format!("sweep.json: {e}"))?;
     let mut points: Vec<(f64, f64, f64)> = rows
         .iter()
-        .filter_map(|r| Some((r.km_over_hm?, r.arm_rmse_position_rad?, r.arm_rmse_velocity_rad_s?)))
+        .filter_map(|r| {
+            Some((
+                r.km_over_hm?,
+                r.arm_rmse_position_rad?,
+                r.arm_rmse_velocity_rad_s?,
+            ))
+        })
         .collect();
     if points.len() >= 2 {
         points.sort_by(|a, b| a.0.total_cmp(&b.0));

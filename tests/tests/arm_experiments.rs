@@ -191,3 +191,60 @@ fn exp_3_11_the_observer_finds_the_operator_torque_in_0_2_s_and_stiffness_sets_t
     );
     assert!(num(&m, "final_position_error_rad") > 0.2, "{m}");
 }
+
+#[test]
+fn exp_3_11_through_the_lockstep_process_graph_equals_the_in_process_run() {
+    // The GTC, its mode switch and the observer in the RTC arm loop process,
+    // fed by the planner process over iceoryx2: the first push (1.0–1.6 s).
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("graph");
+    std::fs::create_dir_all(&graph).unwrap();
+    let graph_s = graph.to_str().unwrap().to_string();
+    let (status, log, leftovers) = run_deploy(
+        &[
+            "run",
+            "deploy/graphs/exp3_11_gtc.toml",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "2",
+            "--out",
+            &graph_s,
+            "--no-cyclictest",
+            "--progress",
+            "off",
+        ],
+        &graph,
+        Duration::from_secs(300),
+    );
+    assert!(status.success(), "graph run failed:\n{log}");
+    assert!(
+        leftovers.is_empty(),
+        "iceoryx2 resources left: {leftovers:?}"
+    );
+    let in_process = dir.path().join("in_process");
+    std::fs::create_dir_all(&in_process).unwrap();
+    let in_s = in_process.to_str().unwrap().to_string();
+    let (status, log, _) = run_deploy(
+        &[
+            "sim",
+            "deploy/scenarios/exp3_11_gtc_contact_stiff.toml",
+            "--out",
+            &in_s,
+            "--duration",
+            "2",
+        ],
+        &in_process,
+        Duration::from_secs(300),
+    );
+    assert!(status.success(), "in-process run failed:\n{log}");
+    let read = |d: &Path| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap()).unwrap()
+    };
+    let (g, p) = (read(&graph), read(&in_process));
+    let arm = &g["arm"];
+    assert!((num(arm, "gtc_from_s") - 0.301).abs() < 1e-6, "{arm}");
+    let w = &arm["windows"][0];
+    assert!(num(w, "estimate_error_at_0_2_s") <= 0.05, "{w}");
+    assert_eq!(g, p, "graph and in-process Exp. 3.11 differ");
+}

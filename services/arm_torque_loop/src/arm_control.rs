@@ -342,8 +342,8 @@ impl ArmController {
         let beta = reference.map_or(0.0, |r| r.beta);
 
         let source = |c: &ArmModeCmd| (c.header.source_id as usize).min(REQUEST_SOURCES - 1);
-        if let Some(c) = mode_cmd
-            .filter(|c| c.header.is_valid() && c.request_id != self.last_request[source(c)])
+        if let Some(c) =
+            mode_cmd.filter(|c| c.header.is_valid() && c.request_id != self.last_request[source(c)])
         {
             self.last_request[source(c)] = c.request_id;
             self.answered_request = c.request_id;

@@ -28,8 +28,6 @@ etna_runtime::named_counters! {
         stale_arm_state,
         /// Ticks with a saturated joint torque.
         saturated_torque,
-        /// Arm mode switches applied.
-        mode_switches,
         /// Arm mode requests refused (stale or invalid inputs, unavailable mode).
         refused_switches,
         /// Arm reference faults (bad sample: hold with gravity compensation; stale: hold).
@@ -100,7 +98,6 @@ impl ArmNode {
         ArmCounters {
             stale_arm_state: a.stale_arm_state,
             saturated_torque: a.saturated_torque,
-            mode_switches: a.mode_switches,
             refused_switches: a.refused_switches,
             reference_faults: a.reference_faults,
             stale_pose: p.stale_pose,

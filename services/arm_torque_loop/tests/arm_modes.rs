@@ -256,3 +256,19 @@ fn hold_compensates_gravity() {
     }
     assert!(g.norm() > 1.0, "the Home pose carries weight");
 }
+
+#[test]
+fn the_node_declares_its_counters_within_the_diagnostics_capacity() {
+    use etna_runtime::Node;
+    let scenario = etna_scenario::Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../deploy/scenarios/exp3_11_gtc_contact_stiff.toml"
+    )))
+    .unwrap();
+    let node = etna_arm_torque_loop::ArmNode::from_scenario(&scenario).unwrap();
+    let counters = node.counters();
+    let names: Vec<&str> = counters.iter().map(|(n, _)| n).collect();
+    assert!(names.contains(&"refused_switches") && names.contains(&"reference_faults"));
+    assert!(node.inputs().contains(etna_runtime::Topic::arm_reference));
+    assert!(node.outputs().contains(etna_runtime::Topic::arm_status));
+}
