@@ -6,7 +6,7 @@
 use crate::sim::{run_scenario, SimOptions};
 use etna_control::arm_section::ArmSection;
 use etna_control::gtc::{DampingGain, GtcConfig, Law, StiffnessGain};
-use etna_telemetry::plots::plot_time_series;
+use etna_telemetry::plots::plot_lines;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -115,10 +115,14 @@ fn write(rows: &[SweepRow], out: &Path) -> Result<(), String> {
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         let pos: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
         let vel: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.2)).collect();
-        plot_time_series(
+        plot_lines(
             out.join("arm_rmse_vs_km.png"),
-            &[("RMSE ‖η̃‖ [rad]", &pos), ("RMSE ‖η̃̇‖ [rad/s]", &vel)],
-            "Joint RMSE against K_m / H_m (Fig. 3.24 b); x axis: K_m / H_m [1/s]",
+            &[
+                ("RMSE of the joint position error norm [rad]", &pos),
+                ("RMSE of the joint velocity error norm [rad/s]", &vel),
+            ],
+            "Exp. 3.9: joint tracking RMSE against K_m (Fig. 3.24 b)",
+            "K_m / H_m of joint 1 [1/s]",
             "RMSE",
         )
         .map_err(|e| e.to_string())?;

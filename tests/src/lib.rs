@@ -202,6 +202,66 @@ pub fn run_deploy_with_env(
     )
 }
 
+/// Runs `graph` through `etna-deploy run` in lockstep for `duration_s` into
+/// `out` (created), without cyclictest or progress output; panics with the
+/// log unless it succeeded and left no iceoryx2 resources behind.
+pub fn run_graph_lockstep(graph: &str, duration_s: &str, out: &Path) -> serde_json::Value {
+    std::fs::create_dir_all(out).unwrap();
+    let out_s = out.to_str().unwrap().to_string();
+    let (status, log, leftovers) = run_deploy(
+        &[
+            "run",
+            graph,
+            "--clock",
+            "lockstep",
+            "--duration",
+            duration_s,
+            "--out",
+            &out_s,
+            "--no-cyclictest",
+            "--progress",
+            "off",
+        ],
+        out,
+        Duration::from_secs(300),
+    );
+    assert!(
+        status.success(),
+        "graph run of {graph} failed:
+{log}"
+    );
+    assert!(
+        leftovers.is_empty(),
+        "iceoryx2 resources left behind: {leftovers:?}"
+    );
+    read_metrics(out)
+}
+
+/// Runs `scenario` through `etna-deploy sim` (optionally for `duration_s`)
+/// into `out` (created); panics with the log unless it succeeded.
+pub fn run_in_process(scenario: &str, out: &Path, duration_s: Option<&str>) -> serde_json::Value {
+    std::fs::create_dir_all(out).unwrap();
+    let out_s = out.to_str().unwrap().to_string();
+    let mut args = vec!["sim", scenario, "--out", &out_s];
+    if let Some(d) = duration_s {
+        args.extend(["--duration", d]);
+    }
+    let (status, log, _) = run_deploy(&args, out, Duration::from_secs(300));
+    assert!(
+        status.success(),
+        "{scenario} failed:
+{log}"
+    );
+    read_metrics(out)
+}
+
+/// `metrics.json` of the run in `out`.
+pub fn read_metrics(out: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(out.join("metrics.json"))
+        .unwrap_or_else(|e| panic!("{}: no metrics.json: {e}", out.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
 /// Per channel: (sequence, payload) of every message, sorted by sequence;
 /// channels whose topic starts with `etna/diag/` are left out (they hold
 /// wall-clock measurements of the machine).

@@ -5,22 +5,12 @@
 //! the momentum observer against the applied torques).
 
 use etna_telemetry::mcap_reader::read_recording_topics;
-use etna_tests::run_deploy;
+use etna_tests::{run_graph_lockstep, run_in_process};
 use serde_json::Value;
 use std::path::Path;
-use std::time::Duration;
 
 fn run(scenario: &str, out: &Path) -> Value {
-    std::fs::create_dir_all(out).unwrap();
-    let out_s = out.to_str().unwrap().to_string();
-    let (status, log, _) = run_deploy(
-        &["sim", scenario, "--out", &out_s],
-        out,
-        Duration::from_secs(300),
-    );
-    assert!(status.success(), "{scenario} failed:\n{log}");
-    let text = std::fs::read_to_string(out.join("metrics.json")).unwrap();
-    let m: Value = serde_json::from_str(&text).unwrap();
+    let m = run_in_process(scenario, out, None);
     assert!(m.get("arm").is_some(), "{scenario}: no arm metrics in {m}");
     for png in ["arm_errors.png", "arm_joint_errors.png"] {
         assert!(out.join(png).exists(), "{scenario}: no {png}");
@@ -197,51 +187,16 @@ fn exp_3_11_through_the_lockstep_process_graph_equals_the_in_process_run() {
     // The GTC, its mode switch and the observer in the RTC arm loop process,
     // fed by the planner process over iceoryx2: the first push (1.0–1.6 s).
     let dir = tempfile::tempdir().unwrap();
-    let graph = dir.path().join("graph");
-    std::fs::create_dir_all(&graph).unwrap();
-    let graph_s = graph.to_str().unwrap().to_string();
-    let (status, log, leftovers) = run_deploy(
-        &[
-            "run",
-            "deploy/graphs/exp3_11_gtc.toml",
-            "--clock",
-            "lockstep",
-            "--duration",
-            "2",
-            "--out",
-            &graph_s,
-            "--no-cyclictest",
-            "--progress",
-            "off",
-        ],
-        &graph,
-        Duration::from_secs(300),
+    let g = run_graph_lockstep(
+        "deploy/graphs/exp3_11_gtc.toml",
+        "2",
+        &dir.path().join("graph"),
     );
-    assert!(status.success(), "graph run failed:\n{log}");
-    assert!(
-        leftovers.is_empty(),
-        "iceoryx2 resources left: {leftovers:?}"
+    let p = run_in_process(
+        "deploy/scenarios/exp3_11_gtc_contact_stiff.toml",
+        &dir.path().join("in_process"),
+        Some("2"),
     );
-    let in_process = dir.path().join("in_process");
-    std::fs::create_dir_all(&in_process).unwrap();
-    let in_s = in_process.to_str().unwrap().to_string();
-    let (status, log, _) = run_deploy(
-        &[
-            "sim",
-            "deploy/scenarios/exp3_11_gtc_contact_stiff.toml",
-            "--out",
-            &in_s,
-            "--duration",
-            "2",
-        ],
-        &in_process,
-        Duration::from_secs(300),
-    );
-    assert!(status.success(), "in-process run failed:\n{log}");
-    let read = |d: &Path| -> Value {
-        serde_json::from_str(&std::fs::read_to_string(d.join("metrics.json")).unwrap()).unwrap()
-    };
-    let (g, p) = (read(&graph), read(&in_process));
     let arm = &g["arm"];
     assert!((num(arm, "gtc_from_s") - 0.301).abs() < 1e-6, "{arm}");
     let w = &arm["windows"][0];

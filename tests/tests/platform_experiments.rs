@@ -4,24 +4,9 @@
 //! the torque interface), in process and, for Exp. 3.6, through the process
 //! graph in lockstep.
 
-use etna_tests::run_deploy;
+use etna_tests::{run_deploy, run_in_process};
 use serde_json::Value;
-use std::path::Path;
 use std::time::Duration;
-
-/// Runs `scenario` in process (optionally shortened) and returns its metrics.json.
-fn run_in_process(scenario: &str, out: &Path, duration: Option<&str>) -> Value {
-    std::fs::create_dir_all(out).unwrap();
-    let out_s = out.to_str().unwrap().to_string();
-    let mut args = vec!["sim", scenario, "--out", &out_s];
-    if let Some(d) = duration {
-        args.extend(["--duration", d]);
-    }
-    let (status, log, _) = run_deploy(&args, out, Duration::from_secs(300));
-    assert!(status.success(), "{scenario} failed:\n{log}");
-    let text = std::fs::read_to_string(out.join("metrics.json")).unwrap();
-    serde_json::from_str(&text).unwrap()
-}
 
 fn num(m: &Value, path: &str) -> f64 {
     m.pointer(path)

@@ -219,7 +219,10 @@ pub fn write(
     let ve = series(&|s| s.velocity_error_norm);
     plot_time_series(
         out_dir.join("arm_errors.png"),
-        &[("‖η̃‖ [rad]", &pe), ("‖η̃̇‖ [rad/s]", &ve)],
+        &[
+            ("position error norm [rad]", &pe),
+            ("velocity error norm [rad/s]", &ve),
+        ],
         "Arm joint tracking errors (Fig. 3.25 b, c)",
         "error norm",
     )
@@ -229,7 +232,11 @@ pub fn write(
         .collect();
     plot_time_series(
         out_dir.join("arm_joint_errors.png"),
-        &[("η̃₁", &joints[0]), ("η̃₂", &joints[1]), ("η̃₃", &joints[2])],
+        &[
+            ("joint 1", &joints[0]),
+            ("joint 2", &joints[1]),
+            ("joint 3", &joints[2]),
+        ],
         "Joint position errors, joints 1–3 (Fig. 3.26 d, 3.27 g)",
         "error [rad]",
     )
@@ -252,12 +259,12 @@ pub fn write(
         plot_time_series(
             out_dir.join("arm_observer.png"),
             &[
-                ("τ̂₁", &est[0]),
-                ("τ̂₂", &est[1]),
-                ("τ̂₃", &est[2]),
-                ("τ_ext,1 applied", &applied[0]),
-                ("τ_ext,2 applied", &applied[1]),
-                ("τ_ext,3 applied", &applied[2]),
+                ("estimate, joint 1", &est[0]),
+                ("estimate, joint 2", &est[1]),
+                ("estimate, joint 3", &est[2]),
+                ("applied, joint 1", &applied[0]),
+                ("applied, joint 2", &applied[1]),
+                ("applied, joint 3", &applied[2]),
             ],
             "Momentum observer vs applied joint torques (Fig. 3.27 f)",
             "torque [N m]",

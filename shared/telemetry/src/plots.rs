@@ -266,6 +266,17 @@ pub fn plot_time_series(
     title: &str,
     y_label: &str,
 ) -> Result<(), PlotError> {
+    plot_lines(path, series, title, "t [s]", y_label)
+}
+
+/// Plots named series `(x, y)` as lines on one pair of axes.
+pub fn plot_lines(
+    path: impl AsRef<Path>,
+    series: &[(&str, &[(f64, f64)])],
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+) -> Result<(), PlotError> {
     let path = path.as_ref();
     let all = || series.iter().flat_map(|(_, points)| finite(points));
     let (Some(tr), Some(vr)) = (
@@ -284,7 +295,7 @@ pub fn plot_time_series(
         .map_err(|e| fail(path, e))?;
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_desc(x_label)
         .y_desc(y_label)
         .label_style((font::FAMILY, LABEL_SIZE))
         .draw()
