@@ -51,6 +51,19 @@ fn reference(tick: u64, q2: f64) -> ArmReference {
     r
 }
 
+/// Steps `arm` over `ticks` at rest with a fresh reference at the arm's pose
+/// and the GTC request `req`.
+fn track(arm: &mut ArmController, ticks: std::ops::Range<u64>, req: &ArmModeCmd) {
+    for tick in ticks {
+        arm.step(
+            tick,
+            Some(&state(tick)),
+            Some(&reference(tick, 0.0)),
+            Some(req),
+        );
+    }
+}
+
 fn request(mode: u32, id: u32) -> ArmModeCmd {
     let mut c = ArmModeCmd::zeroed();
     c.header.flags = flags::VALID;
@@ -182,14 +195,7 @@ fn the_switch_to_gtc_is_bumpless() {
 fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
     let mut arm = ArmController::new(&section(0.05)).unwrap();
     let req = request(arm_control_mode::GTC, 1);
-    for tick in 0..100 {
-        arm.step(
-            tick,
-            Some(&state(tick)),
-            Some(&reference(tick, 0.0)),
-            Some(&req),
-        );
-    }
+    track(&mut arm, 0..100, &req);
     assert_eq!(arm.mode(), arm_control_mode::GTC);
     // A NaN sample: hold with gravity compensation for that cycle, counted.
     let mut bad = reference(100, 0.0);
@@ -211,11 +217,22 @@ fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
         .map(|(t, _)| *t);
     assert_eq!(fell_back, Some(122), "modes {mode_at:?}");
     assert_eq!(arm.counters().reference_faults, 2);
-    // The old request does not switch it back; a new one does.
+    // The old request, repeated, does not switch it back, even with a fresh
+    // reference again; a new one does.
+    assert!(mode_at[21..]
+        .iter()
+        .all(|(_, m)| *m == arm_control_mode::HOLD));
     let c = arm.step(
         140,
         Some(&state(140)),
         Some(&reference(140, 0.0)),
+        Some(&req),
+    );
+    assert_eq!(c.status.mode, arm_control_mode::HOLD);
+    let c = arm.step(
+        141,
+        Some(&state(141)),
+        Some(&reference(141, 0.0)),
         Some(&request(arm_control_mode::GTC, 2)),
     );
     assert_eq!(c.status.mode, arm_control_mode::GTC);
@@ -225,14 +242,7 @@ fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
 fn stale_arm_state_brakes_and_restarts_in_hold() {
     let mut arm = ArmController::new(&section(0.2)).unwrap();
     let req = request(arm_control_mode::GTC, 1);
-    for tick in 0..10 {
-        arm.step(
-            tick,
-            Some(&state(tick)),
-            Some(&reference(tick, 0.0)),
-            Some(&req),
-        );
-    }
+    track(&mut arm, 0..10, &req);
     assert_eq!(arm.mode(), arm_control_mode::GTC);
     let c = arm.step(40, Some(&state(10)), Some(&reference(40, 0.0)), Some(&req));
     assert_eq!(c.cmd.mode, etna_contracts::arm_mode::HOLD);
