@@ -60,8 +60,9 @@ pub struct ArmController {
     pd: JointPd,
     gravity_compensation: bool,
     gtc: Option<(Gtc, GtcWorkspace)>,
-    observer: MomentumObserver,
-    observer_ws: ObserverWorkspace,
+    /// Runs only with `[arm.gtc]`: its M, C, g cost ≈ 8 µs a tick, which a
+    /// hold-only arm loop (the default graph) does not spend.
+    observer: Option<(MomentumObserver, ObserverWorkspace)>,
     blend_ticks: u64,
     reference_timeout_ticks: u64,
     mode: u32,
@@ -125,6 +126,7 @@ impl ArmController {
             MomentumObserver::new(model.clone(), section.observer_gain, TICK_S, &armature)
                 .map_err(|e| format!("[arm] {e}"))?;
         let observer_ws = ObserverWorkspace::new(&observer);
+        let observer = section.gtc.is_some().then_some((observer, observer_ws));
         let ticks = |s: f64| (s / TICK_S).round() as u64;
         let mut torque_limit = section.hold.torque_limit;
         if let Some((g, _)) = &gtc {
@@ -139,7 +141,6 @@ impl ArmController {
             gravity_compensation: section.gravity_compensation,
             gtc,
             observer,
-            observer_ws,
             blend_ticks: ticks(section.switch_blend_s),
             reference_timeout_ticks: ticks(section.reference_timeout_s).max(1),
             mode: arm_control_mode::HOLD,
@@ -326,7 +327,9 @@ impl ArmController {
             self.mode = arm_control_mode::HOLD;
             self.switch = None;
             self.hold_set = false;
-            self.observer_ws.reset();
+            if let Some((_, ws)) = self.observer.as_mut() {
+                ws.reset();
+            }
             cmd.mode = arm_mode::HOLD;
             cmd.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
             status.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
@@ -390,8 +393,10 @@ impl ArmController {
         if saturated > 0 {
             self.counters.saturated_torque += 1;
         }
-        let estimate = self.observer.step(&mut self.observer_ws, &q, &qd, &torque);
-        status.tau_ext_estimate[..N].copy_from_slice(estimate);
+        if let Some((observer, ws)) = self.observer.as_mut() {
+            let estimate = observer.step(ws, &q, &qd, &torque);
+            status.tau_ext_estimate[..N].copy_from_slice(estimate);
+        }
         status.outcome = new.outcome;
         status.saturated_joints = saturated as u32;
         status.position_error_norm = norm(&status.position_error[..N]);

@@ -62,7 +62,8 @@ pub struct ArmSection {
     pub gravity_compensation: bool,
     /// GTC gains; absent: the GTC mode is unavailable (requests are refused).
     pub gtc: Option<GtcConfig>,
-    /// Gain of the momentum observer, 1/s (Exp. 3.11: 25).
+    /// Gain of the momentum observer, 1/s (Exp. 3.11: 25). The observer
+    /// runs when `gtc` is given.
     pub observer_gain: f64,
     /// Duration of a bumpless switch: the commanded torque moves from the
     /// old law's to the new law's with a C¹ blend over this time, s.

@@ -73,7 +73,8 @@ sample! {
         q_des: [f64; MAX_ARM_JOINTS] => "rad",
         /// η̃ = η − η_des.
         position_error: [f64; MAX_ARM_JOINTS] => "rad",
-        /// Momentum observer's estimate of the external joint torques (gain 25 1/s, Exp. 3.11).
+        /// Momentum observer's estimate of the external joint torques (gain 25 1/s,
+        /// Exp. 3.11); zero unless the scenario configures `[arm.gtc]`.
         tau_ext_estimate: [f64; MAX_ARM_JOINTS] => "N m",
         /// Commanded joint torques.
         tau_cmd: [f64; MAX_ARM_JOINTS] => "N m",
