@@ -118,6 +118,7 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
     )?;
     results.odometry_distance = odometry_distance(&scenario, &recording, &opts.out_dir)?;
     results.arm = arm_tracking(&scenario, &recording, &opts.out_dir)?;
+    results.whole_body = whole_body(&scenario, &recording, &opts.out_dir)?;
     Ok(results)
 }
 
@@ -157,6 +158,26 @@ pub fn arm_tracking(
         etna_telemetry::mcap_reader::read_recording_topics(recording, &["etna/rtc/arm_status"])
             .map_err(|e| e.to_string())?;
     write(&rec, scenario.run.settle_s, &windows, out_dir)
+}
+
+/// The whole-body impedance metrics and plots ([`etna_evaluation::whole_body`])
+/// of a run whose scenario configures `[arm.whole_body]`.
+pub fn whole_body(
+    scenario: &Scenario,
+    recording: &Path,
+    out_dir: &Path,
+) -> Result<Option<etna_evaluation::whole_body::WholeBodyMetrics>, String> {
+    let arm: etna_control::arm_section::ArmSection =
+        scenario.section("arm").parse().map_err(|e| e.to_string())?;
+    if arm.whole_body.is_none() {
+        return Ok(None);
+    }
+    let rec = etna_telemetry::mcap_reader::read_recording_topics(
+        recording,
+        &["etna/rtc/whole_body_status", "etna/hal/arm_state"],
+    )
+    .map_err(|e| e.to_string())?;
+    etna_evaluation::whole_body::write(&rec, scenario.run.settle_s, out_dir)
 }
 
 /// Drives shorter than this get no odometry distance report, m.
@@ -239,6 +260,23 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
     );
     if let Some(s) = &r.slip {
         println!("{}", s.summary_line());
+    }
+    if let Some(w) = &r.whole_body {
+        println!(
+            "whole body: from {} s, end-effector error max {:.4} m, final {:.4} m (x {:+.4} m); platform x {:+.3} … {:+.3} m; |τ| max {:?}; √J_R max {:.3}, √J_N max {:.3}; {} limited, {} clipped, {} hold-fault samples",
+            w.active_from_s.map_or("never".to_string(), |t| format!("{t:.3}")),
+            w.max_translation_error_m,
+            w.final_translation_error_m,
+            w.final_x_error_m,
+            w.platform_x_min_m,
+            w.platform_x_max_m,
+            w.max_abs_command.map(|x| (x * 100.0).round() / 100.0),
+            w.max_sqrt_range_cost,
+            w.max_sqrt_null_space_cost,
+            w.limited_samples,
+            w.clipped_samples,
+            w.hold_fault_samples
+        );
     }
     if let Some(a) = &r.arm {
         println!(

@@ -1,7 +1,8 @@
 //! The arm controllers of the RTC arm loop and the switching between them:
 //! joint hold (PD + gravity compensation), the GTC (3.95) tracking the OBC's
-//! `etna/obc/arm_reference`, and the momentum observer (Exp. 3.11) beside
-//! both. Mode requests (`etna/obc/arm_mode`) are checked before they are
+//! `etna/obc/arm_reference`, the whole-body impedance of §3.2 (arm and
+//! platform, [`crate::whole_body_mode`]), and the momentum observer
+//! (Exp. 3.11) beside them. Mode requests (`etna/obc/arm_mode`) are checked before they are
 //! applied: a mode whose inputs are stale or invalid is refused and the
 //! refusal reported. An applied switch is bumpless: for `switch_blend_s`
 //! both laws run and the torque moves from the old law's to the new law's
@@ -12,14 +13,18 @@
 
 use etna_contracts::{
     arm_control_mode, arm_mode, arm_outcome, arm_refusal, flags, ArmCmd, ArmModeCmd, ArmReference,
-    ArmState as ArmStateSample, ArmStatus, Sample, MAX_ARM_JOINTS, TICK_S,
+    ArmState as ArmStateSample, ArmStatus, Sample, WholeBodyStatus, MAX_ARM_JOINTS, TICK_S,
 };
 use etna_control::arm_pd::{JointPd, JACO2_JOINTS};
 use etna_control::arm_section::ArmSection;
 use etna_control::gtc::{
     ArmState, Gtc, GtcDesired, GtcOutcome, GtcWorkspace, MomentumObserver, ObserverWorkspace,
 };
+use etna_control::whole_body::WholeBodyOutcome;
 use etna_model::arm::{self, ArmData, ArmModel};
+use etna_model::PlatformModel;
+
+use crate::whole_body_mode::{PlatformFeedback, WholeBodyMode};
 
 const N: usize = JACO2_JOINTS;
 const _: () = assert!(N <= MAX_ARM_JOINTS);
@@ -42,8 +47,11 @@ pub struct ArmControlCounters {
     /// Mode requests refused.
     pub refused_switches: u64,
     /// Reference faults: a bad sample (hold with gravity compensation for
-    /// that cycle) or a stale one (fall back to hold).
+    /// that cycle) or a stale one (fall back to hold); in the whole-body
+    /// mode, a cycle without a task (non-finite setpoint, singularity).
     pub reference_faults: u64,
+    /// Ticks the whole-body mode had no fresh platform pose (fall back to hold).
+    pub stale_platform: u64,
 }
 
 /// A switch in progress.
@@ -63,6 +71,7 @@ pub struct ArmController {
     /// Runs only with `[arm.gtc]`: its M, C, g cost ≈ 8 µs a tick, which a
     /// hold-only arm loop (the default graph) does not spend.
     observer: Option<(MomentumObserver, ObserverWorkspace)>,
+    whole_body: Option<WholeBodyMode>,
     blend_ticks: u64,
     reference_timeout_ticks: u64,
     mode: u32,
@@ -84,11 +93,18 @@ pub struct ArmController {
 pub struct ArmCycle {
     pub cmd: ArmCmd,
     pub status: ArmStatus,
+    /// Platform force along ν of the whole-body mode (blended at a
+    /// switch), N; 0 in the other modes.
+    pub platform_force: f64,
+    /// The whole-body controller's status, when `[arm.whole_body]` is
+    /// configured (outcome INACTIVE while another mode runs).
+    pub whole_body: Option<WholeBodyStatus>,
 }
 
 /// Result of one law's step.
 struct LawTorque {
     torque: [f64; N],
+    platform_force: f64,
     outcome: u32,
     saturated: usize,
 }
@@ -99,8 +115,9 @@ fn smoothstep(x: f64) -> f64 {
 }
 
 impl ArmController {
-    /// Builds the controllers of `section` (validated here; the error names the key).
-    pub fn new(section: &ArmSection) -> Result<Self, String> {
+    /// Builds the controllers of `section` (validated here; the error names
+    /// the key); `platform` carries the arm in the whole-body mode.
+    pub fn new(section: &ArmSection, platform: &PlatformModel) -> Result<Self, String> {
         section.validate(N).map_err(|e| e.to_string())?;
         let model = arm::jaco2();
         if model.nq() != N {
@@ -134,6 +151,20 @@ impl ArmController {
                 *l = l.min(*g);
             }
         }
+        let whole_body = match &section.whole_body {
+            Some(w) => Some(WholeBodyMode::new(platform, w)?),
+            None => None,
+        };
+        if let Some(w) = &whole_body {
+            // Limits on the actuator command (Exp. 3.5 lowers joint 2) hold
+            // in every mode; limits on τ alone leave g on top.
+            let (limits, include_gravity) = w.arm_torque_limits();
+            if include_gravity {
+                for (l, w) in torque_limit.iter_mut().zip(limits.iter()) {
+                    *l = l.min(*w);
+                }
+            }
+        }
         Ok(Self {
             data: ArmData::new(&model),
             model,
@@ -141,6 +172,7 @@ impl ArmController {
             gravity_compensation: section.gravity_compensation,
             gtc,
             observer,
+            whole_body,
             blend_ticks: ticks(section.switch_blend_s),
             reference_timeout_ticks: ticks(section.reference_timeout_s).max(1),
             mode: arm_control_mode::HOLD,
@@ -187,7 +219,13 @@ impl ArmController {
     }
 
     /// Why `mode` cannot run now, if it cannot.
-    fn refusal_for(&self, mode: u32, desired: Option<&[[f64; N]; 3]>, beta: f64) -> u32 {
+    fn refusal_for(
+        &self,
+        mode: u32,
+        desired: Option<&[[f64; N]; 3]>,
+        beta: f64,
+        platform: Option<&PlatformFeedback>,
+    ) -> u32 {
         match mode {
             arm_control_mode::HOLD => arm_refusal::NONE,
             arm_control_mode::GTC => {
@@ -209,21 +247,51 @@ impl ArmController {
                     arm_refusal::NONE
                 }
             }
-            // The whole-body impedance is not wired into the arm loop yet.
+            arm_control_mode::WHOLE_BODY => match (&self.whole_body, platform) {
+                (None, _) => arm_refusal::UNAVAILABLE,
+                (Some(_), None) => arm_refusal::STALE_STATE,
+                (Some(_), Some(_)) => arm_refusal::NONE,
+            },
             _ => arm_refusal::UNAVAILABLE,
         }
     }
 
     /// The torque of `mode`'s law.
+    #[allow(clippy::too_many_arguments)]
     fn law(
         &mut self,
         mode: u32,
+        tick: u64,
         q: &[f64; N],
         qd: &[f64; N],
         desired: Option<&[[f64; N]; 3]>,
         beta: f64,
+        platform: Option<&PlatformFeedback>,
         status: &mut ArmStatus,
     ) -> LawTorque {
+        if let (arm_control_mode::WHOLE_BODY, Some(wb), Some(p)) =
+            (mode, self.whole_body.as_mut(), platform)
+        {
+            let c = wb.step(tick as f64 * TICK_S, q, qd, p);
+            let posture = wb.posture();
+            status.q_des[..N].copy_from_slice(posture);
+            for i in 0..N {
+                status.position_error[i] = q[i] - posture[i];
+            }
+            let outcome = match c.outcome {
+                WholeBodyOutcome::Controlled | WholeBodyOutcome::Clipped(_) => {
+                    arm_outcome::CONTROLLING
+                }
+                WholeBodyOutcome::Hold(_) => arm_outcome::HOLD_FAULT,
+                WholeBodyOutcome::ZeroTorque(_) => arm_outcome::ZERO_TORQUE,
+            };
+            return LawTorque {
+                torque: c.arm,
+                platform_force: c.platform_force,
+                outcome,
+                saturated: c.saturated_joints,
+            };
+        }
         match (mode, &mut self.gtc, desired) {
             (arm_control_mode::GTC, Some((gtc, ws)), Some(d)) => {
                 let step = gtc.step(
@@ -256,6 +324,7 @@ impl ArmController {
                 }
                 LawTorque {
                     torque,
+                    platform_force: 0.0,
                     outcome,
                     saturated: step.saturated_joints,
                 }
@@ -281,6 +350,7 @@ impl ArmController {
                 }
                 LawTorque {
                     torque: r.torque,
+                    platform_force: 0.0,
                     outcome: arm_outcome::CONTROLLING,
                     saturated: r.saturated.iter().filter(|s| **s).count(),
                 }
@@ -296,6 +366,12 @@ impl ArmController {
             // Hold the pose the arm has at the switch.
             self.hold_set = false;
         }
+        if to == arm_control_mode::WHOLE_BODY {
+            // Regulate the end-effector pose it has at the switch.
+            if let Some(w) = self.whole_body.as_mut() {
+                w.restart();
+            }
+        }
         self.switch = (self.blend_ticks > 0).then_some(Switch {
             from: self.mode,
             start_tick: tick,
@@ -304,13 +380,15 @@ impl ArmController {
         self.counters.mode_switches += 1;
     }
 
-    /// One cycle at `tick` with the newest samples.
+    /// One cycle at `tick` with the newest samples; `platform` is the
+    /// platform feedback of the whole-body mode (`None`: stale).
     pub fn step(
         &mut self,
         tick: u64,
         state: Option<&ArmStateSample>,
         reference: Option<&ArmReference>,
         mode_cmd: Option<&ArmModeCmd>,
+        platform: Option<&PlatformFeedback>,
     ) -> ArmCycle {
         let mut cmd = ArmCmd::zeroed();
         cmd.header.flags = flags::VALID;
@@ -335,7 +413,12 @@ impl ArmController {
             status.header.flags |= flags::SAFE_STATE | flags::STALE_INPUT;
             status.outcome = arm_outcome::BRAKES;
             self.fill_status_common(&mut status);
-            return ArmCycle { cmd, status };
+            return ArmCycle {
+                cmd,
+                status,
+                platform_force: 0.0,
+                whole_body: self.whole_body.as_ref().map(|_| inactive_status()),
+            };
         };
         let mut q = [0.0; N];
         let mut qd = [0.0; N];
@@ -351,7 +434,7 @@ impl ArmController {
             self.last_request[source(c)] = c.request_id;
             self.answered_request = c.request_id;
             self.requested_mode = c.mode;
-            self.refusal = self.refusal_for(c.mode, desired.as_ref(), beta);
+            self.refusal = self.refusal_for(c.mode, desired.as_ref(), beta, platform);
             if self.refusal == arm_refusal::NONE {
                 self.start_switch(c.mode, tick);
             } else {
@@ -363,10 +446,39 @@ impl ArmController {
             self.counters.reference_faults += 1;
             self.start_switch(arm_control_mode::HOLD, tick);
         }
+        if platform.is_none()
+            && (self.mode == arm_control_mode::WHOLE_BODY
+                || self
+                    .switch
+                    .is_some_and(|s| s.from == arm_control_mode::WHOLE_BODY))
+        {
+            // No platform pose: the whole-body law cannot run; hold the arm.
+            self.counters.stale_platform += 1;
+            if self.mode == arm_control_mode::WHOLE_BODY {
+                self.start_switch(arm_control_mode::HOLD, tick);
+            }
+            if self
+                .switch
+                .is_some_and(|s| s.from == arm_control_mode::WHOLE_BODY)
+            {
+                self.switch = None;
+            }
+        }
 
         status.mode = self.mode;
-        let new = self.law(self.mode, &q, &qd, desired.as_ref(), beta, &mut status);
+        let mut wb_ran = self.mode == arm_control_mode::WHOLE_BODY;
+        let new = self.law(
+            self.mode,
+            tick,
+            &q,
+            &qd,
+            desired.as_ref(),
+            beta,
+            platform,
+            &mut status,
+        );
         let mut torque = new.torque;
+        let mut platform_force = new.platform_force;
         let mut saturated = new.saturated;
         if let Some(s) = self.switch {
             let elapsed = tick.saturating_sub(s.start_tick);
@@ -376,10 +488,21 @@ impl ArmController {
                 let w = smoothstep(elapsed as f64 / self.blend_ticks as f64);
                 // The old law's errors are not reported: only its torque blends in.
                 let mut scratch = ArmStatus::zeroed();
-                let old = self.law(s.from, &q, &qd, desired.as_ref(), beta, &mut scratch);
+                let old = self.law(
+                    s.from,
+                    tick,
+                    &q,
+                    &qd,
+                    desired.as_ref(),
+                    beta,
+                    platform,
+                    &mut scratch,
+                );
+                wb_ran |= s.from == arm_control_mode::WHOLE_BODY;
                 for ((t, o), n) in torque.iter_mut().zip(&old.torque).zip(&new.torque) {
                     *t = (1.0 - w) * o + w * n;
                 }
+                platform_force = (1.0 - w) * old.platform_force + w * new.platform_force;
                 saturated = saturated.max(old.saturated);
                 status.blend = w;
             }
@@ -415,7 +538,19 @@ impl ArmController {
         self.fill_status_common(&mut status);
         cmd.mode = arm_mode::TORQUE;
         cmd.tau[..N].copy_from_slice(&torque);
-        ArmCycle { cmd, status }
+        let whole_body = self.whole_body.as_ref().map(|w| {
+            if wb_ran {
+                *w.status()
+            } else {
+                inactive_status()
+            }
+        });
+        ArmCycle {
+            cmd,
+            status,
+            platform_force,
+            whole_body,
+        }
     }
 
     fn fill_status_common(&self, status: &mut ArmStatus) {
@@ -426,6 +561,12 @@ impl ArmController {
         status.refused_switches = sat_u32(self.counters.refused_switches);
         status.reference_faults = sat_u32(self.counters.reference_faults);
     }
+}
+
+fn inactive_status() -> WholeBodyStatus {
+    let mut s = WholeBodyStatus::zeroed();
+    s.header.flags = flags::VALID;
+    s
 }
 
 fn sat_u32(v: u64) -> u32 {

@@ -3,23 +3,32 @@
 //! pose it had when the loop started, the GTC (3.95) tracking
 //! `etna/obc/arm_reference` on request (`etna/obc/arm_mode`), bumpless
 //! switching, the momentum observer, and `etna/rtc/arm_status`; stale arm
-//! state → brakes (hold mode). Platform: with
+//! state → brakes (hold mode). Whole body ([`whole_body_mode`], with
+//! `[arm.whole_body]`): the Cartesian impedance of §3.2 over arm and
+//! platform, which then also commands `etna/rtc/platform_wrench` (the
+//! body wrench (τ_ν, 0, 0) at φ_i = 0) and `etna/rtc/steering_ref`, and reports
+//! `etna/rtc/whole_body_status`. Platform: with
 //! `controller.kind = "passivity_torque"` it runs the passivity-based
 //! platform tracking controller, with `"platform_impedance"` the platform
 //! impedance of Exp. 3.1/3.2 ([`platform_tracking`]).
 
 pub mod arm_control;
 pub mod platform_tracking;
+pub mod whole_body_mode;
 
 use arm_control::ArmController;
 pub use arm_control::STATE_TIMEOUT_TICKS;
-use etna_contracts::{arm_mode, flags, ArmCmd, Sample, SourceId};
+use etna_contracts::{
+    arm_mode, flags, wrench_kind, ArmCmd, PlatformWrench, Sample, SourceId, SteeringRef,
+};
 use etna_control::arm_pd::JACO2_JOINTS;
 use etna_control::arm_section::ArmSection;
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
+use etna_estimation::PoseBetweenFixes;
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 use platform_tracking::PlatformTrackingStage;
+use whole_body_mode::PlatformFeedback;
 
 etna_runtime::named_counters! {
     /// Counters of the whole-body controller node's diagnostics.
@@ -32,7 +41,7 @@ etna_runtime::named_counters! {
         refused_switches,
         /// Arm reference faults (bad sample: hold with gravity compensation; stale: hold).
         reference_faults,
-        /// Platform tracking: ticks with a stale pose.
+        /// Platform tracking or whole-body mode: ticks with a stale pose.
         stale_pose,
         /// Platform tracking: ticks without a reference.
         no_reference,
@@ -43,9 +52,54 @@ etna_runtime::named_counters! {
     }
 }
 
+/// The platform feedback of the whole-body mode: the newest pose fix of
+/// its source propagated with the wheel odometry of every tick.
+struct WholeBodyPlatform {
+    pose: PoseBetweenFixes,
+    pose_source: PoseSource,
+    timeout_ticks: u64,
+    wheel_radius: f64,
+}
+
+impl WholeBodyPlatform {
+    fn feedback(&mut self, ctx: &StepContext, bus: &Bus) -> Option<PlatformFeedback> {
+        let state = bus.platform_state?;
+        match self.pose_source {
+            PoseSource::GroundTruth => {
+                if let Some(g) = bus.ground_truth.filter(|g| g.header.is_valid()) {
+                    self.pose.fix(
+                        g.header.tick,
+                        [g.position[0], g.position[1], g.orientation_rpy[2]],
+                    );
+                }
+            }
+            PoseSource::Estimator => {
+                if let Some(p) = bus.pose.filter(|p| p.header.is_valid()) {
+                    self.pose.fix(p.header.tick, p.pose);
+                }
+            }
+        }
+        let body_velocity = self.pose.advance(
+            &state.steering_angle,
+            &state.wheel_speed,
+            etna_contracts::TICK_S,
+        );
+        let fresh = self.pose.last_fix_tick().is_some_and(|t| {
+            etna_contracts::header::is_fresh_tick(t, ctx.tick, self.timeout_ticks)
+        });
+        let pose = self.pose.pose().filter(|_| fresh)?;
+        Some(PlatformFeedback {
+            pose,
+            body_velocity,
+            wheel_speeds: state.wheel_speed.map(|w| w * self.wheel_radius),
+        })
+    }
+}
+
 /// The arm loop node.
 pub struct ArmNode {
     arm: ArmController,
+    whole_body: Option<WholeBodyPlatform>,
     /// The scenario has the planner publish an arm reference and mode requests.
     arm_inputs: bool,
     platform: Option<PlatformTrackingStage>,
@@ -61,7 +115,17 @@ impl ArmNode {
             .parse_checked(|a: &ArmSection| a.validate(JACO2_JOINTS))
             .map_err(|e| e.to_string())?;
         let arm_inputs = arm.planner_publishes();
-        let arm = ArmController::new(&arm)?;
+        let whole_body = match &arm.whole_body {
+            Some(w) => Some(WholeBodyPlatform {
+                pose: PoseBetweenFixes::new(&s.platform)
+                    .map_err(|e| format!("platform geometry: {e}"))?,
+                pose_source: w.pose_source,
+                timeout_ticks: etna_contracts::ticks_from_seconds(w.pose_timeout_s),
+                wheel_radius: s.platform.wheel_radius,
+            }),
+            None => None,
+        };
+        let arm = ArmController::new(&arm, &s.platform)?;
         let controller: ControllerSection = s
             .section("controller")
             .parse_checked(ControllerSection::validate)
@@ -72,8 +136,16 @@ impl ArmNode {
             }
             _ => None,
         };
+        if platform.is_some() && whole_body.is_some() {
+            return Err(format!(
+                "[arm.whole_body] and controller.kind = {:?} would both command the \
+                 platform wrench: give one of them",
+                controller.kind
+            ));
+        }
         Ok(Self {
             arm,
+            whole_body,
             arm_inputs,
             platform,
             pose_source: controller.pose_source,
@@ -100,7 +172,7 @@ impl ArmNode {
             saturated_torque: a.saturated_torque,
             refused_switches: a.refused_switches,
             reference_faults: a.reference_faults,
-            stale_pose: p.stale_pose,
+            stale_pose: p.stale_pose + a.stale_platform,
             no_reference: p.no_reference,
             steering_held: p.holding,
             nu_limited: p.saturated,
@@ -131,6 +203,12 @@ impl Node for ArmNode {
         } else {
             TopicSet::of(&[Topic::platform_state, Topic::arm_state])
         };
+        if let Some(w) = &self.whole_body {
+            return match w.pose_source {
+                PoseSource::GroundTruth => arm.with(Topic::ground_truth),
+                PoseSource::Estimator => arm.with(Topic::pose),
+            };
+        }
         match (&self.platform, self.pose_source) {
             (None, _) => arm,
             (Some(_), PoseSource::GroundTruth) => {
@@ -140,7 +218,15 @@ impl Node for ArmNode {
         }
     }
     fn outputs(&self) -> TopicSet {
-        if self.platform.is_some() {
+        if self.whole_body.is_some() {
+            TopicSet::of(&[
+                Topic::arm_cmd,
+                Topic::arm_status,
+                Topic::platform_wrench,
+                Topic::steering_ref,
+                Topic::whole_body_status,
+            ])
+        } else if self.platform.is_some() {
             TopicSet::of(&[
                 Topic::arm_cmd,
                 Topic::arm_status,
@@ -159,19 +245,45 @@ impl Node for ArmNode {
         if let Some(platform) = self.platform.as_mut() {
             platform.step(ctx, bus, out);
         }
+        let feedback = self.whole_body.as_mut().and_then(|w| w.feedback(ctx, bus));
         let cycle = self.arm.step(
             ctx.tick,
             bus.arm_state.as_ref(),
             bus.arm_reference.as_ref(),
             bus.arm_mode.as_ref(),
+            feedback.as_ref(),
         );
         out.arm_cmd = Some(cycle.cmd);
         out.arm_status = Some(cycle.status);
+        if self.whole_body.is_some() {
+            // φ_i = 0 throughout (§3.2.3): ν is the body x, and the body
+            // wrench (τ_ν, 0, 0) is allocated with (3.8)–(3.10) and the
+            // `[wheels.allocation]` Q_e, as in the thesis' experiments.
+            // ν = 0 in the steering reference lets the steering loop hold.
+            let mut wrench = PlatformWrench::zeroed();
+            wrench.header.flags = flags::VALID;
+            wrench.kind = wrench_kind::BODY;
+            wrench.wrench = [cycle.platform_force, 0.0, 0.0];
+            out.platform_wrench = Some(wrench);
+            let mut steering = SteeringRef::zeroed();
+            steering.header.flags = flags::VALID;
+            out.steering_ref = Some(steering);
+            out.whole_body_status = cycle.whole_body;
+        }
     }
 
     fn safe_outputs(&mut self, _ctx: &StepContext, _bus: &Bus, out: &mut Outbox) {
         if let Some(platform) = self.platform.as_mut() {
             platform.safe_outputs(out);
+        }
+        if self.whole_body.is_some() {
+            let mut wrench = PlatformWrench::zeroed();
+            wrench.kind = wrench_kind::BODY;
+            wrench.header.flags = flags::VALID | flags::SAFE_STATE;
+            out.platform_wrench = Some(wrench);
+            let mut steering = SteeringRef::zeroed();
+            steering.header.flags = flags::VALID | flags::SAFE_STATE | flags::HOLDING;
+            out.steering_ref = Some(steering);
         }
         let mut cmd = ArmCmd::zeroed();
         cmd.header.flags = flags::VALID | flags::SAFE_STATE;
@@ -184,6 +296,7 @@ impl Node for ArmNode {
         let a = self.arm.counters();
         a.stale_arm_state
             + a.reference_faults
+            + a.stale_platform
             + self
                 .platform
                 .as_ref()

@@ -9,6 +9,7 @@ use etna_contracts::{
 };
 use etna_control::arm_section::ArmSection;
 use etna_control::gtc::{DampingGain, GtcConfig, StiffnessGain};
+use etna_model::PlatformModel;
 
 /// Jaco2 "Home" (the simulator's default initial pose).
 const HOME: [f64; 6] = [4.8046852, 2.92482, 1.002, 4.2031852, 1.4458, 1.3233];
@@ -60,6 +61,7 @@ fn track(arm: &mut ArmController, ticks: std::ops::Range<u64>, req: &ArmModeCmd)
             Some(&state(tick)),
             Some(&reference(tick, 0.0)),
             Some(req),
+            None,
         );
     }
 }
@@ -74,14 +76,14 @@ fn request(mode: u32, id: u32) -> ArmModeCmd {
 
 #[test]
 fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
-    let mut arm = ArmController::new(&section(0.2)).unwrap();
+    let mut arm = ArmController::new(&section(0.2), &PlatformModel::lru()).unwrap();
     let gtc = request(arm_control_mode::GTC, 1);
-    let c = arm.step(0, Some(&state(0)), None, Some(&gtc));
+    let c = arm.step(0, Some(&state(0)), None, Some(&gtc), None);
     assert_eq!(c.status.mode, arm_control_mode::HOLD);
     assert_eq!(c.status.refusal, arm_refusal::STALE_REFERENCE);
     assert_eq!((c.status.request_id, c.status.refused_switches), (1, 1));
     // The same request is answered once, not every cycle.
-    arm.step(1, Some(&state(1)), None, Some(&gtc));
+    arm.step(1, Some(&state(1)), None, Some(&gtc), None);
     assert_eq!(arm.counters().refused_switches, 1);
     // A reference 100 ticks old is stale (timeout 20 ms).
     let old = reference(0, 0.1);
@@ -90,6 +92,7 @@ fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
         Some(&state(100)),
         Some(&old),
         Some(&request(arm_control_mode::GTC, 2)),
+        None,
     );
     assert_eq!(c.status.refusal, arm_refusal::STALE_REFERENCE);
     assert_eq!(c.status.mode, arm_control_mode::HOLD);
@@ -101,6 +104,7 @@ fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
         Some(&state(101)),
         Some(&bad),
         Some(&request(arm_control_mode::GTC, 3)),
+        None,
     );
     assert_eq!(c.status.refusal, arm_refusal::INVALID_REFERENCE);
     let beyond = reference(102, 10.0);
@@ -109,6 +113,7 @@ fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
         Some(&state(102)),
         Some(&beyond),
         Some(&request(arm_control_mode::GTC, 4)),
+        None,
     );
     assert_eq!(c.status.refusal, arm_refusal::INVALID_REFERENCE);
     // The whole-body impedance is not in the arm loop: unavailable.
@@ -117,6 +122,7 @@ fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
         Some(&state(103)),
         Some(&reference(103, 0.0)),
         Some(&request(arm_control_mode::WHOLE_BODY, 5)),
+        None,
     );
     assert_eq!(c.status.refusal, arm_refusal::UNAVAILABLE);
     assert_eq!(c.status.mode, arm_control_mode::HOLD);
@@ -126,12 +132,13 @@ fn a_switch_to_gtc_without_a_fresh_reference_is_refused_and_reported() {
 
 #[test]
 fn gtc_is_unavailable_without_its_gains() {
-    let mut arm = ArmController::new(&ArmSection::default()).unwrap();
+    let mut arm = ArmController::new(&ArmSection::default(), &PlatformModel::lru()).unwrap();
     let c = arm.step(
         0,
         Some(&state(0)),
         Some(&reference(0, 0.0)),
         Some(&request(arm_control_mode::GTC, 1)),
+        None,
     );
     assert_eq!(c.status.refusal, arm_refusal::UNAVAILABLE);
 }
@@ -139,7 +146,7 @@ fn gtc_is_unavailable_without_its_gains() {
 /// Largest per-tick change of the commanded torque over ticks 0..200 with a
 /// GTC request at tick 50; also the size of the torque step between the laws.
 fn torque_steps(blend_s: f64) -> (f64, f64) {
-    let mut arm = ArmController::new(&section(blend_s)).unwrap();
+    let mut arm = ArmController::new(&section(blend_s), &PlatformModel::lru()).unwrap();
     let mut last = None::<[f64; 6]>;
     let mut max_step: f64 = 0.0;
     let mut before = [0.0; 6];
@@ -151,6 +158,7 @@ fn torque_steps(blend_s: f64) -> (f64, f64) {
             Some(&state(tick)),
             Some(&reference(tick, 0.1)),
             req.as_ref(),
+            None,
         );
         assert_eq!(c.status.refusal, arm_refusal::NONE);
         let mut tau = [0.0; 6];
@@ -193,14 +201,14 @@ fn the_switch_to_gtc_is_bumpless() {
 
 #[test]
 fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
-    let mut arm = ArmController::new(&section(0.05)).unwrap();
+    let mut arm = ArmController::new(&section(0.05), &PlatformModel::lru()).unwrap();
     let req = request(arm_control_mode::GTC, 1);
     track(&mut arm, 0..100, &req);
     assert_eq!(arm.mode(), arm_control_mode::GTC);
     // A NaN sample: hold with gravity compensation for that cycle, counted.
     let mut bad = reference(100, 0.0);
     bad.qd[0] = f64::NAN;
-    let c = arm.step(100, Some(&state(100)), Some(&bad), Some(&req));
+    let c = arm.step(100, Some(&state(100)), Some(&bad), Some(&req), None);
     assert_eq!(c.status.outcome, arm_outcome::HOLD_FAULT);
     assert_eq!(arm.counters().reference_faults, 1);
     assert!(c.cmd.tau[..6].iter().all(|t| t.is_finite()));
@@ -208,7 +216,7 @@ fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
     let last = reference(101, 0.0);
     let mut mode_at = Vec::new();
     for tick in 101..140 {
-        let c = arm.step(tick, Some(&state(tick)), Some(&last), Some(&req));
+        let c = arm.step(tick, Some(&state(tick)), Some(&last), Some(&req), None);
         mode_at.push((tick, c.status.mode));
     }
     let fell_back = mode_at
@@ -227,6 +235,7 @@ fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
         Some(&state(140)),
         Some(&reference(140, 0.0)),
         Some(&req),
+        None,
     );
     assert_eq!(c.status.mode, arm_control_mode::HOLD);
     let c = arm.step(
@@ -234,21 +243,34 @@ fn a_gtc_whose_reference_stops_falls_back_to_hold_and_counts_it() {
         Some(&state(141)),
         Some(&reference(141, 0.0)),
         Some(&request(arm_control_mode::GTC, 2)),
+        None,
     );
     assert_eq!(c.status.mode, arm_control_mode::GTC);
 }
 
 #[test]
 fn stale_arm_state_brakes_and_restarts_in_hold() {
-    let mut arm = ArmController::new(&section(0.2)).unwrap();
+    let mut arm = ArmController::new(&section(0.2), &PlatformModel::lru()).unwrap();
     let req = request(arm_control_mode::GTC, 1);
     track(&mut arm, 0..10, &req);
     assert_eq!(arm.mode(), arm_control_mode::GTC);
-    let c = arm.step(40, Some(&state(10)), Some(&reference(40, 0.0)), Some(&req));
+    let c = arm.step(
+        40,
+        Some(&state(10)),
+        Some(&reference(40, 0.0)),
+        Some(&req),
+        None,
+    );
     assert_eq!(c.cmd.mode, etna_contracts::arm_mode::HOLD);
     assert_eq!(c.status.outcome, arm_outcome::BRAKES);
     assert_ne!(c.cmd.header.flags & flags::SAFE_STATE, 0);
-    let c = arm.step(41, Some(&state(41)), Some(&reference(41, 0.0)), Some(&req));
+    let c = arm.step(
+        41,
+        Some(&state(41)),
+        Some(&reference(41, 0.0)),
+        Some(&req),
+        None,
+    );
     assert_eq!(c.status.mode, arm_control_mode::HOLD);
     assert_eq!(arm.counters().stale_arm_state, 1);
 }
@@ -256,8 +278,8 @@ fn stale_arm_state_brakes_and_restarts_in_hold() {
 #[test]
 fn hold_compensates_gravity() {
     // At rest at the hold pose the command is g(η) of the arm model.
-    let mut arm = ArmController::new(&section(0.2)).unwrap();
-    let c = arm.step(0, Some(&state(0)), None, None);
+    let mut arm = ArmController::new(&section(0.2), &PlatformModel::lru()).unwrap();
+    let c = arm.step(0, Some(&state(0)), None, None, None);
     let model = etna_model::arm::jaco2();
     let mut data = etna_model::arm::ArmData::new(&model);
     let g = etna_model::arm::gravity(&model, &mut data, &HOME).clone();

@@ -11,6 +11,7 @@
 //! observer_gain = 25.0          # 1/s, Exp. 3.11
 //! [arm.hold]                    # JointPdConfig
 //! [arm.gtc]                     # GtcConfig; absent: no GTC mode
+//! [arm.whole_body]              # WholeBodySection; absent: no whole-body mode
 //! [arm.reference]
 //! kind = "sinusoid"             # "none" | "setpoint" | "sinusoid"
 //! [[arm.mode_schedule]]
@@ -22,6 +23,7 @@ use crate::arm_pd::JointPdConfig;
 use crate::arm_reference::ArmReferenceConfig;
 use crate::gtc::GtcConfig;
 use crate::parameter::{positive, InvalidParameter};
+use crate::whole_body::WholeBodySection;
 use serde::Deserialize;
 
 /// An arm controller mode, as the scenario and the CLI name it.
@@ -62,6 +64,8 @@ pub struct ArmSection {
     pub gravity_compensation: bool,
     /// GTC gains; absent: the GTC mode is unavailable (requests are refused).
     pub gtc: Option<GtcConfig>,
+    /// Whole-body impedance (§3.2); absent: the mode is unavailable.
+    pub whole_body: Option<WholeBodySection>,
     /// Gain of the momentum observer, 1/s (Exp. 3.11: 25). The observer
     /// runs when `gtc` is given.
     pub observer_gain: f64,
@@ -85,6 +89,7 @@ impl Default for ArmSection {
             hold: JointPdConfig::default(),
             gravity_compensation: true,
             gtc: None,
+            whole_body: None,
             observer_gain: crate::gtc::EXP_3_11_OBSERVER_GAIN,
             switch_blend_s: 0.2,
             reference_timeout_s: 0.02,
@@ -114,6 +119,9 @@ impl ArmSection {
         if let Some(g) = &self.gtc {
             g.validate(n)?;
         }
+        if let Some(w) = &self.whole_body {
+            w.validate()?;
+        }
         positive("observer_gain", self.observer_gain)?;
         if !(self.switch_blend_s.is_finite() && self.switch_blend_s >= 0.0) {
             return Err(InvalidParameter::new(
@@ -135,6 +143,15 @@ impl ArmSection {
                 ));
             }
             last = s.at_s;
+            if s.mode == ArmModeName::WholeBody && self.whole_body.is_none() {
+                return Err(InvalidParameter::new(
+                    "mode",
+                    format!(
+                        "mode_schedule asks for \"whole_body\" at {} s but [arm.whole_body] is absent",
+                        s.at_s
+                    ),
+                ));
+            }
             if s.mode == ArmModeName::Gtc && !self.reference.is_some() {
                 return Err(InvalidParameter::new(
                     "mode",

@@ -24,6 +24,7 @@ pub mod odometry_distance;
 pub mod scenario_results;
 pub mod slip;
 pub mod tracking;
+pub mod whole_body;
 
 pub use scenario_results::{evaluate, ScenarioResults};
 pub use tracking::TrackingMetrics;

@@ -73,6 +73,8 @@ pub struct ScenarioResults {
     pub lbmpc_prediction: Option<crate::lbmpc_prediction::PredictionMetrics>,
     /// Arm controller metrics ([`crate::arm_tracking`]), when the runner asked for them.
     pub arm: Option<crate::arm_tracking::ArmMetrics>,
+    /// Whole-body impedance metrics ([`crate::whole_body`]), when the runner asked for them.
+    pub whole_body: Option<crate::whole_body::WholeBodyMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -161,5 +163,6 @@ pub fn evaluate(
         odometry_distance: None,
         lbmpc_prediction,
         arm: None,
+        whole_body: None,
     })
 }

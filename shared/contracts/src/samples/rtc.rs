@@ -112,6 +112,84 @@ impl RangeCheck for ArmStatus {
     }
 }
 
+/// Dimension of v = (ν, η̇) of the whole-body controller (platform + 6 joints).
+pub const WHOLE_BODY_NV: usize = 7;
+
+/// What the whole-body controller did this cycle ([`WholeBodyStatus::outcome`]).
+pub mod whole_body_outcome {
+    /// Not running (another arm mode, no blend from or to it).
+    pub const INACTIVE: u32 = 0;
+    /// The QP (3.24)–(3.30) was solved.
+    pub const CONTROLLED: u32 = 1;
+    /// The QP failed: its unconstrained optimum, clipped to the limits.
+    pub const CLIPPED: u32 = 2;
+    /// No task this cycle (non-finite desired pose, Euler or task
+    /// singularity): gravity compensation only, a counted fault.
+    pub const HOLD_FAULT: u32 = 3;
+    /// A non-finite measurement: zero torque.
+    pub const ZERO_TORQUE: u32 = 4;
+}
+
+sample! {
+    /// Status of the whole-body Cartesian impedance controller (§3.2) in
+    /// the RTC arm loop, 1 kHz: the end-effector pose and its setpoint,
+    /// the torques of Fig. 3.3 and 3.5 over v = (ν, η̇) (the platform
+    /// force along ν first, then arm joints 1–6), and the error norms
+    /// √J_R, √J_N of (3.29)–(3.30).
+    pub struct WholeBodyStatus = "etna.WholeBodyStatus", size 568 {
+        /// [`whole_body_outcome`] of this cycle.
+        outcome: u32 => "",
+        /// Bit i set: entry i of v = (ν, η̇) is at its limit (3.27).
+        limit_active: u32 => "",
+        /// End-effector pose x = (p, ψ, θ, ϕ) in the world frame (yaw, pitch, roll).
+        ee_pose: [f64; 6] => "m, rad",
+        /// Its setpoint x_des.
+        ee_pose_des: [f64; 6] => "m, rad",
+        /// x̃ = x − x_des (angles wrapped).
+        pose_error: [f64; 6] => "m, rad",
+        /// F_imp, Eq. (3.15).
+        impedance_wrench: [f64; 6] => "N, N m",
+        /// Platform pose (x, y, θ) the controller used.
+        platform_pose: [f64; 3] => "m, m, rad",
+        /// Platform velocity ν along the static steering direction.
+        nu: f64 => "m/s",
+        /// Jᵀ F_imp: the torque of a classical impedance controller (Fig. 3.5 b).
+        impedance_torque: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// τ_R = (I − N) τ, Eq. (3.25).
+        range_torque: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// τ_N = N τ, Eq. (3.26).
+        null_space_torque: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// N τ_N,des, the projected null-space reference of (3.30).
+        null_space_reference: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// g + τ: the platform force τ_ν and the arm torques commanded (3.20).
+        command: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// √J_R, Eq. (3.29).
+        sqrt_range_cost: f64 => "",
+        /// √J_N, Eq. (3.30).
+        sqrt_null_space_cost: f64 => "",
+    }
+}
+
+impl RangeCheck for WholeBodyStatus {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.outcome > whole_body_outcome::ZERO_TORQUE {
+            return Err(SampleError {
+                type_name: "etna.WholeBodyStatus",
+                field: "outcome",
+                reason: format!("{} > {}", self.outcome, whole_body_outcome::ZERO_TORQUE),
+            });
+        }
+        if self.limit_active >> WHOLE_BODY_NV != 0 {
+            return Err(SampleError {
+                type_name: "etna.WholeBodyStatus",
+                field: "limit_active",
+                reason: format!("bits beyond {WHOLE_BODY_NV} set: {:#x}", self.limit_active),
+            });
+        }
+        Ok(())
+    }
+}
+
 sample! {
     /// Commanded platform wrench for the torque interface (§3.1).
     pub struct PlatformWrench = "etna.PlatformWrench", size 72 {

@@ -18,6 +18,7 @@ pub mod outcome;
 pub mod qp;
 #[cfg(feature = "clarabel")]
 pub mod reference;
+pub mod section;
 
 pub use config::{TorqueLimitOverride, WholeBodyImpedanceConfig, N_ARM, N_TASK, N_V};
 pub use controller::{
@@ -28,3 +29,4 @@ pub use impedance::{double_diagonalization_damping, JointMatrix, TaskJacobian, T
 pub use null_space::{posture_torque, NullSpaceProjection};
 pub use outcome::{WholeBodyFault, WholeBodyFaultCounters, WholeBodyOutcome};
 pub use qp::{QpCosts, QpTerms, WholeBodyQp};
+pub use section::{SetpointOffset, WholeBodySection};

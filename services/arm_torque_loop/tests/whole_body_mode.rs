@@ -1,0 +1,220 @@
+//! The whole-body impedance mode of the arm loop: refused without its
+//! section or without a fresh platform pose, a bumpless switch from hold
+//! (arm torques and platform force blended), the setpoint latched at the
+//! switch, and the fall-back to hold when the platform pose goes stale.
+
+#![allow(clippy::needless_range_loop)] // several arrays indexed alike
+
+use etna_arm_torque_loop::arm_control::ArmController;
+use etna_arm_torque_loop::whole_body_mode::PlatformFeedback;
+use etna_contracts::{
+    arm_control_mode, arm_refusal, flags, whole_body_outcome, ArmModeCmd, ArmState, Sample,
+};
+use etna_control::arm_section::ArmSection;
+use etna_control::whole_body::{SetpointOffset, WholeBodySection};
+use etna_model::PlatformModel;
+use etna_runtime::{Node, Topic};
+
+/// Jaco2 "Home" (the simulator's default initial pose).
+const HOME: [f64; 6] = [4.8046852, 2.92482, 1.002, 4.2031852, 1.4458, 1.3233];
+
+fn state(tick: u64) -> ArmState {
+    let mut s = ArmState::zeroed();
+    s.header.flags = flags::VALID;
+    s.header.tick = tick;
+    s.n_joints = 6;
+    s.q[..6].copy_from_slice(&HOME);
+    s
+}
+
+fn request(mode: u32, id: u32) -> ArmModeCmd {
+    let mut c = ArmModeCmd::zeroed();
+    c.header.flags = flags::VALID;
+    c.mode = mode;
+    c.request_id = id;
+    c
+}
+
+const AT_REST: PlatformFeedback = PlatformFeedback {
+    pose: [1.0, -2.0, 0.3],
+    body_velocity: [0.0; 3],
+    wheel_speeds: [0.0; 4],
+};
+
+/// `[arm.whole_body]` with the setpoint 5 cm ahead in x from `step_s` on.
+fn section(step_s: f64) -> ArmSection {
+    ArmSection {
+        whole_body: Some(WholeBodySection {
+            setpoint: vec![SetpointOffset {
+                at_s: step_s,
+                offset: [0.05, 0.0, 0.0, 0.0, 0.0, 0.0],
+            }],
+            ..WholeBodySection::default()
+        }),
+        ..ArmSection::default()
+    }
+}
+
+fn controller(section: &ArmSection) -> ArmController {
+    ArmController::new(section, &PlatformModel::lru()).unwrap()
+}
+
+#[test]
+fn whole_body_is_refused_without_its_section_or_a_fresh_platform_pose() {
+    let req = request(arm_control_mode::WHOLE_BODY, 1);
+    let mut arm = controller(&ArmSection::default());
+    let c = arm.step(0, Some(&state(0)), None, Some(&req), Some(&AT_REST));
+    assert_eq!(c.status.refusal, arm_refusal::UNAVAILABLE);
+    assert_eq!(c.status.mode, arm_control_mode::HOLD);
+    assert!(
+        c.whole_body.is_none(),
+        "no whole-body status without the section"
+    );
+
+    let mut arm = controller(&section(0.0));
+    let c = arm.step(0, Some(&state(0)), None, Some(&req), None);
+    assert_eq!(c.status.refusal, arm_refusal::STALE_STATE);
+    assert_eq!(c.status.mode, arm_control_mode::HOLD);
+    assert_eq!(c.status.refused_switches, 1);
+    let wb = c.whole_body.expect("status with the section");
+    assert_eq!(wb.outcome, whole_body_outcome::INACTIVE);
+    assert_eq!(c.platform_force, 0.0);
+    // A new request once the pose is there is applied.
+    let c = arm.step(
+        1,
+        Some(&state(1)),
+        None,
+        Some(&request(arm_control_mode::WHOLE_BODY, 2)),
+        Some(&AT_REST),
+    );
+    assert_eq!(c.status.refusal, arm_refusal::NONE);
+    assert_eq!(c.status.mode, arm_control_mode::WHOLE_BODY);
+}
+
+#[test]
+fn the_switch_latches_the_end_effector_pose_and_blends_arm_and_platform_commands() {
+    // Setpoint 5 cm ahead from the start: the whole-body torques differ from
+    // the hold's, so the blend has something to do.
+    let mut arm = controller(&section(0.0));
+    let hold = arm.step(0, Some(&state(0)), None, None, Some(&AT_REST));
+    let req = request(arm_control_mode::WHOLE_BODY, 1);
+    let mut last_tau = hold.cmd.tau;
+    let mut last_force = 0.0;
+    let mut first = None;
+    let mut max_jump: f64 = 0.0;
+    let mut max_force_jump: f64 = 0.0;
+    for tick in 1..=400 {
+        let c = arm.step(tick, Some(&state(tick)), None, Some(&req), Some(&AT_REST));
+        assert_eq!(c.status.mode, arm_control_mode::WHOLE_BODY);
+        let wb = c.whole_body.unwrap();
+        assert_eq!(wb.outcome, whole_body_outcome::CONTROLLED, "tick {tick}");
+        let f = first.get_or_insert(wb);
+        // The latched setpoint: the pose at the switch plus the offset.
+        for i in 0..6 {
+            assert!((wb.ee_pose_des[i] - f.ee_pose_des[i]).abs() < 1e-12);
+        }
+        assert!(
+            (wb.pose_error[0] + 0.05).abs() < 1e-9,
+            "{:?}",
+            wb.pose_error
+        );
+        assert_eq!(wb.platform_pose, AT_REST.pose);
+        for j in 0..6 {
+            max_jump = max_jump.max((c.cmd.tau[j] - last_tau[j]).abs());
+        }
+        max_force_jump = max_force_jump.max((c.platform_force - last_force).abs());
+        last_tau = c.cmd.tau;
+        last_force = c.platform_force;
+        if tick == 100 {
+            assert!(
+                c.status.blend > 0.4 && c.status.blend < 0.6,
+                "{}",
+                c.status.blend
+            );
+        }
+        if tick >= 201 {
+            assert_eq!(c.status.blend, 1.0);
+            // After the blend the command is the controller's own.
+            for j in 0..6 {
+                assert!((c.cmd.tau[j] - wb.command[1 + j]).abs() < 1e-9);
+            }
+            assert!((c.platform_force - wb.command[0]).abs() < 1e-9);
+        }
+    }
+    // F_imp = K x̃ = 450 N/m · 5 cm = 22.5 N pulls the platform forward …
+    assert!(last_force > 5.0, "platform force {last_force}");
+    // … and neither it nor any joint torque jumps: the C¹ blend over 200
+    // ticks changes the command by at most 1.5/200 of the difference a tick.
+    assert!(
+        max_force_jump < 1.5 / 200.0 * last_force * 1.05,
+        "{max_force_jump}"
+    );
+    let full: f64 = (0..6)
+        .map(|j| (last_tau[j] - hold.cmd.tau[j]).abs())
+        .fold(0.0, f64::max);
+    assert!(full > 0.1, "hold and whole body command the same: {full}");
+    assert!(
+        max_jump < 1.5 / 200.0 * full * 1.05 + 1e-9,
+        "{max_jump} vs {full}"
+    );
+}
+
+#[test]
+fn a_stale_platform_pose_falls_back_to_hold_and_is_counted() {
+    let mut arm = controller(&section(0.0));
+    let req = request(arm_control_mode::WHOLE_BODY, 1);
+    for tick in 0..300 {
+        arm.step(tick, Some(&state(tick)), None, Some(&req), Some(&AT_REST));
+    }
+    assert_eq!(arm.mode(), arm_control_mode::WHOLE_BODY);
+    let c = arm.step(300, Some(&state(300)), None, Some(&req), None);
+    assert_eq!(c.status.mode, arm_control_mode::HOLD);
+    assert_eq!(c.platform_force, 0.0, "no platform force without a pose");
+    assert_eq!(arm.counters().stale_platform, 1);
+    // The repeated old request does not switch back.
+    let c = arm.step(301, Some(&state(301)), None, Some(&req), Some(&AT_REST));
+    assert_eq!(c.status.mode, arm_control_mode::HOLD);
+}
+
+#[test]
+fn the_node_commands_the_platform_only_with_the_whole_body_section() {
+    let load = |name: &str| {
+        etna_scenario::Scenario::load(
+            &std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../../deploy/scenarios"
+            ))
+            .join(name),
+        )
+        .unwrap()
+    };
+    let node =
+        etna_arm_torque_loop::ArmNode::from_scenario(&load("exp3_3_wbc_regulation.toml")).unwrap();
+    for t in [
+        Topic::platform_wrench,
+        Topic::steering_ref,
+        Topic::whole_body_status,
+    ] {
+        assert!(node.outputs().contains(t), "{t:?}");
+    }
+    assert!(node.inputs().contains(Topic::ground_truth));
+    assert!(node.inputs().contains(Topic::arm_mode));
+    let node =
+        etna_arm_torque_loop::ArmNode::from_scenario(&load("exp3_11_gtc_contact_stiff.toml"))
+            .unwrap();
+    assert!(!node.outputs().contains(Topic::platform_wrench));
+    assert!(!node.outputs().contains(Topic::whole_body_status));
+    // Both the whole-body mode and a platform tracking controller would
+    // command the wrench: refused, naming both.
+    let mut s = load("exp3_3_wbc_regulation.toml");
+    let text =
+        std::fs::read_to_string(&s.file).unwrap() + "\n[controller]\nkind = \"passivity_torque\"\n";
+    s = etna_scenario::Scenario::parse(&s.file, &text).unwrap();
+    let err = etna_arm_torque_loop::ArmNode::from_scenario(&s)
+        .err()
+        .expect("refused");
+    assert!(
+        err.contains("[arm.whole_body]") && err.contains("PassivityTorque"),
+        "{err}"
+    );
+}

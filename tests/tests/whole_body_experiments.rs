@@ -1,0 +1,198 @@
+//! The whole-body impedance experiments of §3.2.3 on the physics simulator
+//! with the arm coupled, the controller in the RTC arm loop commanding the
+//! Jaco2 and, through the wheel torque interface, the platform (issue 13):
+//! Exp. 3.3 (a step of the desired end-effector x), Exp. 3.4 (the platform
+//! pushed while the end effector holds) and Exp. 3.5 (joint 2 limited to
+//! 5 N m under an operator's push and pull). In process and lockstep; one
+//! run through the process graph.
+
+use etna_telemetry::mcap_reader::read_recording_topics;
+use etna_tests::{run_graph_lockstep, run_in_process};
+use serde_json::Value;
+use std::path::Path;
+
+fn run(scenario: &str, out: &Path, duration_s: Option<&str>) -> Value {
+    let m = run_in_process(scenario, out, duration_s);
+    assert!(
+        m.get("whole_body").is_some(),
+        "{scenario}: no whole-body metrics in {m}"
+    );
+    for png in [
+        "wbc_ee_x.png",
+        "wbc_range_torques.png",
+        "wbc_null_torques.png",
+        "wbc_error_norms.png",
+        "wbc_platform.png",
+        "wbc_joint2.png",
+        "wbc_joint3.png",
+    ] {
+        assert!(out.join(png).exists(), "{scenario}: no {png}");
+    }
+    m["whole_body"].clone()
+}
+
+fn num(m: &Value, key: &str) -> f64 {
+    m[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("whole-body metrics lack {key}: {m}"))
+}
+
+/// (t, sample) of every message on `topic` in the recording in `out`.
+fn samples(out: &Path, topic: &str) -> Vec<(f64, Value)> {
+    let rec = read_recording_topics(out.join("recording.mcap"), &[topic]).unwrap();
+    let mut v: Vec<(f64, Value)> = rec
+        .on_topic(topic)
+        .map(|m| {
+            let v: Value = serde_json::from_slice(&m.payload).unwrap();
+            (v["header"]["tick"].as_f64().unwrap() * 1e-3, v)
+        })
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert!(v.len() > 1000, "{topic}: {} samples", v.len());
+    v
+}
+
+fn at(v: &Value, key: &str, i: usize) -> f64 {
+    v[key][i].as_f64().unwrap()
+}
+
+#[test]
+fn exp_3_3_the_end_effector_follows_a_10_cm_step_of_x_without_limits_and_switches_bumplessly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp3_3");
+    let m = run("deploy/scenarios/exp3_3_wbc_regulation.toml", &out, None);
+    println!("Exp. 3.3: {m}");
+    assert!((num(&m, "active_from_s") - 0.301).abs() < 1e-6, "{m}");
+    assert_eq!(num(&m, "hold_fault_samples"), 0.0);
+    assert_eq!(num(&m, "clipped_samples"), 0.0);
+    // No limit is met, and the QP realises the wrench and the posture
+    // reference almost exactly (Fig. 3.3 d: both error norms small).
+    assert_eq!(num(&m, "limited_samples"), 0.0, "{m}");
+    assert!(num(&m, "max_sqrt_range_cost") < 0.01, "{m}");
+    assert!(num(&m, "max_sqrt_null_space_cost") < 0.5, "{m}");
+    // The step: x − x_des = −10 cm at 1 s; within 1.5 cm after 0.5 s, and a
+    // steady-state error of a few millimetres remains (Fig. 3.3 a: the
+    // wheel–ground friction). Measured: 3.9 mm after 11 s.
+    let wb = samples(&out, "etna/rtc/whole_body_status");
+    let x_error = |t: f64| {
+        let (_, v) = wb.iter().find(|(s, _)| *s >= t).unwrap();
+        at(v, "pose_error", 0)
+    };
+    assert!((x_error(1.001) + 0.1).abs() < 2e-3, "{}", x_error(1.001));
+    assert!(
+        x_error(1.5).abs() < 0.015,
+        "x error at 1.5 s: {}",
+        x_error(1.5)
+    );
+    assert!(num(&m, "final_x_error_m").abs() < 0.01, "{m}");
+    assert!(num(&m, "final_translation_error_m") < 0.01, "{m}");
+    // The setpoint steps in x only: y and z move within 3 cm during the
+    // step's transient and stay within 5 mm from 2 s on.
+    for (t, v) in wb.iter().filter(|(t, _)| *t > 0.3) {
+        let bound = if *t < 2.0 { 0.03 } else { 0.005 };
+        for i in 1..3 {
+            assert!(at(v, "pose_error", i).abs() < bound, "at {t} s: {v}");
+        }
+    }
+    // Bumpless: the arm command moves by less than 0.05 N m per tick across
+    // the switch from hold to whole body at 0.3 s (blended over 0.2 s).
+    let arm = samples(&out, "etna/rtc/arm_status");
+    let window: Vec<&(f64, Value)> = arm
+        .iter()
+        .filter(|(t, _)| (0.28..0.55).contains(t))
+        .collect();
+    for w in window.windows(2) {
+        for j in 0..6 {
+            let jump = (at(&w[1].1, "tau_cmd", j) - at(&w[0].1, "tau_cmd", j)).abs();
+            assert!(
+                jump < 0.05,
+                "joint {} jumps {jump} N m at {} s",
+                j + 1,
+                w[1].0
+            );
+        }
+    }
+    assert_eq!(
+        window.last().unwrap().1["mode"],
+        2,
+        "whole-body mode active"
+    );
+}
+
+#[test]
+fn exp_3_4_the_end_effector_holds_within_5_cm_while_the_platform_is_pushed_30_cm() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = run(
+        "deploy/scenarios/exp3_4_wbc_platform_push.toml",
+        &dir.path().join("exp3_4"),
+        None,
+    );
+    println!("Exp. 3.4: {m}");
+    // Measured: platform −30.0 … +21.7 cm, end effector ≤ 4.3 cm off.
+    assert!(num(&m, "platform_x_min_m") < -0.28, "{m}");
+    assert!(num(&m, "platform_x_max_m") > 0.2, "{m}");
+    assert!(num(&m, "max_translation_error_m") <= 0.05, "{m}");
+    assert!(num(&m, "final_translation_error_m") < 0.01, "{m}");
+    // The arm compensates the platform motion (Fig. 3.4 c).
+    assert!(num(&m, "max_joint_speed_rad_s") > 0.3, "{m}");
+    assert_eq!(num(&m, "hold_fault_samples"), 0.0);
+}
+
+#[test]
+fn exp_3_5_joint_2_stays_within_5_nm_every_cycle_and_the_end_effector_returns_within_2_cm() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp3_5");
+    let m = run("deploy/scenarios/exp3_5_wbc_joint_limit.toml", &out, None);
+    println!("Exp. 3.5: {m}");
+    // The limit binds (at the push–pull reversal).
+    assert!(num(&m, "limited_samples") > 50.0, "{m}");
+    // Every commanded joint-2 torque of the recording, in every mode
+    // (hold before the switch, the blend, whole body): |τ₂| ≤ 5 N m.
+    let arm = samples(&out, "etna/rtc/arm_status");
+    let mut worst: f64 = 0.0;
+    for (t, v) in &arm {
+        let tau2 = at(v, "tau_cmd", 1);
+        assert!(
+            tau2.abs() <= 5.0 + 1e-9,
+            "joint 2 commands {tau2} N m at {t} s"
+        );
+        worst = worst.max(tau2.abs());
+    }
+    assert!(worst > 4.99, "the limit was never reached: {worst}");
+    // The operator pushes the end effector away (1.5–8 s) …
+    assert!(num(&m, "max_translation_error_m") > 0.03, "{m}");
+    // … and after the release it converges to the setpoint within 2 cm.
+    let wb = samples(&out, "etna/rtc/whole_body_status");
+    for (t, v) in wb.iter().filter(|(t, _)| *t >= 9.0) {
+        let e = (0..3)
+            .map(|i| at(v, "pose_error", i).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(e < 0.02, "end-effector error {e} m at {t} s");
+    }
+    // While the limit is met, the null-space torque gives way so the
+    // range-space torque can stay near its reference (√J_R > 0, Fig. 3.5 d).
+    assert!(num(&m, "max_sqrt_range_cost") > 0.0, "{m}");
+}
+
+#[test]
+fn exp_3_4_through_the_lockstep_process_graph_equals_the_in_process_run() {
+    // The whole-body controller in the RTC arm loop process, the wheel torque
+    // interface and the steering loop beside it, the mode request from the
+    // planner process over iceoryx2: the first push (1.0–2.7 s).
+    let dir = tempfile::tempdir().unwrap();
+    let g = run_graph_lockstep(
+        "deploy/graphs/exp3_4_wbc.toml",
+        "3",
+        &dir.path().join("graph"),
+    );
+    let p = run_in_process(
+        "deploy/scenarios/exp3_4_wbc_platform_push.toml",
+        &dir.path().join("in_process"),
+        Some("3"),
+    );
+    let wb = &g["whole_body"];
+    assert!((num(wb, "active_from_s") - 0.301).abs() < 1e-6, "{wb}");
+    assert!(num(wb, "platform_x_max_m") > 0.1, "{wb}");
+    assert_eq!(g, p, "graph and in-process Exp. 3.4 differ");
+}
