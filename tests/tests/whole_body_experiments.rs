@@ -128,9 +128,9 @@ fn exp_3_4_the_end_effector_holds_within_5_cm_while_the_platform_is_pushed_30_cm
         None,
     );
     println!("Exp. 3.4: {m}");
-    // Measured: platform −30.0 … +21.7 cm, end effector ≤ 4.3 cm off.
-    assert!(num(&m, "platform_x_min_m") < -0.28, "{m}");
-    assert!(num(&m, "platform_x_max_m") > 0.2, "{m}");
+    // Measured: platform −32.0 … +33.0 cm, end effector ≤ 1.9 cm off.
+    assert!(num(&m, "platform_x_min_m") < -0.3, "{m}");
+    assert!(num(&m, "platform_x_max_m") > 0.3, "{m}");
     assert!(num(&m, "max_translation_error_m") <= 0.05, "{m}");
     assert!(num(&m, "final_translation_error_m") < 0.01, "{m}");
     // The arm compensates the platform motion (Fig. 3.4 c).
@@ -179,17 +179,17 @@ fn exp_3_5_joint_2_stays_within_5_nm_every_cycle_and_the_end_effector_returns_wi
 fn exp_3_4_through_the_lockstep_process_graph_equals_the_in_process_run() {
     // The whole-body controller in the RTC arm loop process, the wheel torque
     // interface and the steering loop beside it, the mode request from the
-    // planner process over iceoryx2: the first push (1.0–2.7 s).
+    // planner process over iceoryx2: the first push (from 1 s).
     let dir = tempfile::tempdir().unwrap();
     let g = run_graph_lockstep(
         "deploy/graphs/exp3_4_wbc.toml",
-        "3",
+        "4",
         &dir.path().join("graph"),
     );
     let p = run_in_process(
         "deploy/scenarios/exp3_4_wbc_platform_push.toml",
         &dir.path().join("in_process"),
-        Some("3"),
+        Some("4"),
     );
     let wb = &g["whole_body"];
     assert!((num(wb, "active_from_s") - 0.301).abs() < 1e-6, "{wb}");
