@@ -64,21 +64,7 @@ struct WholeBodyPlatform {
 impl WholeBodyPlatform {
     fn feedback(&mut self, ctx: &StepContext, bus: &Bus) -> Option<PlatformFeedback> {
         let state = bus.platform_state?;
-        match self.pose_source {
-            PoseSource::GroundTruth => {
-                if let Some(g) = bus.ground_truth.filter(|g| g.header.is_valid()) {
-                    self.pose.fix(
-                        g.header.tick,
-                        [g.position[0], g.position[1], g.orientation_rpy[2]],
-                    );
-                }
-            }
-            PoseSource::Estimator => {
-                if let Some(p) = bus.pose.filter(|p| p.header.is_valid()) {
-                    self.pose.fix(p.header.tick, p.pose);
-                }
-            }
-        }
+        platform_tracking::take_pose_fix(&mut self.pose, self.pose_source, bus);
         let body_velocity = self.pose.advance(
             &state.steering_angle,
             &state.wheel_speed,

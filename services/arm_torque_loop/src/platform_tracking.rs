@@ -34,6 +34,26 @@ pub struct PlatformTrackingCounters {
     pub saturated: u64,
 }
 
+/// Hands `pose` the newest valid fix of `source` on the bus (ground truth:
+/// its planar part).
+pub(crate) fn take_pose_fix(pose: &mut PoseBetweenFixes, source: PoseSource, bus: &Bus) {
+    match source {
+        PoseSource::GroundTruth => {
+            if let Some(g) = bus.ground_truth.filter(|g| g.header.is_valid()) {
+                pose.fix(
+                    g.header.tick,
+                    [g.position[0], g.position[1], g.orientation_rpy[2]],
+                );
+            }
+        }
+        PoseSource::Estimator => {
+            if let Some(p) = bus.pose.filter(|p| p.header.is_valid()) {
+                pose.fix(p.header.tick, p.pose);
+            }
+        }
+    }
+}
+
 /// Which platform law runs.
 enum PlatformLaw {
     Passivity(PlatformPassivityController),
@@ -83,30 +103,12 @@ impl PlatformTrackingStage {
         self.last.as_ref()
     }
 
-    fn take_fix(&mut self, bus: &Bus) {
-        match self.pose_source {
-            PoseSource::GroundTruth => {
-                if let Some(g) = bus.ground_truth.filter(|g| g.header.is_valid()) {
-                    self.pose.fix(
-                        g.header.tick,
-                        [g.position[0], g.position[1], g.orientation_rpy[2]],
-                    );
-                }
-            }
-            PoseSource::Estimator => {
-                if let Some(p) = bus.pose.filter(|p| p.header.is_valid()) {
-                    self.pose.fix(p.header.tick, p.pose);
-                }
-            }
-        }
-    }
-
     /// One 1 kHz step: publishes `platform_wrench` and `steering_ref`.
     pub fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         let Some(state) = bus.platform_state else {
             return;
         };
-        self.take_fix(bus);
+        take_pose_fix(&mut self.pose, self.pose_source, bus);
         let body_velocity = self.pose.advance(
             &state.steering_angle,
             &state.wheel_speed,
