@@ -92,81 +92,93 @@ fn fit(out: &Path, jacobian: JacobianMethod) -> report::FitReport {
     report::fit(out, &PlatformModel::lru(), &options, &BodySlipParams::ZERO).unwrap()
 }
 
+// One test per parameter set, so that the test harness runs them side by
+// side (each is a campaign of simulated drives, ~30 s in debug).
+
 #[test]
-fn a_campaign_with_known_p_recovers_it_for_table_4_1_and_two_other_sets() {
-    let sets = [
-        etna_model::slip::TABLE_4_1,
-        [0.4, 0.036, 0.35, 0.012, -0.008, 0.12],
-        [0.9, 0.2, 0.15, -0.02, 0.015, 0.03],
-    ];
+fn a_campaign_with_known_p_recovers_table_4_1_and_the_cli_reports_it() {
+    recovers(0, etna_model::slip::TABLE_4_1);
+}
+
+#[test]
+fn a_campaign_with_known_p_recovers_a_loose_soil_set() {
+    recovers(1, [0.4, 0.036, 0.35, 0.012, -0.008, 0.12]);
+}
+
+#[test]
+fn a_campaign_with_known_p_recovers_a_firm_soil_set() {
+    recovers(2, [0.9, 0.2, 0.15, -0.02, 0.015, 0.03]);
+}
+
+/// Runs a test-sized campaign with truth `truth` and checks the fit; set 0
+/// also compares the Jacobians and checks the CLI.
+fn recovers(k: usize, truth: [f64; 6]) {
     let bin = env!("CARGO_BIN_EXE_etna-calibrate");
-    for (k, truth) in sets.into_iter().enumerate() {
-        let dir = tempfile::tempdir().unwrap();
-        let file = write_campaign(dir.path(), truth);
-        let out = dir.path().join("out");
-        run_campaign(&file, &out);
-        let analytic = fit(&out, JacobianMethod::Analytic);
-        let p = analytic.calibration.p;
-        println!(
-            "set {k}: truth {truth:?}\n        fitted {p:?}\n        std {:?}",
-            analytic.calibration.std
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_campaign(dir.path(), truth);
+    let out = dir.path().join("out");
+    run_campaign(&file, &out);
+    let analytic = fit(&out, JacobianMethod::Analytic);
+    let p = analytic.calibration.p;
+    println!(
+        "set {k}: truth {truth:?}\n        fitted {p:?}\n        std {:?}",
+        analytic.calibration.std
+    );
+    assert!(within_tolerance(&p, &truth), "set {k}: {p:?} vs {truth:?}");
+    for d in &analytic.calibration.drives {
+        let (before, after) = (
+            d.error_before[0].hypot(d.error_before[1]),
+            d.error_after[0].hypot(d.error_after[1]),
         );
-        assert!(within_tolerance(&p, &truth), "set {k}: {p:?} vs {truth:?}");
-        for d in &analytic.calibration.drives {
-            let (before, after) = (
-                d.error_before[0].hypot(d.error_before[1]),
-                d.error_after[0].hypot(d.error_after[1]),
-            );
+        assert!(
+            after < 0.05 && after < before,
+            "{}: {before} → {after} m",
+            d.name
+        );
+    }
+    if k == 0 {
+        // The analytic (4.30) and numeric (4.31) Jacobians agree.
+        let numeric = fit(
+            &out,
+            JacobianMethod::Numeric {
+                epsilon: DEFAULT_EPSILON,
+            },
+        );
+        for (a, n) in p.iter().zip(numeric.calibration.p) {
             assert!(
-                after < 0.05 && after < before,
-                "{}: {before} → {after} m",
-                d.name
+                (a - n).abs() < 1e-6,
+                "analytic {p:?} vs numeric {:?}",
+                numeric.calibration.p
             );
         }
-        if k == 0 {
-            // The analytic (4.30) and numeric (4.31) Jacobians agree.
-            let numeric = fit(
-                &out,
-                JacobianMethod::Numeric {
-                    epsilon: DEFAULT_EPSILON,
-                },
-            );
-            for (a, n) in p.iter().zip(numeric.calibration.p) {
-                assert!(
-                    (a - n).abs() < 1e-6,
-                    "analytic {p:?} vs numeric {:?}",
-                    numeric.calibration.p
-                );
-            }
-            // The CLI: fit --json has the documented shape and writes the parameter files;
-            // validate reads them back and shows slip-aware WO beating plain WO.
-            let o = Command::new(bin)
-                .args(["fit", "--json", "--no-plots"])
-                .arg(&out)
-                .output()
-                .unwrap();
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-            assert_eq!(v["p"].as_array().unwrap().len(), 6);
-            assert_eq!(v["std"].as_array().unwrap().len(), 6);
-            assert_eq!(v["covariance"].as_array().unwrap().len(), 6);
-            assert_eq!(v["drives"].as_array().unwrap().len(), test_drives().len());
-            assert_eq!(v["within_tolerance"], true);
-            assert!((v["p"][0].as_f64().unwrap() - p[0]).abs() < 1e-12);
-            let o = Command::new(bin)
-                .args(["validate", "--json"])
-                .arg(&out)
-                .arg("--params")
-                .arg(out.join("params.toml"))
-                .output()
-                .unwrap();
-            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-            let plain = v["rms_position_error_plain_m"].as_f64().unwrap();
-            let aware = v["rms_position_error_slip_aware_m"].as_f64().unwrap();
-            assert!(aware < 0.1 * plain, "{aware} vs {plain}");
-            assert!(out.join("plots/overview.png").exists() && out.join("plots/up.png").exists());
-        }
+        // The CLI: fit --json has the documented shape and writes the parameter files;
+        // validate reads them back and shows slip-aware WO beating plain WO.
+        let o = Command::new(bin)
+            .args(["fit", "--json", "--no-plots"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["p"].as_array().unwrap().len(), 6);
+        assert_eq!(v["std"].as_array().unwrap().len(), 6);
+        assert_eq!(v["covariance"].as_array().unwrap().len(), 6);
+        assert_eq!(v["drives"].as_array().unwrap().len(), test_drives().len());
+        assert_eq!(v["within_tolerance"], true);
+        assert!((v["p"][0].as_f64().unwrap() - p[0]).abs() < 1e-12);
+        let o = Command::new(bin)
+            .args(["validate", "--json"])
+            .arg(&out)
+            .arg("--params")
+            .arg(out.join("params.toml"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let plain = v["rms_position_error_plain_m"].as_f64().unwrap();
+        let aware = v["rms_position_error_slip_aware_m"].as_f64().unwrap();
+        assert!(aware < 0.1 * plain, "{aware} vs {plain}");
+        assert!(out.join("plots/overview.png").exists() && out.join("plots/up.png").exists());
     }
 }
 
