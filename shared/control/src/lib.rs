@@ -25,6 +25,7 @@ pub mod trajectory;
 pub mod velocity_profile;
 pub mod wheel_velocity;
 pub mod whole_body;
+pub mod whole_body_tracking;
 pub mod yaw_rate_limit;
 
 pub use arm_pd::{JointPd, JointPdConfig, JointPdOutput, JACO2_JOINTS};
