@@ -3,16 +3,16 @@
 //! is bumpless, a GTC whose reference stops falls back to hold, and a bad
 //! reference sample is a counted fault with the gravity-compensating hold.
 
+mod arm_common;
+
+use arm_common::{request, state, HOME};
 use etna_arm_torque_loop::arm_control::ArmController;
 use etna_contracts::{
-    arm_control_mode, arm_outcome, arm_refusal, flags, ArmModeCmd, ArmReference, ArmState, Sample,
+    arm_control_mode, arm_outcome, arm_refusal, flags, ArmModeCmd, ArmReference, Sample,
 };
 use etna_control::arm_section::ArmSection;
 use etna_control::gtc::{DampingGain, GtcConfig, StiffnessGain};
 use etna_model::PlatformModel;
-
-/// Jaco2 "Home" (the simulator's default initial pose).
-const HOME: [f64; 6] = [4.8046852, 2.92482, 1.002, 4.2031852, 1.4458, 1.3233];
 
 fn section(blend_s: f64) -> ArmSection {
     ArmSection {
@@ -28,15 +28,6 @@ fn section(blend_s: f64) -> ArmSection {
         switch_blend_s: blend_s,
         ..ArmSection::default()
     }
-}
-
-fn state(tick: u64) -> ArmState {
-    let mut s = ArmState::zeroed();
-    s.header.flags = flags::VALID;
-    s.header.tick = tick;
-    s.n_joints = 6;
-    s.q[..6].copy_from_slice(&HOME);
-    s
 }
 
 /// A reference 0.1 rad away from the arm on joint 2 (a torque step of
@@ -64,14 +55,6 @@ fn track(arm: &mut ArmController, ticks: std::ops::Range<u64>, req: &ArmModeCmd)
             None,
         );
     }
-}
-
-fn request(mode: u32, id: u32) -> ArmModeCmd {
-    let mut c = ArmModeCmd::zeroed();
-    c.header.flags = flags::VALID;
-    c.mode = mode;
-    c.request_id = id;
-    c
 }
 
 #[test]

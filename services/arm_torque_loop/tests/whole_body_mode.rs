@@ -5,35 +5,16 @@
 
 #![allow(clippy::needless_range_loop)] // several arrays indexed alike
 
+mod arm_common;
+
+use arm_common::{request, state};
 use etna_arm_torque_loop::arm_control::ArmController;
 use etna_arm_torque_loop::whole_body_mode::PlatformFeedback;
-use etna_contracts::{
-    arm_control_mode, arm_refusal, flags, whole_body_outcome, ArmModeCmd, ArmState, Sample,
-};
+use etna_contracts::{arm_control_mode, arm_refusal, whole_body_outcome};
 use etna_control::arm_section::ArmSection;
 use etna_control::whole_body::{SetpointOffset, WholeBodySection};
 use etna_model::PlatformModel;
 use etna_runtime::{Node, Topic};
-
-/// Jaco2 "Home" (the simulator's default initial pose).
-const HOME: [f64; 6] = [4.8046852, 2.92482, 1.002, 4.2031852, 1.4458, 1.3233];
-
-fn state(tick: u64) -> ArmState {
-    let mut s = ArmState::zeroed();
-    s.header.flags = flags::VALID;
-    s.header.tick = tick;
-    s.n_joints = 6;
-    s.q[..6].copy_from_slice(&HOME);
-    s
-}
-
-fn request(mode: u32, id: u32) -> ArmModeCmd {
-    let mut c = ArmModeCmd::zeroed();
-    c.header.flags = flags::VALID;
-    c.mode = mode;
-    c.request_id = id;
-    c
-}
 
 const AT_REST: PlatformFeedback = PlatformFeedback {
     pose: [1.0, -2.0, 0.3],

@@ -21,6 +21,10 @@ use crate::parameter::{positive, InvalidParameter};
 use crate::tracking_controller::PoseSource;
 use serde::Deserialize;
 
+/// Largest translation offset per axis of a setpoint step, m (about the
+/// Jaco2's reach).
+pub const MAX_OFFSET_M: f64 = 1.0;
+
 /// One step of the end-effector setpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -86,6 +90,20 @@ impl WholeBodySection {
                     format!("entry {i} of the setpoint at {} s is not finite", s.at_s),
                 ));
             }
+            // A regulation step within the arm's reach, not a drive: the
+            // impedance would pull with K times the whole distance at once.
+            let (p, a) = s.offset.split_at(3);
+            if p.iter().any(|x| x.abs() > MAX_OFFSET_M)
+                || a.iter().any(|x| x.abs() > std::f64::consts::PI)
+            {
+                return Err(InvalidParameter::new(
+                    "offset",
+                    format!(
+                        "the setpoint at {} s moves {:?}: at most {MAX_OFFSET_M} m per axis and π per angle",
+                        s.at_s, s.offset
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -119,8 +137,11 @@ mod tests {
         let mut bad = s.clone();
         bad.setpoint[1].at_s = 0.5;
         assert_eq!(bad.validate().unwrap_err().key, "at_s");
-        let mut bad = s;
+        let mut bad = s.clone();
         bad.setpoint[0].offset[2] = f64::NAN;
         assert_eq!(bad.validate().unwrap_err().key, "offset");
+        let mut far = s;
+        far.setpoint[0].offset[0] = 1.5;
+        assert_eq!(far.validate().unwrap_err().key, "offset");
     }
 }

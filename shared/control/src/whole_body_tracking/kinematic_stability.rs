@@ -253,15 +253,16 @@ fn solve6(a: Matrix6<f64>, b: Vector6<f64>) -> Result<Vector6<f64>, SingularTask
 mod tests {
     use super::*;
 
-    /// xorshift64*: numbers in [lo, hi).
-    struct Rng(u64);
+    use rand::{Rng as _, SeedableRng};
+
+    /// Seeded cases: uniform numbers in [lo, hi).
+    struct Rng(rand_chacha::ChaCha8Rng);
     impl Rng {
+        fn seeded(seed: u64) -> Self {
+            Self(rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+        }
         fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let x = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-            lo + (hi - lo) * (x as f64 / (1u64 << 53) as f64)
+            self.0.random_range(lo..hi)
         }
     }
 
@@ -316,7 +317,7 @@ mod tests {
     fn tracking_solution_satisfies_3_79_and_3_80() {
         let gains = TaskKinematicGains::default();
         let mut ks = TaskKinematicStability::new(&gains).unwrap();
-        let mut rng = Rng(7);
+        let mut rng = Rng::seeded(7);
         let mut solved = 0;
         for _ in 0..50 {
             let case = Case::random(&mut rng);
@@ -347,7 +348,7 @@ mod tests {
     fn locked_steering_satisfies_3_79_with_joint_6_alone_in_the_null_space() {
         let gains = TaskKinematicGains::default();
         let ks = TaskKinematicStability::new(&gains).unwrap();
-        let mut rng = Rng(11);
+        let mut rng = Rng::seeded(11);
         for _ in 0..50 {
             let case = Case::random(&mut rng);
             let (beta, kappa) = (rng.uniform(-1.5, 1.5), rng.uniform(-0.5, 0.5));
@@ -367,7 +368,7 @@ mod tests {
         let gains = TaskKinematicGains::default();
         let mut ks = TaskKinematicStability::new(&gains).unwrap();
         ks.hold(0.3, 0.1);
-        let mut rng = Rng(3);
+        let mut rng = Rng::seeded(3);
         let mut case = Case::random(&mut rng);
         // A task rate the arm joints 1–3 alone produce: ᵇw = 0.
         let eta = Vector3::new(0.1, -0.2, 0.05);
@@ -390,7 +391,7 @@ mod tests {
     fn a_singular_augmented_task_is_reported() {
         let gains = TaskKinematicGains::default();
         let mut ks = TaskKinematicStability::new(&gains).unwrap();
-        let mut rng = Rng(5);
+        let mut rng = Rng::seeded(5);
         let mut case = Case::random(&mut rng);
         // Joint 1 moves the task like the heading: two equal columns.
         for r in 0..M {
