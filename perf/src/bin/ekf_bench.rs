@@ -3,7 +3,7 @@
 //! update (14 Hz), each timed call by call, beside a baseline measured in
 //! the same run: the covariance propagation F P Fᵀ of a plain 15 × 15
 //! matrix product (what one prediction costs at least). Heap allocations
-//! per cycle are counted with dhat's allocator (the filter must make none).
+//! per cycle are counted with `etna_alloc_counter` (the filter must make none).
 //!
 //! ```text
 //! ekf_bench [--json] [--smoke] [--quick]
@@ -20,7 +20,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 /// p99 budget of predict + update, µs.
 const BUDGET_P99_US: f64 = 20.0;
@@ -133,19 +133,20 @@ fn main() -> std::process::ExitCode {
     }
     black_box(p);
 
-    // Heap allocations of the cycles (dhat counts every block).
+    // Heap allocations of the cycles (counted on this thread).
     let allocations = {
-        let _profiler = dhat::Profiler::builder().testing().build();
-        let before = dhat::HeapStats::get().total_blocks;
-        let t0 = ekf.time();
-        for (k, c) in input.iter().enumerate().take(1000) {
-            let t = t0 + (k + 1) as f64 * 0.01;
-            ekf.imu(t, &c.gyro, &c.accel, &c.rpy);
-            ekf.wheel_odometry(t, &c.wo);
-            ekf.vo(t + 0.005, &c.vo, true);
-            ekf.check_timeouts(t);
-        }
-        dhat::HeapStats::get().total_blocks - before
+        etna_alloc_counter::assert_counter_installed();
+        let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+            let t0 = ekf.time();
+            for (k, c) in input.iter().enumerate().take(1000) {
+                let t = t0 + (k + 1) as f64 * 0.01;
+                ekf.imu(t, &c.gyro, &c.accel, &c.rpy);
+                ekf.wheel_odometry(t, &c.wo);
+                ekf.vo(t + 0.005, &c.vo, true);
+                ekf.check_timeouts(t);
+            }
+        });
+        blocks
     };
     let finite = ekf.state().is_finite();
 

@@ -3,7 +3,7 @@
 //! g_m (RNEA at rest), and of one momentum-observer step (Exp. 3.11), each
 //! timed call by call beside baselines measured in the same run: one CRBA
 //! alone and one Coriolis matrix alone (the model terms the step needs).
-//! Heap allocations per step are counted with dhat's allocator (the
+//! Heap allocations per step are counted with `etna_alloc_counter` (the
 //! controller must make none).
 //!
 //! ```text
@@ -24,7 +24,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 /// p99 budget of one GTC step, µs.
 const BUDGET_P99_US: f64 = 20.0;
@@ -147,15 +147,13 @@ fn main() -> std::process::ExitCode {
         ));
     });
 
-    let allocations = {
-        let _profiler = dhat::Profiler::builder().testing().build();
-        let before = dhat::HeapStats::get().total_blocks;
+    etna_alloc_counter::assert_counter_installed();
+    let ((), allocations) = etna_alloc_counter::allocations_during(|| {
         for s in input.iter().take(1000) {
             step(&mut ws, s);
             observer.step(&mut ows, &s.q, &s.qd, ws.torque());
         }
-        dhat::HeapStats::get().total_blocks - before
-    };
+    });
     let all_tracked = tracked == cycles;
     let (g, o, b, c) = (stats(gtc_ns), stats(obs_ns), stats(crba_ns), stats(cor_ns));
     let met = g.p99_us <= BUDGET_P99_US && allocations == 0;

@@ -8,7 +8,7 @@
 //! solve alone and clarabel (interior point) solving the same QPs, with the
 //! largest difference of the two solutions. Two gain sets: Exp. 3.3
 //! (Table 2.2 limits) and Exp. 3.5 (joint 2 lowered to 5 N m, Q_N = 0.1 I).
-//! Heap allocations per step are counted with dhat's allocator (the
+//! Heap allocations per step are counted with `etna_alloc_counter` (the
 //! controller must make none).
 //!
 //! ```text
@@ -35,7 +35,7 @@ use std::hint::black_box;
 use std::path::Path;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 /// p99 budget of one whole-body step, µs.
 const BUDGET_P99_US: f64 = 150.0;
@@ -243,12 +243,13 @@ fn main() -> std::process::ExitCode {
         let wbc = &controllers[1].1;
         let mut ws = WholeBodyWorkspace::new(wbc);
         wbc.step(&mut ws, &input(&input_samples[0]));
-        let _profiler = dhat::Profiler::builder().testing().build();
-        let before = dhat::HeapStats::get().total_blocks;
-        for s in input_samples.iter().take(1000) {
-            black_box(wbc.step(&mut ws, &input(s)));
-        }
-        dhat::HeapStats::get().total_blocks - before
+        etna_alloc_counter::assert_counter_installed();
+        let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+            for s in input_samples.iter().take(1000) {
+                black_box(wbc.step(&mut ws, &input(s)));
+            }
+        });
+        blocks
     };
 
     let mut markdown = String::from(

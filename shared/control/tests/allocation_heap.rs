@@ -1,5 +1,5 @@
-//! Heap use of one wheel-force allocation (dhat; one test function, since
-//! dhat allows a single profiler per process): none, neither in the cost
+//! Heap use of one wheel-force allocation (counted per thread by
+//! `etna_alloc_counter`): none, neither in the cost
 //! condensation and the fallback nor in the active-set box QP, whatever
 //! the number of working-set changes.
 
@@ -10,7 +10,7 @@ use etna_control::allocation::{
 use etna_model::platform::PlatformModel;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 #[test]
 fn allocation_heap_use_per_solve() {
@@ -42,34 +42,28 @@ fn allocation_heap_use_per_solve() {
         full.solve(d, &steering, &speeds);
     }
 
-    let _profiler = dhat::Profiler::builder().testing().build();
+    etna_alloc_counter::assert_counter_installed();
     // Our side: cost condensation (Eq. 3.4–3.14) never touches the heap.
-    let before = dhat::HeapStats::get().total_blocks;
     let f = alloc_model.force_limit();
-    for k in 0..200 {
-        let d = &demands[k % 3];
-        let (_, cost) = alloc_model.cost(d, &steering, &speeds);
-        std::hint::black_box(clipped_minimiser(&cost, &[-f; 4], &[f; 4]));
-    }
-    assert_eq!(
-        dhat::HeapStats::get().total_blocks,
-        before,
-        "cost condensation or fallback allocated"
-    );
+    let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+        for k in 0..200 {
+            let d = &demands[k % 3];
+            let (_, cost) = alloc_model.cost(d, &steering, &speeds);
+            std::hint::black_box(clipped_minimiser(&cost, &[-f; 4], &[f; 4]));
+        }
+    });
+    assert_eq!(blocks, 0, "cost condensation or fallback allocated");
 
     // The whole solve, warm-started (the demands alternate between
     // unsaturated and saturated wheels, so the working set keeps changing).
-    let before = dhat::HeapStats::get().total_blocks;
     let mut changes = 0;
-    for k in 0..300 {
-        let d = &demands[k % 3];
-        changes += std::hint::black_box(simplified.solve(d, &steering, &speeds)).iterations;
-        changes += std::hint::black_box(full.solve(d, &steering, &speeds)).iterations;
-    }
+    let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+        for k in 0..300 {
+            let d = &demands[k % 3];
+            changes += std::hint::black_box(simplified.solve(d, &steering, &speeds)).iterations;
+            changes += std::hint::black_box(full.solve(d, &steering, &speeds)).iterations;
+        }
+    });
     assert!(changes > 0, "the working set must change");
-    assert_eq!(
-        dhat::HeapStats::get().total_blocks,
-        before,
-        "the allocation solve allocated"
-    );
+    assert_eq!(blocks, 0, "the allocation solve allocated");
 }

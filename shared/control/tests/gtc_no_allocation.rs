@@ -1,6 +1,5 @@
 //! One GTC step (all laws and H_m / K_m choices, the hold path), one
-//! task-space GTC step and one observer step never touch the heap. (Own test binary: dhat allows a
-//! single profiler per process.)
+//! task-space GTC step and one observer step never touch the heap.
 
 use etna_control::gtc::{
     ArmState, DampingGain, Gtc, GtcConfig, GtcDesired, GtcWorkspace, Law, MomentumObserver,
@@ -12,7 +11,7 @@ use nalgebra::{Matrix3, Vector3, Vector6};
 use std::path::Path;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 #[test]
 fn gtc_and_observer_steps_do_not_allocate() {
@@ -69,35 +68,32 @@ fn gtc_and_observer_steps_do_not_allocate() {
     let nan = [f64::NAN; 6];
     let v = [0.1; 6];
 
-    let _profiler = dhat::Profiler::builder().testing().build();
-    let before = dhat::HeapStats::get();
+    etna_alloc_counter::assert_counter_installed();
     let mut sum = 0.0;
-    for k in 0..200 {
-        for (gtc, ws) in &mut controllers {
-            let position = if k % 10 == 9 { &nan } else { &good };
-            let s = gtc.step(
-                ws,
-                &ArmState {
-                    position: &q,
-                    velocity: &qd,
-                },
-                &GtcDesired {
-                    position,
-                    velocity: &v,
-                    acceleration: &v,
-                    beta: 0.5,
-                },
-            );
-            sum += s.storage.map_or(0.0, |s| s.v_gtc) + ws.torque()[0];
+    let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+        for k in 0..200 {
+            for (gtc, ws) in &mut controllers {
+                let position = if k % 10 == 9 { &nan } else { &good };
+                let s = gtc.step(
+                    ws,
+                    &ArmState {
+                        position: &q,
+                        velocity: &qd,
+                    },
+                    &GtcDesired {
+                        position,
+                        velocity: &v,
+                        acceleration: &v,
+                        beta: 0.5,
+                    },
+                );
+                sum += s.storage.map_or(0.0, |s| s.v_gtc) + ws.torque()[0];
+            }
+            sum += observer.step(&mut ows, &q, &qd, controllers[0].1.torque())[0];
+            task.step(&mut tws, &q, &qd, &tip);
+            sum += tws.torque()[0];
         }
-        sum += observer.step(&mut ows, &q, &qd, controllers[0].1.torque())[0];
-        task.step(&mut tws, &q, &qd, &tip);
-        sum += tws.torque()[0];
-    }
-    let after = dhat::HeapStats::get();
+    });
     assert!(sum.is_finite());
-    assert_eq!(
-        after.total_blocks, before.total_blocks,
-        "a GTC or observer step allocated"
-    );
+    assert_eq!(blocks, 0, "a GTC or observer step allocated");
 }

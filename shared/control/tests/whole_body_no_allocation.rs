@@ -1,7 +1,6 @@
 //! One whole-body impedance step (reduced dynamics, projections, damping,
 //! QP by Goldfarb–Idnani; with and without feed-forward, with an active
-//! limit, and the zero-torque / hold paths) never touches the heap. (Own
-//! test binary: dhat allows a single profiler per process.)
+//! limit, and the zero-torque / hold paths) never touches the heap.
 
 mod whole_body_common;
 
@@ -9,7 +8,7 @@ use etna_control::whole_body::{TorqueLimitOverride, WholeBodyImpedanceConfig, Wh
 use whole_body_common::{cases, controller, lru2, step};
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 #[test]
 fn whole_body_step_does_not_allocate() {
@@ -34,24 +33,21 @@ fn whole_body_step_does_not_allocate() {
     input[7].q[4] = f64::NAN;
     input[9].desired.translation.y = f64::NAN;
 
-    let _profiler = dhat::Profiler::builder().testing().build();
-    let before = dhat::HeapStats::get();
+    etna_alloc_counter::assert_counter_installed();
     let (mut sum, mut controlled, mut limited) = (0.0, 0, 0);
-    for _ in 0..5 {
-        for case in &input {
-            for (wbc, ws) in &mut controllers {
-                let s = step(wbc, ws, case);
-                controlled += usize::from(s.outcome == WholeBodyOutcome::Controlled);
-                limited += usize::from(s.limit_active);
-                sum += ws.arm_torques()[1] + ws.platform_force();
+    let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+        for _ in 0..5 {
+            for case in &input {
+                for (wbc, ws) in &mut controllers {
+                    let s = step(wbc, ws, case);
+                    controlled += usize::from(s.outcome == WholeBodyOutcome::Controlled);
+                    limited += usize::from(s.limit_active);
+                    sum += ws.arm_torques()[1] + ws.platform_force();
+                }
             }
         }
-    }
-    let after = dhat::HeapStats::get();
+    });
     assert!(sum.is_finite());
     assert!(controlled > 0 && limited > 0);
-    assert_eq!(
-        after.total_blocks, before.total_blocks,
-        "a whole-body step allocated"
-    );
+    assert_eq!(blocks, 0, "a whole-body step allocated");
 }

@@ -1,5 +1,5 @@
 //! The per-cycle algorithms allocate nothing once the data is created: heap
-//! blocks are counted with dhat's global allocator (this test binary only).
+//! blocks are counted per thread by `etna_alloc_counter`.
 
 use etna_model::arm::{self, ArmData, ArmModel};
 use etna_model::platform::constraints::steering_from_icr;
@@ -8,11 +8,11 @@ use etna_model::wmm::{self, SteeringConfiguration, WmmData, WmmModel};
 use std::path::Path;
 
 #[global_allocator]
-static ALLOC: dhat::Alloc = dhat::Alloc;
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
 
 #[test]
 fn algorithms_do_not_allocate_after_data_creation() {
-    let _profiler = dhat::Profiler::builder().testing().build();
+    etna_alloc_counter::assert_counter_installed();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots");
     let arm_model = ArmModel::from_urdf_file(&root.join("j2n6s300.urdf"), Some("ee")).unwrap();
     let wmm_model = WmmModel::from_file(&root.join("lru2.toml")).unwrap();
@@ -34,11 +34,11 @@ fn algorithms_do_not_allocate_after_data_creation() {
 
     let mut offenders = Vec::new();
     let mut count = |name: &'static str, f: &mut dyn FnMut()| {
-        let before = dhat::HeapStats::get().total_blocks;
-        for _ in 0..3 {
-            f();
-        }
-        let blocks = dhat::HeapStats::get().total_blocks - before;
+        let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+            for _ in 0..3 {
+                f();
+            }
+        });
         if blocks > 0 {
             offenders.push((name, blocks));
         }
