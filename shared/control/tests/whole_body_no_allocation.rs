@@ -51,3 +51,65 @@ fn whole_body_step_does_not_allocate() {
     assert!(controlled > 0 && limited > 0);
     assert_eq!(blocks, 0, "a whole-body step allocated");
 }
+
+/// One whole-body tracking step (§3.3): kinematics, the kinematic
+/// stability solve and its rates, reduced dynamics, the extended double
+/// diagonalisation and (3.74), in every phase and the fault paths.
+#[test]
+fn whole_body_tracking_step_does_not_allocate() {
+    use etna_control::whole_body_tracking::{
+        EndOfTrajectory, TrackingDesired, TrackingState, WholeBodyTracking,
+        WholeBodyTrackingConfig, WholeBodyTrackingWorkspace,
+    };
+    use nalgebra::Vector6;
+    let model = lru2();
+    let input = cases(&model, 20, 43, 0.4, 0.05);
+    let variants = [
+        EndOfTrajectory::KinematicCondition,
+        EndOfTrajectory::ZeroReference,
+    ];
+    let mut controllers: Vec<_> = variants
+        .iter()
+        .map(|v| {
+            let config = WholeBodyTrackingConfig {
+                end_of_trajectory: *v,
+                ..WholeBodyTrackingConfig::default()
+            };
+            let wbt = WholeBodyTracking::new(model.clone(), &config).unwrap();
+            let ws = WholeBodyTrackingWorkspace::new(&wbt);
+            (wbt, ws)
+        })
+        .collect();
+    etna_alloc_counter::assert_counter_installed();
+    let mut outcomes = [0usize; 2];
+    let ((), blocks) = etna_alloc_counter::allocations_during(|| {
+        for (i, case) in input.iter().enumerate() {
+            let mut q = case.q;
+            if i == 7 {
+                q[5] = f64::NAN;
+            }
+            let eta = [0.0; 6];
+            let joint_velocity: [f64; 6] = std::array::from_fn(|k| case.v[1 + k]);
+            let desired = TrackingDesired {
+                pose: case.desired,
+                velocity: Vector6::new(0.05, 0.01, 0.0, 0.02, 0.0, 0.0),
+                acceleration: Vector6::zeros(),
+                posture: std::array::from_fn(|k| case.q[3 + k] + 0.1),
+                posture_velocity: eta,
+                posture_acceleration: eta,
+                end_of_trajectory: i % 5 == 4,
+            };
+            let state = TrackingState {
+                q: &q,
+                body_velocity: &[case.v[0], 0.0, 0.0],
+                joint_velocity: &joint_velocity,
+            };
+            for (wbt, ws) in &mut controllers {
+                let outcome = wbt.step(ws, &state, &desired);
+                outcomes[usize::from(outcome.fault().is_none())] += 1;
+            }
+        }
+    });
+    assert_eq!(blocks, 0, "a whole-body tracking step allocated");
+    assert!(outcomes[1] > 30 && outcomes[0] >= 2, "{outcomes:?}");
+}

@@ -25,41 +25,66 @@ pub fn pose_error(x: &Vector6<f64>, x_des: &Vector6<f64>) -> Vector6<f64> {
     e
 }
 
-/// Damping matrix of the double diagonalisation [Alb+03], Eq. (3.16):
-/// with Λ = L Lᵀ (Cholesky) and L⁻¹ K Lᵀ⁻¹ = U K₀ Uᵀ (symmetric
-/// eigen-decomposition), Q = L U gives Λ = Q Qᵀ, K = Q K₀ Qᵀ and
-/// D = Q diag(2 ζ_j √k₀_j) Qᵀ, so every decoupled mode j of
-/// Λ ẍ̃ + D ẋ̃ + K x̃ = 0 has the damping ratio ζ_j. The ratio of mode j
-/// is that of the Cartesian direction its normalised eigenvector U e_j
-/// points along most (for uncoupled Λ and K: exactly the direction).
-/// `None` if Λ is not positive definite or K not symmetric positive
-/// semi-definite.
-pub fn double_diagonalization_damping(
-    task_inertia: &Matrix6<f64>,
-    stiffness: &Matrix6<f64>,
-    damping_ratio: &[f64; N_TASK],
-) -> Option<Matrix6<f64>> {
-    let chol = Cholesky::new(*task_inertia)?;
-    let l = chol.l();
-    let l_inv = l.try_inverse()?;
-    let mut a = l_inv * stiffness * l_inv.transpose();
-    a = 0.5 * (a + a.transpose());
-    let eig = SymmetricEigen::new(a);
-    let mut d = Matrix6::zeros();
-    let q = l * eig.eigenvectors;
-    for j in 0..N_TASK {
-        let k0 = eig.eigenvalues[j];
-        if k0.is_nan() || k0 < -1e-12 * eig.eigenvalues.amax() {
-            return None;
+/// One fixed-size function per task dimension: nalgebra's eigen
+/// decomposition cannot be written generically over a const size without
+/// naming its type-level dimension arithmetic.
+macro_rules! double_diagonalization {
+    ($(#[$doc:meta])* $name:ident, $k:literal) => {
+        $(#[$doc])*
+        pub fn $name(
+            task_inertia: &SMatrix<f64, $k, $k>,
+            stiffness: &SMatrix<f64, $k, $k>,
+            damping_ratio: &[f64; $k],
+        ) -> Option<SMatrix<f64, $k, $k>> {
+            let chol = Cholesky::new(*task_inertia)?;
+            let l = chol.l();
+            let l_inv = l.try_inverse()?;
+            let mut a = l_inv * stiffness * l_inv.transpose();
+            a = 0.5 * (a + a.transpose());
+            let eig = SymmetricEigen::new(a);
+            let mut d = SMatrix::<f64, $k, $k>::zeros();
+            let q = l * eig.eigenvectors;
+            for j in 0..$k {
+                let k0 = eig.eigenvalues[j];
+                if k0.is_nan() || k0 < -1e-12 * eig.eigenvalues.amax() {
+                    return None;
+                }
+                let u = eig.eigenvectors.column(j);
+                let dir = u.iamax();
+                let c = 2.0 * damping_ratio[dir] * k0.max(0.0).sqrt();
+                let qj = q.column(j);
+                d += c * qj * qj.transpose();
+            }
+            Some(d)
         }
-        let u = eig.eigenvectors.column(j);
-        let dir = u.iamax();
-        let c = 2.0 * damping_ratio[dir] * k0.max(0.0).sqrt();
-        let qj = q.column(j);
-        d += c * qj * qj.transpose();
-    }
-    Some(d)
+    };
 }
+
+double_diagonalization!(
+    /// Damping matrix of the double diagonalisation [Alb+03], Eq. (3.16):
+    /// with Λ = L Lᵀ (Cholesky) and L⁻¹ K Lᵀ⁻¹ = U K₀ Uᵀ (symmetric
+    /// eigen-decomposition), Q = L U gives Λ = Q Qᵀ, K = Q K₀ Qᵀ and
+    /// D = Q diag(2 ζ_j √k₀_j) Qᵀ, so every decoupled mode j of
+    /// Λ ẍ̃ + D ẋ̃ + K x̃ = 0 has the damping ratio ζ_j. The ratio of mode j
+    /// is that of the Cartesian direction its normalised eigenvector U e_j
+    /// points along most (for uncoupled Λ and K: exactly the direction).
+    /// `None` if Λ is not positive definite or K not symmetric positive
+    /// semi-definite.
+    double_diagonalization_damping,
+    6
+);
+double_diagonalization!(
+    /// [`double_diagonalization_damping`] for the locked-steering extended
+    /// task (x, η_6) of §3.3.3 on the seven v.
+    double_diagonalization_damping_7,
+    7
+);
+double_diagonalization!(
+    /// [`double_diagonalization_damping`] for the tracking extended task
+    /// (x, η_4..6) of §3.3.2 on the nine q.
+    double_diagonalization_damping_9,
+    9
+);
 
 /// ∂E/∂ψ ψ̇ + ∂E/∂θ θ̇ for the yaw-pitch-roll rate map E of
 /// [`euler_rate_matrix`].

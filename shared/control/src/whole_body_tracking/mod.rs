@@ -3,12 +3,24 @@
 //! platform's steering (β, κ) follows from the task-space kinematic
 //! stability condition.
 //!
-//! So far: the kinematic stability condition (3.79)–(3.80) and its locked
-//! form at the end of the trajectory ([`kinematic_stability`]).
+//! * [`kinematic_stability`]: (3.79)–(3.80) with joints 4–6 as null-space
+//!   coordinates, its locked form at the end of the trajectory, and the
+//!   rates of the solution along the measured motion;
+//! * [`controller`]: the torque law (3.74)–(3.75) over the reduced WMM
+//!   dynamics, the damping by double diagonalisation, the storage function
+//!   (3.76) and the two end-of-trajectory variants;
+//! * [`config`]: the gains of Table 3.1.
 
+pub mod config;
+pub mod controller;
 pub mod kinematic_stability;
 
+pub use config::{EndOfTrajectory, WholeBodyTrackingConfig};
+pub use controller::{
+    TrackingDesired, TrackingOutcome, TrackingState, TrackingStorage, WholeBodyTracking,
+    WholeBodyTrackingWorkspace,
+};
 pub use kinematic_stability::{
-    SingularTask, TaskKinematicGains, TaskKinematicInput, TaskKinematicReference,
-    TaskKinematicStability,
+    SingularTask, TaskKinematicGains, TaskKinematicInput, TaskKinematicMotion, TaskKinematicRates,
+    TaskKinematicReference, TaskKinematicStability,
 };
