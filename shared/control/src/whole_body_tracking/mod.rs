@@ -9,11 +9,17 @@
 //! * [`controller`]: the torque law (3.74)–(3.75) over the reduced WMM
 //!   dynamics, the damping by double diagonalisation, the storage function
 //!   (3.76) and the two end-of-trajectory variants;
+//! * [`steering_reference`]: the steering rate limit of Table 2.2 and the
+//!   0.5 m/s limit while the steering is inconsistent (Remark 1);
+//! * [`trajectory`]: the end-effector trajectory (ramp plus periodic part,
+//!   Exp. 3.7's reconstruction), validated at load;
 //! * [`config`]: the gains of Table 3.1.
 
 pub mod config;
 pub mod controller;
 pub mod kinematic_stability;
+pub mod steering_reference;
+pub mod trajectory;
 
 pub use config::{EndOfTrajectory, WholeBodyTrackingConfig};
 pub use controller::{
@@ -24,3 +30,7 @@ pub use kinematic_stability::{
     SingularTask, TaskKinematicGains, TaskKinematicInput, TaskKinematicMotion, TaskKinematicRates,
     TaskKinematicReference, TaskKinematicStability,
 };
+pub use steering_reference::{
+    LimitedSteeringReference, SteeringReferenceGenerator, SteeringReferenceLimits,
+};
+pub use trajectory::{TaskTrajectory, TaskTrajectoryConfig, TaskTrajectorySample};
