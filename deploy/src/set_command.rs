@@ -64,6 +64,8 @@ pub enum ArmModeName {
     Gtc,
     /// Whole-body Cartesian impedance, §3.2.
     WholeBody,
+    /// Whole-body tracking with implicit steering, §3.3.
+    WholeBodyTracking,
 }
 
 impl ArmModeName {
@@ -73,6 +75,7 @@ impl ArmModeName {
             Self::Hold => arm_control_mode::HOLD,
             Self::Gtc => arm_control_mode::GTC,
             Self::WholeBody => arm_control_mode::WHOLE_BODY,
+            Self::WholeBodyTracking => arm_control_mode::WHOLE_BODY_TRACKING,
         }
     }
 }

@@ -1,7 +1,8 @@
 //! The arm controllers of the RTC arm loop and the switching between them:
 //! joint hold (PD + gravity compensation), the GTC (3.95) tracking the OBC's
 //! `etna/obc/arm_reference`, the whole-body impedance of §3.2 (arm and
-//! platform, [`crate::whole_body_mode`]), and the momentum observer
+//! platform, [`crate::whole_body_mode`]), the whole-body tracking of §3.3
+//! ([`crate::whole_body_tracking_mode`]), and the momentum observer
 //! (Exp. 3.11) beside them. Mode requests (`etna/obc/arm_mode`) are checked before they are
 //! applied: a mode whose inputs are stale or invalid is refused and the
 //! refusal reported. An applied switch is bumpless: for `switch_blend_s`
@@ -25,6 +26,9 @@ use etna_model::arm::{self, ArmData, ArmModel};
 use etna_model::PlatformModel;
 
 use crate::whole_body_mode::{PlatformFeedback, WholeBodyMode};
+use crate::whole_body_tracking_mode::WholeBodyTrackingMode;
+use etna_contracts::{wrench_kind, WholeBodyTrackingStatus};
+use etna_control::whole_body_tracking::{LimitedSteeringReference, TrackingOutcome};
 
 const N: usize = JACO2_JOINTS;
 const _: () = assert!(N <= MAX_ARM_JOINTS);
@@ -72,6 +76,7 @@ pub struct ArmController {
     /// hold-only arm loop (the default graph) does not spend.
     observer: Option<(MomentumObserver, ObserverWorkspace)>,
     whole_body: Option<WholeBodyMode>,
+    tracking: Option<WholeBodyTrackingMode>,
     blend_ticks: u64,
     reference_timeout_ticks: u64,
     mode: u32,
@@ -99,12 +104,24 @@ pub struct ArmCycle {
     /// The whole-body controller's status, when `[arm.whole_body]` is
     /// configured (outcome INACTIVE while another mode runs).
     pub whole_body: Option<WholeBodyStatus>,
+    /// [`wrench_kind`] of `platform_force`: BODY (τ_ν, 0, 0) at φ_i = 0 for
+    /// the §3.2 mode, REDUCED at `steering` for the tracking mode.
+    pub platform_wrench_kind: u32,
+    /// The steering reference of the tracking mode (rate limited), `None`
+    /// in the other modes (β = κ = ν = 0 holds the wheels).
+    pub steering: Option<LimitedSteeringReference>,
+    /// The tracking controller's status, when `[arm.whole_body_tracking]`
+    /// is configured (outcome INACTIVE while another mode runs).
+    pub whole_body_tracking: Option<WholeBodyTrackingStatus>,
 }
 
 /// Result of one law's step.
 struct LawTorque {
     torque: [f64; N],
     platform_force: f64,
+    /// The law commands the platform with this [`wrench_kind`].
+    platform_kind: Option<u32>,
+    steering: Option<LimitedSteeringReference>,
     outcome: u32,
     saturated: usize,
 }
@@ -155,6 +172,10 @@ impl ArmController {
             Some(w) => Some(WholeBodyMode::new(platform, w)?),
             None => None,
         };
+        let tracking = match &section.whole_body_tracking {
+            Some(w) => Some(WholeBodyTrackingMode::new(platform, w)?),
+            None => None,
+        };
         if let Some(w) = &whole_body {
             // Limits on the actuator command (Exp. 3.5 lowers joint 2) hold
             // in every mode; limits on τ alone leave g on top.
@@ -173,6 +194,7 @@ impl ArmController {
             gtc,
             observer,
             whole_body,
+            tracking,
             blend_ticks: ticks(section.switch_blend_s),
             reference_timeout_ticks: ticks(section.reference_timeout_s).max(1),
             mode: arm_control_mode::HOLD,
@@ -185,6 +207,11 @@ impl ArmController {
             counters: ArmControlCounters::default(),
             torque_limit,
         })
+    }
+
+    /// `[arm.whole_body]` is configured.
+    pub fn has_whole_body(&self) -> bool {
+        self.whole_body.is_some()
     }
 
     /// The active mode ([`arm_control_mode`]).
@@ -252,6 +279,11 @@ impl ArmController {
                 (Some(_), None) => arm_refusal::STALE_STATE,
                 (Some(_), Some(_)) => arm_refusal::NONE,
             },
+            arm_control_mode::WHOLE_BODY_TRACKING => match (&self.tracking, platform) {
+                (None, _) => arm_refusal::UNAVAILABLE,
+                (Some(_), None) => arm_refusal::STALE_STATE,
+                (Some(_), Some(_)) => arm_refusal::NONE,
+            },
             _ => arm_refusal::UNAVAILABLE,
         }
     }
@@ -288,8 +320,33 @@ impl ArmController {
             return LawTorque {
                 torque: c.arm,
                 platform_force: c.platform_force,
+                platform_kind: Some(wrench_kind::BODY),
+                steering: None,
                 outcome,
                 saturated: c.saturated_joints,
+            };
+        }
+        if let (arm_control_mode::WHOLE_BODY_TRACKING, Some(wbt), Some(p)) =
+            (mode, self.tracking.as_mut(), platform)
+        {
+            let c = wbt.step(tick as f64 * TICK_S, q, qd, p);
+            let posture = wbt.posture();
+            status.q_des[..N].copy_from_slice(posture);
+            for i in 0..N {
+                status.position_error[i] = q[i] - posture[i];
+            }
+            let outcome = match c.outcome {
+                TrackingOutcome::Hold(_) => arm_outcome::HOLD_FAULT,
+                TrackingOutcome::ZeroTorque(_) => arm_outcome::ZERO_TORQUE,
+                _ => arm_outcome::CONTROLLING,
+            };
+            return LawTorque {
+                torque: c.arm,
+                platform_force: c.platform_force,
+                platform_kind: Some(wrench_kind::REDUCED),
+                steering: Some(c.steering),
+                outcome,
+                saturated: 0,
             };
         }
         match (mode, &mut self.gtc, desired) {
@@ -325,6 +382,8 @@ impl ArmController {
                 LawTorque {
                     torque,
                     platform_force: 0.0,
+                    platform_kind: None,
+                    steering: None,
                     outcome,
                     saturated: step.saturated_joints,
                 }
@@ -351,6 +410,8 @@ impl ArmController {
                 LawTorque {
                     torque: r.torque,
                     platform_force: 0.0,
+                    platform_kind: None,
+                    steering: None,
                     outcome: arm_outcome::CONTROLLING,
                     saturated: r.saturated.iter().filter(|s| **s).count(),
                 }
@@ -369,6 +430,12 @@ impl ArmController {
         if to == arm_control_mode::WHOLE_BODY {
             // Regulate the end-effector pose it has at the switch.
             if let Some(w) = self.whole_body.as_mut() {
+                w.restart();
+            }
+        }
+        if to == arm_control_mode::WHOLE_BODY_TRACKING {
+            // Start the trajectory at the end-effector pose of the switch.
+            if let Some(w) = self.tracking.as_mut() {
                 w.restart();
             }
         }
@@ -418,6 +485,9 @@ impl ArmController {
                 status,
                 platform_force: 0.0,
                 whole_body: self.whole_body.as_ref().map(|_| inactive_status()),
+                platform_wrench_kind: wrench_kind::BODY,
+                steering: None,
+                whole_body_tracking: self.tracking.as_ref().map(|_| inactive_tracking_status()),
             };
         };
         let mut q = [0.0; N];
@@ -447,26 +517,21 @@ impl ArmController {
             self.start_switch(arm_control_mode::HOLD, tick);
         }
         if platform.is_none()
-            && (self.mode == arm_control_mode::WHOLE_BODY
-                || self
-                    .switch
-                    .is_some_and(|s| s.from == arm_control_mode::WHOLE_BODY))
+            && (needs_platform(self.mode) || self.switch.is_some_and(|s| needs_platform(s.from)))
         {
-            // No platform pose: the whole-body law cannot run; hold the arm.
+            // No platform pose: the whole-body laws cannot run; hold the arm.
             self.counters.stale_platform += 1;
-            if self.mode == arm_control_mode::WHOLE_BODY {
+            if needs_platform(self.mode) {
                 self.start_switch(arm_control_mode::HOLD, tick);
             }
-            if self
-                .switch
-                .is_some_and(|s| s.from == arm_control_mode::WHOLE_BODY)
-            {
+            if self.switch.is_some_and(|s| needs_platform(s.from)) {
                 self.switch = None;
             }
         }
 
         status.mode = self.mode;
         let mut wb_ran = self.mode == arm_control_mode::WHOLE_BODY;
+        let mut wbt_ran = self.mode == arm_control_mode::WHOLE_BODY_TRACKING;
         let new = self.law(
             self.mode,
             tick,
@@ -479,6 +544,8 @@ impl ArmController {
         );
         let mut torque = new.torque;
         let mut platform_force = new.platform_force;
+        let mut platform_kind = new.platform_kind;
+        let mut steering = new.steering;
         let mut saturated = new.saturated;
         if let Some(s) = self.switch {
             let elapsed = tick.saturating_sub(s.start_tick);
@@ -499,10 +566,24 @@ impl ArmController {
                     &mut scratch,
                 );
                 wb_ran |= s.from == arm_control_mode::WHOLE_BODY;
+                wbt_ran |= s.from == arm_control_mode::WHOLE_BODY_TRACKING;
                 for ((t, o), n) in torque.iter_mut().zip(&old.torque).zip(&new.torque) {
                     *t = (1.0 - w) * o + w * n;
                 }
-                platform_force = (1.0 - w) * old.platform_force + w * new.platform_force;
+                // A platform force blends only with one of its own kind;
+                // otherwise the old law's fades out with the switch.
+                platform_force = match (old.platform_kind, new.platform_kind) {
+                    (Some(a), Some(b)) if a == b => {
+                        (1.0 - w) * old.platform_force + w * new.platform_force
+                    }
+                    (_, Some(_)) => w * new.platform_force,
+                    (Some(k), None) => {
+                        platform_kind = Some(k);
+                        steering = steering.or(old.steering);
+                        (1.0 - w) * old.platform_force
+                    }
+                    (None, None) => 0.0,
+                };
                 saturated = saturated.max(old.saturated);
                 status.blend = w;
             }
@@ -545,11 +626,21 @@ impl ArmController {
                 inactive_status()
             }
         });
+        let whole_body_tracking = self.tracking.as_ref().map(|w| {
+            if wbt_ran {
+                *w.status()
+            } else {
+                inactive_tracking_status()
+            }
+        });
         ArmCycle {
             cmd,
             status,
             platform_force,
             whole_body,
+            platform_wrench_kind: platform_kind.unwrap_or(wrench_kind::BODY),
+            steering,
+            whole_body_tracking,
         }
     }
 
@@ -561,6 +652,17 @@ impl ArmController {
         status.refused_switches = sat_u32(self.counters.refused_switches);
         status.reference_faults = sat_u32(self.counters.reference_faults);
     }
+}
+
+/// The modes that need the platform feedback.
+fn needs_platform(mode: u32) -> bool {
+    mode == arm_control_mode::WHOLE_BODY || mode == arm_control_mode::WHOLE_BODY_TRACKING
+}
+
+fn inactive_tracking_status() -> WholeBodyTrackingStatus {
+    let mut s = WholeBodyTrackingStatus::zeroed();
+    s.header.flags = flags::VALID;
+    s
 }
 
 fn inactive_status() -> WholeBodyStatus {

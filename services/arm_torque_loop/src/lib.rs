@@ -7,7 +7,11 @@
 //! `[arm.whole_body]`): the Cartesian impedance of §3.2 over arm and
 //! platform, which then also commands `etna/rtc/platform_wrench` (the
 //! body wrench (τ_ν, 0, 0) at φ_i = 0) and `etna/rtc/steering_ref`, and reports
-//! `etna/rtc/whole_body_status`. Platform: with
+//! `etna/rtc/whole_body_status`. Whole-body tracking
+//! ([`whole_body_tracking_mode`], with `[arm.whole_body_tracking]`): the
+//! §3.3 controller, which commands the reduced wrench τ_ν and the
+//! steering reference (β, κ, ν) from the kinematic stability condition and
+//! reports `etna/rtc/whole_body_tracking_status`. Platform: with
 //! `controller.kind = "passivity_torque"` it runs the passivity-based
 //! platform tracking controller, with `"platform_impedance"` the platform
 //! impedance of Exp. 3.1/3.2 ([`platform_tracking`]).
@@ -15,6 +19,7 @@
 pub mod arm_control;
 pub mod platform_tracking;
 pub mod whole_body_mode;
+pub mod whole_body_tracking_mode;
 
 use arm_control::ArmController;
 pub use arm_control::STATE_TIMEOUT_TICKS;
@@ -59,6 +64,8 @@ struct WholeBodyPlatform {
     pose_source: PoseSource,
     timeout_ticks: u64,
     wheel_radius: f64,
+    /// Steering status older than this is not consistent.
+    status_timeout_ticks: u64,
 }
 
 impl WholeBodyPlatform {
@@ -74,10 +81,16 @@ impl WholeBodyPlatform {
             etna_contracts::header::is_fresh_tick(t, ctx.tick, self.timeout_ticks)
         });
         let pose = self.pose.pose().filter(|_| fresh)?;
+        let steering_consistent = bus.steering_status.is_some_and(|s| {
+            s.header.is_valid()
+                && s.consistent == 1
+                && s.header.is_fresh_at(ctx.tick, self.status_timeout_ticks)
+        });
         Some(PlatformFeedback {
             pose,
             body_velocity,
             wheel_speeds: state.wheel_speed.map(|w| w * self.wheel_radius),
+            steering_consistent,
         })
     }
 }
@@ -85,7 +98,10 @@ impl WholeBodyPlatform {
 /// The arm loop node.
 pub struct ArmNode {
     arm: ArmController,
+    /// The platform feedback of the whole-body modes.
     whole_body: Option<WholeBodyPlatform>,
+    /// `[arm.whole_body_tracking]` is configured.
+    tracking: bool,
     /// The scenario has the planner publish an arm reference and mode requests.
     arm_inputs: bool,
     platform: Option<PlatformTrackingStage>,
@@ -101,16 +117,38 @@ impl ArmNode {
             .parse_checked(|a: &ArmSection| a.validate(JACO2_JOINTS))
             .map_err(|e| e.to_string())?;
         let arm_inputs = arm.planner_publishes();
-        let whole_body = match &arm.whole_body {
-            Some(w) => Some(WholeBodyPlatform {
+        // The §3.2 and §3.3 modes share the platform feedback.
+        let sources: Vec<(PoseSource, f64)> = arm
+            .whole_body
+            .iter()
+            .map(|w| (w.pose_source, w.pose_timeout_s))
+            .chain(
+                arm.whole_body_tracking
+                    .iter()
+                    .map(|w| (w.pose_source, w.pose_timeout_s)),
+            )
+            .collect();
+        if let [a, b] = sources[..] {
+            if a != b {
+                return Err(format!(
+                    "[arm.whole_body] and [arm.whole_body_tracking] share the platform \
+                     feedback: give them the same pose_source and pose_timeout_s \
+                     (got {a:?} and {b:?})"
+                ));
+            }
+        }
+        let whole_body = match sources.first() {
+            Some(&(pose_source, timeout_s)) => Some(WholeBodyPlatform {
                 pose: PoseBetweenFixes::new(&s.platform)
                     .map_err(|e| format!("platform geometry: {e}"))?,
-                pose_source: w.pose_source,
-                timeout_ticks: etna_contracts::ticks_from_seconds(w.pose_timeout_s),
+                pose_source,
+                timeout_ticks: etna_contracts::ticks_from_seconds(timeout_s),
                 wheel_radius: s.platform.wheel_radius,
+                status_timeout_ticks: STATE_TIMEOUT_TICKS,
             }),
             None => None,
         };
+        let tracking = arm.whole_body_tracking.is_some();
         let arm = ArmController::new(&arm, &s.platform)?;
         let controller: ControllerSection = s
             .section("controller")
@@ -124,14 +162,15 @@ impl ArmNode {
         };
         if platform.is_some() && whole_body.is_some() {
             return Err(format!(
-                "[arm.whole_body] and controller.kind = {:?} would both command the \
-                 platform wrench: give one of them",
+                "[arm.whole_body] / [arm.whole_body_tracking] and controller.kind = {:?} \
+                 would both command the platform wrench: give one of them",
                 controller.kind
             ));
         }
         Ok(Self {
             arm,
             whole_body,
+            tracking,
             arm_inputs,
             platform,
             pose_source: controller.pose_source,
@@ -190,6 +229,11 @@ impl Node for ArmNode {
             TopicSet::of(&[Topic::platform_state, Topic::arm_state])
         };
         if let Some(w) = &self.whole_body {
+            let arm = if self.tracking {
+                arm.with(Topic::steering_status)
+            } else {
+                arm
+            };
             return match w.pose_source {
                 PoseSource::GroundTruth => arm.with(Topic::ground_truth),
                 PoseSource::Estimator => arm.with(Topic::pose),
@@ -205,13 +249,19 @@ impl Node for ArmNode {
     }
     fn outputs(&self) -> TopicSet {
         if self.whole_body.is_some() {
-            TopicSet::of(&[
+            let mut topics = TopicSet::of(&[
                 Topic::arm_cmd,
                 Topic::arm_status,
                 Topic::platform_wrench,
                 Topic::steering_ref,
-                Topic::whole_body_status,
-            ])
+            ]);
+            if self.arm.has_whole_body() {
+                topics = topics.with(Topic::whole_body_status);
+            }
+            if self.tracking {
+                topics = topics.with(Topic::whole_body_tracking_status);
+            }
+            topics
         } else if self.platform.is_some() {
             TopicSet::of(&[
                 Topic::arm_cmd,
@@ -242,19 +292,29 @@ impl Node for ArmNode {
         out.arm_cmd = Some(cycle.cmd);
         out.arm_status = Some(cycle.status);
         if self.whole_body.is_some() {
-            // φ_i = 0 throughout (§3.2.3): ν is the body x, and the body
-            // wrench (τ_ν, 0, 0) is allocated with (3.8)–(3.10) and the
-            // `[wheels.allocation]` Q_e, as in the thesis' experiments.
+            // §3.2: φ_i = 0 throughout (§3.2.3): ν is the body x, and the
+            // body wrench (τ_ν, 0, 0) is allocated with (3.8)–(3.10) and the
+            // `[wheels.allocation]` Q_e, as in the thesis' experiments;
             // ν = 0 in the steering reference lets the steering loop hold.
+            // §3.3: the reduced wrench τ_ν at the steering reference sent,
+            // allocated with (3.12)–(3.14).
             let mut wrench = PlatformWrench::zeroed();
             wrench.header.flags = flags::VALID;
-            wrench.kind = wrench_kind::BODY;
+            wrench.kind = cycle.platform_wrench_kind;
             wrench.wrench = [cycle.platform_force, 0.0, 0.0];
             out.platform_wrench = Some(wrench);
             let mut steering = SteeringRef::zeroed();
             steering.header.flags = flags::VALID;
+            if let Some(r) = cycle.steering {
+                steering.beta = r.beta;
+                steering.kappa = r.kappa;
+                steering.beta_rate = r.beta_rate;
+                steering.kappa_rate = r.kappa_rate;
+                steering.nu = r.nu;
+            }
             out.steering_ref = Some(steering);
             out.whole_body_status = cycle.whole_body;
+            out.whole_body_tracking_status = cycle.whole_body_tracking;
         }
     }
 

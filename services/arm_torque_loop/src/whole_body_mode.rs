@@ -26,6 +26,8 @@ pub struct PlatformFeedback {
     pub body_velocity: [f64; 3],
     /// Wheel contact speeds v_w,i = r_w ω_i, m/s (Q_u's power weight, 3.28).
     pub wheel_speeds: [f64; N_WHEELS],
+    /// The steering loop reports its wheels at the setpoints (Remark 1).
+    pub steering_consistent: bool,
 }
 
 /// What one whole-body step commands.

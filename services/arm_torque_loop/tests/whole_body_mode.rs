@@ -10,7 +10,10 @@ mod arm_common;
 use arm_common::{request, state};
 use etna_arm_torque_loop::arm_control::ArmController;
 use etna_arm_torque_loop::whole_body_mode::PlatformFeedback;
-use etna_contracts::{arm_control_mode, arm_refusal, whole_body_outcome};
+use etna_contracts::{
+    arm_control_mode, arm_refusal, tracking_outcome, tracking_steering, whole_body_outcome,
+    wrench_kind,
+};
 use etna_control::arm_section::ArmSection;
 use etna_control::whole_body::{SetpointOffset, WholeBodySection};
 use etna_model::PlatformModel;
@@ -20,6 +23,7 @@ const AT_REST: PlatformFeedback = PlatformFeedback {
     pose: [1.0, -2.0, 0.3],
     body_velocity: [0.0; 3],
     wheel_speeds: [0.0; 4],
+    steering_consistent: true,
 };
 
 /// `[arm.whole_body]` with the setpoint 5 cm ahead in x from `step_s` on.
@@ -198,4 +202,114 @@ fn the_node_commands_the_platform_only_with_the_whole_body_section() {
         err.contains("[arm.whole_body]") && err.contains("PassivityTorque"),
         "{err}"
     );
+}
+
+/// `[arm.whole_body_tracking]` with a 5 cm/s line along world x.
+fn tracking_section() -> ArmSection {
+    use etna_control::whole_body_tracking::{TaskTrajectoryConfig, WholeBodyTrackingSection};
+    ArmSection {
+        whole_body_tracking: Some(WholeBodyTrackingSection {
+            trajectory: TaskTrajectoryConfig {
+                // x = 0.5 m (1 − cos(2π t / 62.8 s)): 5 cm/s after 15 s;
+                // here only the first second runs.
+                amplitude: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+                period_s: [62.83; 6],
+                ..TaskTrajectoryConfig::default()
+            },
+            ..WholeBodyTrackingSection::default()
+        }),
+        ..ArmSection::default()
+    }
+}
+
+#[test]
+fn whole_body_tracking_commands_the_reduced_wrench_and_a_rate_limited_steering() {
+    let req = request(arm_control_mode::WHOLE_BODY_TRACKING, 1);
+    let mut arm = controller(&section(0.0));
+    let c = arm.step(0, Some(&state(0)), None, Some(&req), Some(&AT_REST));
+    assert_eq!(c.status.refusal, arm_refusal::UNAVAILABLE);
+    assert!(c.whole_body_tracking.is_none());
+
+    let mut arm = controller(&tracking_section());
+    let c = arm.step(0, Some(&state(0)), None, Some(&req), None);
+    assert_eq!(c.status.refusal, arm_refusal::STALE_STATE);
+    assert_eq!(
+        c.whole_body_tracking.unwrap().outcome,
+        tracking_outcome::INACTIVE
+    );
+    let req = request(arm_control_mode::WHOLE_BODY_TRACKING, 2);
+    let mut last = c.cmd.tau;
+    let mut max_jump: f64 = 0.0;
+    let mut beta_sent: f64 = 0.0;
+    for tick in 1..=1000 {
+        // The steering loop reports consistency from tick 300 on.
+        let platform = PlatformFeedback {
+            steering_consistent: tick >= 300,
+            ..AT_REST
+        };
+        let c = arm.step(tick, Some(&state(tick)), None, Some(&req), Some(&platform));
+        assert_eq!(c.status.mode, arm_control_mode::WHOLE_BODY_TRACKING);
+        let s = c.whole_body_tracking.unwrap();
+        assert!(
+            s.outcome == tracking_outcome::TRACKING || s.outcome == tracking_outcome::STEERING_HELD,
+            "tick {tick}: outcome {}",
+            s.outcome
+        );
+        assert_eq!(c.platform_wrench_kind, wrench_kind::REDUCED);
+        let steering = c.steering.expect("a steering reference");
+        // No wheel turns faster than 80 °/s: β (the dominant change here)
+        // moves at most 80 °/s · 1 ms per tick.
+        assert!((steering.beta - beta_sent).abs() <= 80f64.to_radians() * 1e-3 + 1e-12);
+        beta_sent = steering.beta;
+        if tick < 300 {
+            assert!(s.steering_flags & tracking_steering::CONSISTENT == 0);
+            assert!(steering.nu.abs() <= 0.5);
+        }
+        if tick == 1 {
+            // The trajectory starts at the pose of the switch.
+            assert!(
+                s.pose_error.iter().all(|e| e.abs() < 1e-9),
+                "{:?}",
+                s.pose_error
+            );
+        }
+        for j in 0..6 {
+            max_jump = max_jump.max((c.cmd.tau[j] - last[j]).abs());
+        }
+        last = c.cmd.tau;
+    }
+    let s = arm.step(1001, Some(&state(1001)), None, Some(&req), Some(&AT_REST));
+    let st = s.whole_body_tracking.unwrap();
+    assert!(st.steering_flags & tracking_steering::CONSISTENT != 0);
+    assert!(st.trajectory_time > 0.99 && st.trajectory_time < 1.01);
+    assert!(st.storage.iter().all(|v| v.is_finite() && *v >= 0.0));
+    assert!(max_jump < 0.5, "a torque step of {max_jump} N m");
+}
+
+#[test]
+fn the_node_publishes_tracking_status_and_reads_the_steering_status() {
+    let mut s = etna_scenario::Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../deploy/scenarios/exp3_3_wbc_regulation.toml"
+    )))
+    .unwrap();
+    let text = std::fs::read_to_string(&s.file).unwrap()
+        + "\n[arm.whole_body_tracking]\npose_source = \"estimator\"\n";
+    s = etna_scenario::Scenario::parse(&s.file, &text).unwrap();
+    let err = etna_arm_torque_loop::ArmNode::from_scenario(&s)
+        .err()
+        .expect("different pose sources are refused");
+    assert!(err.contains("pose_source"), "{err}");
+    let text = std::fs::read_to_string(&s.file).unwrap() + "\n[arm.whole_body_tracking]\n";
+    s = etna_scenario::Scenario::parse(&s.file, &text).unwrap();
+    let node = etna_arm_torque_loop::ArmNode::from_scenario(&s).unwrap();
+    for t in [
+        Topic::platform_wrench,
+        Topic::steering_ref,
+        Topic::whole_body_status,
+        Topic::whole_body_tracking_status,
+    ] {
+        assert!(node.outputs().contains(t), "{t:?}");
+    }
+    assert!(node.inputs().contains(Topic::steering_status));
 }

@@ -48,6 +48,7 @@ fn mode_value(m: ArmModeName) -> u32 {
         ArmModeName::Hold => etna_contracts::arm_control_mode::HOLD,
         ArmModeName::Gtc => etna_contracts::arm_control_mode::GTC,
         ArmModeName::WholeBody => etna_contracts::arm_control_mode::WHOLE_BODY,
+        ArmModeName::WholeBodyTracking => etna_contracts::arm_control_mode::WHOLE_BODY_TRACKING,
     }
 }
 

@@ -24,6 +24,7 @@ macro_rules! for_each_topic {
             steering_status: $crate::SteeringStatus = "etna/rtc/steering_status", Node;
             arm_status: $crate::ArmStatus = "etna/rtc/arm_status", Node;
             whole_body_status: $crate::WholeBodyStatus = "etna/rtc/whole_body_status", Node;
+            whole_body_tracking_status: $crate::WholeBodyTrackingStatus = "etna/rtc/whole_body_tracking_status", Node;
             velocity_cmd: $crate::VelocityCmd = "etna/obc/velocity_cmd", Node;
             pose: $crate::Pose = "etna/obc/pose", Node;
             trajectory: $crate::Trajectory = "etna/obc/trajectory", Node;

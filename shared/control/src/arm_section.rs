@@ -12,6 +12,7 @@
 //! [arm.hold]                    # JointPdConfig
 //! [arm.gtc]                     # GtcConfig; absent: no GTC mode
 //! [arm.whole_body]              # WholeBodySection; absent: no whole-body mode
+//! [arm.whole_body_tracking]     # WholeBodyTrackingSection; absent: no tracking mode
 //! [arm.reference]
 //! kind = "sinusoid"             # "none" | "setpoint" | "sinusoid"
 //! [[arm.mode_schedule]]
@@ -24,6 +25,7 @@ use crate::arm_reference::ArmReferenceConfig;
 use crate::gtc::GtcConfig;
 use crate::parameter::{positive, InvalidParameter};
 use crate::whole_body::WholeBodySection;
+use crate::whole_body_tracking::WholeBodyTrackingSection;
 use serde::Deserialize;
 
 /// An arm controller mode, as the scenario and the CLI name it.
@@ -37,6 +39,8 @@ pub enum ArmModeName {
     Gtc,
     /// Whole-body Cartesian impedance, §3.2.
     WholeBody,
+    /// Whole-body tracking with implicit steering, §3.3.
+    WholeBodyTracking,
 }
 
 /// One scheduled mode request of the planner.
@@ -66,6 +70,8 @@ pub struct ArmSection {
     pub gtc: Option<GtcConfig>,
     /// Whole-body impedance (§3.2); absent: the mode is unavailable.
     pub whole_body: Option<WholeBodySection>,
+    /// Whole-body tracking (§3.3); absent: the mode is unavailable.
+    pub whole_body_tracking: Option<WholeBodyTrackingSection>,
     /// Gain of the momentum observer, 1/s (Exp. 3.11: 25). The observer
     /// runs when `gtc` is given.
     pub observer_gain: f64,
@@ -90,6 +96,7 @@ impl Default for ArmSection {
             gravity_compensation: true,
             gtc: None,
             whole_body: None,
+            whole_body_tracking: None,
             observer_gain: crate::gtc::EXP_3_11_OBSERVER_GAIN,
             switch_blend_s: 0.2,
             reference_timeout_s: 0.02,
@@ -120,6 +127,9 @@ impl ArmSection {
             g.validate(n)?;
         }
         if let Some(w) = &self.whole_body {
+            w.validate()?;
+        }
+        if let Some(w) = &self.whole_body_tracking {
             w.validate()?;
         }
         positive("observer_gain", self.observer_gain)?;

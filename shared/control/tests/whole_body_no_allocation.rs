@@ -98,6 +98,7 @@ fn whole_body_tracking_step_does_not_allocate() {
                 posture_velocity: eta,
                 posture_acceleration: eta,
                 end_of_trajectory: i % 5 == 4,
+                nu_limit: if i % 3 == 0 { 0.02 } else { f64::INFINITY },
             };
             let state = TrackingState {
                 q: &q,

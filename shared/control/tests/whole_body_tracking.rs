@@ -226,6 +226,7 @@ fn run(
             posture_velocity: [0.0; 6],
             posture_acceleration: [0.0; 6],
             end_of_trajectory: stopped,
+            nu_limit: f64::INFINITY,
         };
         let eta_dot: [f64; 6] = std::array::from_fn(|i| plant.v[1 + i]);
         let q = plant.q;
@@ -413,6 +414,7 @@ fn bad_samples_hold_gravity_or_zero_torque() {
         posture_velocity: [0.0; 6],
         posture_acceleration: [0.0; 6],
         end_of_trajectory: false,
+        nu_limit: f64::INFINITY,
     };
     let state = TrackingState {
         q: &q,
@@ -475,6 +477,7 @@ fn the_thesis_null_space_joints_4_5_6_are_singular_for_the_upright_arm() {
             posture_velocity: [0.0; 6],
             posture_acceleration: [0.0; 6],
             end_of_trajectory: false,
+            nu_limit: f64::INFINITY,
         };
         let state = TrackingState {
             q: &q,

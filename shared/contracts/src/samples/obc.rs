@@ -92,14 +92,17 @@ pub mod arm_control_mode {
     pub const GTC: u32 = 1;
     /// Whole-body Cartesian impedance (§3.2).
     pub const WHOLE_BODY: u32 = 2;
+    /// Whole-body passivity-based tracking with implicit steering (§3.3).
+    pub const WHOLE_BODY_TRACKING: u32 = 3;
     /// Largest valid mode.
-    pub const MAX: u32 = WHOLE_BODY;
+    pub const MAX: u32 = WHOLE_BODY_TRACKING;
     /// The mode's name, as in the scenario and the CLI.
     pub fn name(mode: u32) -> &'static str {
         match mode {
             HOLD => "hold",
             GTC => "gtc",
             WHOLE_BODY => "whole_body",
+            WHOLE_BODY_TRACKING => "whole_body_tracking",
             _ => "invalid",
         }
     }

@@ -190,6 +190,92 @@ impl RangeCheck for WholeBodyStatus {
     }
 }
 
+/// What the whole-body tracking controller did this cycle
+/// ([`WholeBodyTrackingStatus::outcome`]).
+pub mod tracking_outcome {
+    /// Not running (another arm mode, no blend from or to it).
+    pub const INACTIVE: u32 = 0;
+    /// (3.74) with the steering from (3.79).
+    pub const TRACKING: u32 = 1;
+    /// (3.74) with the steering held while the platform reference stands still.
+    pub const STEERING_HELD: u32 = 2;
+    /// End of trajectory: steering locked, regulation (§3.3.3).
+    pub const REGULATING: u32 = 3;
+    /// No task this cycle (bad desired sample, singularity): gravity
+    /// compensation only, a counted fault.
+    pub const HOLD_FAULT: u32 = 4;
+    /// A non-finite measurement: zero torque.
+    pub const ZERO_TORQUE: u32 = 5;
+}
+
+/// Bits of [`WholeBodyTrackingStatus::steering_flags`].
+pub mod tracking_steering {
+    /// The steering sent equals the controller's and the wheels are there (Remark 1).
+    pub const CONSISTENT: u32 = 1;
+    /// The steering step was cut by the rate limit (Table 2.2).
+    pub const RATE_LIMITED: u32 = 2;
+    /// ν_ref was cut to the inconsistent-steering limit.
+    pub const SPEED_LIMITED: u32 = 4;
+    /// The platform runs on its velocity interface (3.52)–(3.58).
+    pub const VELOCITY_INTERFACE: u32 = 8;
+}
+
+sample! {
+    /// Status of the whole-body tracking controller (§3.3) in the RTC arm
+    /// loop, 1 kHz: the end-effector pose, its desired value and error, the
+    /// storage function V_{x,y} (3.76) in its three parts, the controller's
+    /// steering reference and what was sent, and the command over
+    /// v = (ν, η̇).
+    pub struct WholeBodyTrackingStatus = "etna.WholeBodyTrackingStatus", size 384 {
+        /// [`tracking_outcome`] of this cycle.
+        outcome: u32 => "",
+        /// [`tracking_steering`] bits.
+        steering_flags: u32 => "",
+        /// Time along the trajectory (since the switch), s.
+        trajectory_time: f64 => "s",
+        /// End-effector pose x = (p, ψ, θ, ϕ) in the world frame.
+        ee_pose: [f64; 6] => "m, rad",
+        /// x_des.
+        ee_pose_des: [f64; 6] => "m, rad",
+        /// x̃ = x − x_des (angles wrapped).
+        pose_error: [f64; 6] => "m, rad",
+        /// V_{x,y}: kinetic ½ sᵀMs, task ½ x̃ᵀK_x x̃, null space ½ q̃_yᵀGq̃_y.
+        storage: [f64; 3] => "J",
+        /// Platform pose (x, y, θ) the controller used.
+        platform_pose: [f64; 3] => "m, m, rad",
+        /// The controller's (β_ref, κ_ref, ν_ref) from (3.79).
+        steering_reference: [f64; 3] => "rad, 1/m, m/s",
+        /// (β, κ, ν) sent to the steering loop (rate and speed limited).
+        steering_sent: [f64; 3] => "rad, 1/m, m/s",
+        /// Measured ν projected on Σ(φ_ref).
+        nu: f64 => "m/s",
+        /// The command: platform force τ_ν and arm torques (3.74).
+        command: [f64; WHOLE_BODY_NV] => "N, N m",
+        /// q̃_y of the null-space joints in use (0 where dropped).
+        null_space_error: [f64; 3] => "rad",
+    }
+}
+
+impl RangeCheck for WholeBodyTrackingStatus {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.outcome > tracking_outcome::ZERO_TORQUE {
+            return Err(SampleError {
+                type_name: "etna.WholeBodyTrackingStatus",
+                field: "outcome",
+                reason: format!("{} > {}", self.outcome, tracking_outcome::ZERO_TORQUE),
+            });
+        }
+        if self.steering_flags >> 4 != 0 {
+            return Err(SampleError {
+                type_name: "etna.WholeBodyTrackingStatus",
+                field: "steering_flags",
+                reason: format!("unknown bits set: {:#x}", self.steering_flags),
+            });
+        }
+        Ok(())
+    }
+}
+
 sample! {
     /// Commanded platform wrench for the torque interface (§3.1).
     pub struct PlatformWrench = "etna.PlatformWrench", size 72 {

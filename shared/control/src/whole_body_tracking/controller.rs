@@ -84,6 +84,10 @@ pub struct TrackingDesired {
     /// The trajectory has stopped (ẋ_des ≡ 0 from now on): switch to the
     /// regulation of §3.3.3. Clearing it resumes tracking.
     pub end_of_trajectory: bool,
+    /// |ν_ref| in the law is limited to this, m/s (`f64::INFINITY`: no
+    /// limit). The LRU2 limits it to 0.5 m/s while the steering is not
+    /// consistent (Exp. 3.7); a limited ν_ref has ν̇_ref = 0.
+    pub nu_limit: f64,
 }
 
 /// Which law produced the command.
@@ -163,6 +167,8 @@ pub struct WholeBodyTrackingWorkspace {
     pub pose_error: Vector6<f64>,
     /// Measured ẋ.
     pub task_velocity: Vector6<f64>,
+    /// η − η_des of all six joints (the null-space ones are used).
+    pub joint_error: [f64; N_ARM],
     /// (φ_ref, v_ref) of this step.
     pub reference: TaskKinematicReference,
     /// Their rates.
@@ -199,6 +205,7 @@ impl WholeBodyTrackingWorkspace {
             pose_des: Vector6::zeros(),
             pose_error: Vector6::zeros(),
             task_velocity: Vector6::zeros(),
+            joint_error: [0.0; N_ARM],
             reference: TaskKinematicReference::default(),
             rates: TaskKinematicRates::default(),
             velocity: SVector::zeros(),
@@ -303,7 +310,9 @@ impl WholeBodyTracking {
             .chain(&desired.posture)
             .chain(&desired.posture_velocity)
             .chain(&desired.posture_acceleration)
-            .all(|x| x.is_finite());
+            .all(|x| x.is_finite())
+            && !desired.nu_limit.is_nan()
+            && desired.nu_limit >= 0.0;
         if !desired_finite {
             return self.hold(ws, state, WholeBodyFault::NonFiniteDesired);
         }
@@ -341,8 +350,8 @@ impl WholeBodyTracking {
         }
         ws.pose_des = pose_coordinates(&desired.pose);
         ws.pose_error = pose_error(&ws.pose, &ws.pose_des);
-        let joint_error: [f64; N_ARM] =
-            std::array::from_fn(|k| q[N_PLATFORM + k] - desired.posture[k]);
+        ws.joint_error = std::array::from_fn(|k| q[N_PLATFORM + k] - desired.posture[k]);
+        let joint_error = ws.joint_error;
 
         // The phase: the end of the trajectory locks the last steering.
         if desired.end_of_trajectory {
@@ -463,8 +472,12 @@ impl WholeBodyTracking {
         // (3.74)–(3.75).
         let mut v_ref = SVector::<f64, N_V>::zeros();
         let mut v_ref_dot = SVector::<f64, N_V>::zeros();
-        v_ref[0] = reference.nu;
-        v_ref_dot[0] = rates.nu_dot;
+        v_ref[0] = reference.nu.clamp(-desired.nu_limit, desired.nu_limit);
+        v_ref_dot[0] = if v_ref[0] == reference.nu {
+            rates.nu_dot
+        } else {
+            0.0
+        };
         for k in 0..N_ARM {
             v_ref[1 + k] = reference.joint_rates[k];
             v_ref_dot[1 + k] = rates.joint_accelerations[k];
@@ -474,7 +487,7 @@ impl WholeBodyTracking {
         let task_force = k_x.component_mul(&ws.pose_error);
         let mut tau_y = SVector::<f64, N_V>::zeros();
         let mut null_energy = 0.0;
-        for (k, g) in self.null_space(locked_form) {
+        for (k, g) in self.null_space_joints(locked_form) {
             tau_y[1 + k] = g * joint_error[k];
             null_energy += 0.5 * g * joint_error[k] * joint_error[k];
         }
@@ -497,7 +510,7 @@ impl WholeBodyTracking {
     fn tracking_damping(&self, ws: &WholeBodyTrackingWorkspace) -> Option<VMatrix> {
         let mut j_e = QMatrix::zeros();
         j_e.fixed_view_mut::<M, NQ>(0, 0).copy_from(&ws.jacobian);
-        for (i, (k, _)) in self.null_space(false).enumerate() {
+        for (i, (k, _)) in self.null_space_joints(false).enumerate() {
             j_e[(M + i, N_PLATFORM + k)] = 1.0;
         }
         let m_bar = QMatrix::from_fn(|r, c| ws.data.tree.mass_matrix[(r, c)]);
@@ -540,7 +553,7 @@ impl WholeBodyTracking {
 
     /// The null-space joints (0-based) with their G, of the tracking or the
     /// locked form.
-    fn null_space(&self, locked: bool) -> impl Iterator<Item = (usize, f64)> + '_ {
+    pub fn null_space_joints(&self, locked: bool) -> impl Iterator<Item = (usize, f64)> + '_ {
         let first = if locked { N_Y - 1 } else { 0 };
         (first..N_Y).map(|i| {
             (

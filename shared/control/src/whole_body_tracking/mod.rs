@@ -13,11 +13,13 @@
 //!   0.5 m/s limit while the steering is inconsistent (Remark 1);
 //! * [`trajectory`]: the end-effector trajectory (ramp plus periodic part,
 //!   Exp. 3.7's reconstruction), validated at load;
-//! * [`config`]: the gains of Table 3.1.
+//! * [`config`]: the gains of Table 3.1;
+//! * [`section`]: `[arm.whole_body_tracking]` of a scenario.
 
 pub mod config;
 pub mod controller;
 pub mod kinematic_stability;
+pub mod section;
 pub mod steering_reference;
 pub mod trajectory;
 
@@ -30,6 +32,7 @@ pub use kinematic_stability::{
     SingularTask, TaskKinematicGains, TaskKinematicInput, TaskKinematicMotion, TaskKinematicRates,
     TaskKinematicReference, TaskKinematicStability,
 };
+pub use section::{PlatformInterface, WholeBodyTrackingSection};
 pub use steering_reference::{
     LimitedSteeringReference, SteeringReferenceGenerator, SteeringReferenceLimits,
 };

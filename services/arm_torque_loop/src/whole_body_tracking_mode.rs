@@ -1,0 +1,284 @@
+//! The whole-body tracking mode of the arm loop (§3.3): the controller of
+//! `etna_control::whole_body_tracking` over the LRU2 (the scenario's
+//! platform with the Jaco2 at its mount). The end effector tracks the
+//! scenario's trajectory relative to its pose at the switch; the steering
+//! (β_ref, κ_ref) follows from the kinematic stability condition and goes
+//! to the steering loop through the rate limit of Table 2.2. On the torque
+//! interface the platform gets the reduced wrench τ_ν at the steering sent
+//! (allocated with (3.12)–(3.14) by the wheel interface).
+//!
+//! ν_ref is limited to `inconsistent_speed` in the law while the steering
+//! was not consistent on the previous tick (Remark 1, Exp. 3.7's 0.5 m/s).
+
+use etna_contracts::{
+    tracking_outcome, tracking_steering, Sample, WholeBodyTrackingStatus, WHOLE_BODY_NV,
+};
+use etna_control::whole_body::N_ARM;
+use etna_control::whole_body_tracking::{
+    LimitedSteeringReference, PlatformInterface, SteeringReferenceGenerator,
+    SteeringReferenceLimits, TaskTrajectory, TrackingDesired, TrackingOutcome, TrackingState,
+    WholeBodyTracking, WholeBodyTrackingSection, WholeBodyTrackingWorkspace,
+};
+use etna_model::arm::{self, ArmData, Pose};
+use etna_model::task::pose_coordinates;
+use etna_model::wmm::{WmmModel, N_PLATFORM};
+use etna_model::PlatformModel;
+use nalgebra::Vector6;
+
+use crate::whole_body_mode::PlatformFeedback;
+
+/// Below this measured speed the steering at the switch is taken as β = κ = 0, m/s.
+const STANDSTILL_SPEED: f64 = 0.01;
+
+/// What one tracking step commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackingCommand {
+    /// Arm joint torques, N m.
+    pub arm: [f64; N_ARM],
+    /// Platform force along ν (reduced wrench), N; 0 on the velocity interface.
+    pub platform_force: f64,
+    /// The steering reference for the steering loop.
+    pub steering: LimitedSteeringReference,
+    /// The step's outcome.
+    pub outcome: TrackingOutcome,
+}
+
+/// The mode: controller, workspace, trajectory, the anchor latched at the switch.
+pub struct WholeBodyTrackingMode {
+    wbt: WholeBodyTracking,
+    ws: WholeBodyTrackingWorkspace,
+    section: WholeBodyTrackingSection,
+    trajectory: TaskTrajectory,
+    steering: SteeringReferenceGenerator,
+    kinematics: ArmData,
+    /// x(switch) and the time of the switch.
+    anchor: Option<(Vector6<f64>, f64)>,
+    posture: [f64; N_ARM],
+    consistent: bool,
+    status: WholeBodyTrackingStatus,
+}
+
+impl WholeBodyTrackingMode {
+    /// The LRU2: `platform` with the built-in Jaco2 at its default mount.
+    pub fn new(
+        platform: &PlatformModel,
+        section: &WholeBodyTrackingSection,
+    ) -> Result<Self, String> {
+        let err =
+            |e: etna_control::parameter::InvalidParameter| format!("[arm.whole_body_tracking] {e}");
+        section.validate().map_err(err)?;
+        if section.interface == PlatformInterface::Velocity {
+            return Err(
+                "[arm.whole_body_tracking] interface = \"velocity\": the velocity-interface \
+                 variant runs in etna_control (tests) but is not wired to the wheel \
+                 interface of the process graph yet; use \"torque\""
+                    .into(),
+            );
+        }
+        let model = WmmModel::new(platform.clone(), arm::jaco2(), WmmModel::default_mount());
+        let kinematics = ArmData::new(&model.tree);
+        let wbt = WholeBodyTracking::new(model, &section.gains)
+            .map_err(|e| format!("[arm.whole_body_tracking.gains] {e}"))?;
+        let ws = WholeBodyTrackingWorkspace::new(&wbt);
+        let limits = SteeringReferenceLimits {
+            inconsistent_speed: section.inconsistent_speed,
+            ..SteeringReferenceLimits::for_platform(platform)
+        };
+        let steering = SteeringReferenceGenerator::new(platform, &limits).map_err(err)?;
+        let trajectory = TaskTrajectory::new(&section.trajectory)
+            .map_err(|e| format!("[arm.whole_body_tracking.trajectory] {e}"))?;
+        Ok(Self {
+            posture: section.posture,
+            wbt,
+            ws,
+            section: section.clone(),
+            trajectory,
+            steering,
+            kinematics,
+            anchor: None,
+            consistent: false,
+            status: WholeBodyTrackingStatus::zeroed(),
+        })
+    }
+
+    /// The configuration.
+    pub fn section(&self) -> &WholeBodyTrackingSection {
+        &self.section
+    }
+
+    /// Forgets the anchor: the next step latches the pose, posture and
+    /// steering it finds and starts the trajectory there.
+    pub fn restart(&mut self) {
+        self.anchor = None;
+    }
+
+    /// The null-space posture η_des in use.
+    pub fn posture(&self) -> &[f64; N_ARM] {
+        &self.posture
+    }
+
+    /// The status of the last step.
+    pub fn status(&self) -> &WholeBodyTrackingStatus {
+        &self.status
+    }
+
+    /// One step at time `t`, s.
+    pub fn step(
+        &mut self,
+        t: f64,
+        eta: &[f64; N_ARM],
+        eta_dot: &[f64; N_ARM],
+        platform: &PlatformFeedback,
+    ) -> TrackingCommand {
+        let mut q = [0.0; N_PLATFORM + N_ARM];
+        q[..N_PLATFORM].copy_from_slice(&platform.pose);
+        q[N_PLATFORM..].copy_from_slice(eta);
+        let vb = platform.body_velocity;
+        let (x0, t0) = match self.anchor {
+            Some(a) => a,
+            None => {
+                let model = self.wbt.model();
+                arm::forward_kinematics(&model.tree, &mut self.kinematics, &q);
+                let x = pose_coordinates(&arm::frame_placement(
+                    &model.tree,
+                    &self.kinematics,
+                    model.tree.tip,
+                ));
+                if self.section.posture_at_switch {
+                    self.posture = *eta;
+                }
+                let speed = vb[0].hypot(vb[1]);
+                let (beta, kappa) = if speed > STANDSTILL_SPEED {
+                    (vb[1].atan2(vb[0]), vb[2] / speed)
+                } else {
+                    (0.0, 0.0)
+                };
+                self.steering.reset(beta, kappa);
+                self.ws.hold_steering(beta, kappa);
+                self.consistent = false;
+                self.anchor = Some((x, t));
+                (x, t)
+            }
+        };
+        let s = self.trajectory.at(t - t0);
+        let x_des = x0 + s.offset;
+        let desired = TrackingDesired {
+            pose: Pose::from_xyz_rpy(
+                [x_des[0], x_des[1], x_des[2]],
+                [x_des[5], x_des[4], x_des[3]],
+            ),
+            velocity: s.velocity,
+            acceleration: s.acceleration,
+            posture: self.posture,
+            posture_velocity: [0.0; N_ARM],
+            posture_acceleration: [0.0; N_ARM],
+            end_of_trajectory: s.stopped,
+            nu_limit: if self.consistent {
+                f64::INFINITY
+            } else {
+                self.section.inconsistent_speed
+            },
+        };
+        let outcome = self.wbt.step(
+            &mut self.ws,
+            &TrackingState {
+                q: &q,
+                body_velocity: &vb,
+                joint_velocity: eta_dot,
+            },
+            &desired,
+        );
+        let r = self.ws.reference;
+        let steering = if outcome.fault().is_some() {
+            // No reference this tick: keep the steering where it was sent.
+            let (beta, kappa) = self.steering.current();
+            self.steering.step(
+                etna_contracts::TICK_S,
+                beta,
+                kappa,
+                0.0,
+                platform.steering_consistent,
+            )
+        } else {
+            self.steering.step(
+                etna_contracts::TICK_S,
+                r.beta,
+                r.kappa,
+                r.nu,
+                platform.steering_consistent,
+            )
+        };
+        self.consistent = steering.consistent;
+        self.fill_status(outcome, t - t0, &x_des, platform, &steering);
+        TrackingCommand {
+            arm: self.ws.arm_torques(),
+            platform_force: self.ws.platform_force(),
+            steering,
+            outcome,
+        }
+    }
+
+    fn fill_status(
+        &mut self,
+        outcome: TrackingOutcome,
+        t: f64,
+        x_des: &Vector6<f64>,
+        platform: &PlatformFeedback,
+        steering: &LimitedSteeringReference,
+    ) {
+        let ws = &self.ws;
+        let s = &mut self.status;
+        s.header.flags = etna_contracts::flags::VALID;
+        s.outcome = match outcome {
+            TrackingOutcome::Tracking => tracking_outcome::TRACKING,
+            TrackingOutcome::SteeringHeld => tracking_outcome::STEERING_HELD,
+            TrackingOutcome::Regulating(_) => tracking_outcome::REGULATING,
+            TrackingOutcome::Hold(_) => tracking_outcome::HOLD_FAULT,
+            TrackingOutcome::ZeroTorque(_) => tracking_outcome::ZERO_TORQUE,
+        };
+        s.steering_flags = [
+            (steering.consistent, tracking_steering::CONSISTENT),
+            (steering.rate_limited, tracking_steering::RATE_LIMITED),
+            (steering.speed_limited, tracking_steering::SPEED_LIMITED),
+        ]
+        .iter()
+        .filter(|(set, _)| *set)
+        .fold(0, |bits, (_, bit)| bits | bit);
+        s.trajectory_time = t;
+        for i in 0..6 {
+            s.ee_pose[i] = ws.pose[i];
+            s.ee_pose_des[i] = x_des[i];
+            s.pose_error[i] = ws.pose_error[i];
+        }
+        s.storage = [ws.storage.kinetic, ws.storage.task, ws.storage.null_space];
+        s.platform_pose = platform.pose;
+        let r = ws.reference;
+        s.steering_reference = [r.beta, r.kappa, r.nu];
+        s.steering_sent = [steering.beta, steering.kappa, steering.nu];
+        s.nu = ws.velocity[0];
+        for i in 0..WHOLE_BODY_NV {
+            s.command[i] = ws.torque[i];
+        }
+        s.null_space_error = [0.0; 3];
+        let locked = r.holding;
+        for (slot, (k, _)) in s
+            .null_space_error
+            .iter_mut()
+            .zip(self.wbt.null_space_joints(locked))
+        {
+            *slot = ws.joint_error[k];
+        }
+        for v in [
+            &mut s.ee_pose[..],
+            &mut s.pose_error[..],
+            &mut s.storage[..],
+            &mut s.steering_reference[..],
+            &mut s.null_space_error[..],
+            &mut s.command[..],
+        ] {
+            for x in v.iter_mut().filter(|x| !x.is_finite()) {
+                *x = 0.0;
+            }
+        }
+    }
+}
