@@ -1,6 +1,6 @@
 //! What the per-call compute benchmarks (`ekf_bench`, `gtc_bench`,
-//! `wbc_bench`) share: deterministic inputs and the summary of per-call
-//! times.
+//! `wbc_bench`, `wbt_bench`) share: deterministic inputs and the summary of
+//! per-call times.
 
 /// Deterministic numbers in [lo, hi) (xorshift64*), so that every run
 /// times the same inputs.
