@@ -86,6 +86,7 @@ pub fn write_run_results(
         let mut r = r;
         r.arm = crate::sim::arm_tracking(scenario, &recording, out_dir)?;
         r.whole_body = crate::sim::whole_body(scenario, &recording, out_dir)?;
+        r.whole_body_tracking = crate::sim::whole_body_tracking(scenario, &recording, out_dir)?;
         let m = &r.metrics;
         extra.push((
             format!(

@@ -119,6 +119,7 @@ pub fn run_scenario(opts: &SimOptions) -> Result<ScenarioResults, String> {
     results.odometry_distance = odometry_distance(&scenario, &recording, &opts.out_dir)?;
     results.arm = arm_tracking(&scenario, &recording, &opts.out_dir)?;
     results.whole_body = whole_body(&scenario, &recording, &opts.out_dir)?;
+    results.whole_body_tracking = whole_body_tracking(&scenario, &recording, &opts.out_dir)?;
     Ok(results)
 }
 
@@ -178,6 +179,27 @@ pub fn whole_body(
     )
     .map_err(|e| e.to_string())?;
     etna_evaluation::whole_body::write(&rec, scenario.run.settle_s, out_dir)
+}
+
+/// The whole-body tracking metrics and plots
+/// ([`etna_evaluation::whole_body_tracking`]) of a run whose scenario
+/// configures `[arm.whole_body_tracking]`.
+pub fn whole_body_tracking(
+    scenario: &Scenario,
+    recording: &Path,
+    out_dir: &Path,
+) -> Result<Option<etna_evaluation::whole_body_tracking::WholeBodyTrackingMetrics>, String> {
+    let arm: etna_control::arm_section::ArmSection =
+        scenario.section("arm").parse().map_err(|e| e.to_string())?;
+    if arm.whole_body_tracking.is_none() {
+        return Ok(None);
+    }
+    let rec = etna_telemetry::mcap_reader::read_recording_topics(
+        recording,
+        &[etna_evaluation::whole_body_tracking::TOPIC],
+    )
+    .map_err(|e| e.to_string())?;
+    etna_evaluation::whole_body_tracking::write(&rec, scenario.run.settle_s, out_dir)
 }
 
 /// Drives shorter than this get no odometry distance report, m.
@@ -260,6 +282,26 @@ pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
     );
     if let Some(s) = &r.slip {
         println!("{}", s.summary_line());
+    }
+    if let Some(w) = &r.whole_body_tracking {
+        println!(
+            "whole-body tracking: from {} s, RMSE {:.4} m / {:.2}° over {} tracking samples (max {:.4} m); final {:.4} m / {:.2}°; ν_ref max {:.3} m/s, sent max {:.3} m/s; {} inconsistent, {} rate-limited, {} speed-limited, {} hold-fault samples; V {:.3} → {:.4} J",
+            w.active_from_s.map_or("never".to_string(), |t| format!("{t:.3}")),
+            w.rmse_translation_m,
+            w.rmse_rotation_deg,
+            w.tracking_samples,
+            w.max_translation_error_m,
+            w.final_translation_error_m,
+            w.final_rotation_deg,
+            w.max_nu_reference_m_s,
+            w.max_nu_sent_m_s,
+            w.inconsistent_samples,
+            w.rate_limited_samples,
+            w.speed_limited_samples,
+            w.hold_fault_samples,
+            w.storage_start_j,
+            w.storage_final_j
+        );
     }
     if let Some(w) = &r.whole_body {
         println!(

@@ -25,6 +25,7 @@ pub mod scenario_results;
 pub mod slip;
 pub mod tracking;
 pub mod whole_body;
+pub mod whole_body_tracking;
 
 pub use scenario_results::{evaluate, ScenarioResults};
 pub use tracking::TrackingMetrics;

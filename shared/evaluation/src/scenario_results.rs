@@ -75,6 +75,8 @@ pub struct ScenarioResults {
     pub arm: Option<crate::arm_tracking::ArmMetrics>,
     /// Whole-body impedance metrics ([`crate::whole_body`]), when the runner asked for them.
     pub whole_body: Option<crate::whole_body::WholeBodyMetrics>,
+    /// Whole-body tracking metrics ([`crate::whole_body_tracking`]), when the runner asked for them.
+    pub whole_body_tracking: Option<crate::whole_body_tracking::WholeBodyTrackingMetrics>,
 }
 
 /// Reads `recording_path`, computes the tracking metrics against `trajectory`,
@@ -164,5 +166,6 @@ pub fn evaluate(
         lbmpc_prediction,
         arm: None,
         whole_body: None,
+        whole_body_tracking: None,
     })
 }

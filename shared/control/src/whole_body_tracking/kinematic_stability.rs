@@ -137,6 +137,12 @@ pub struct TaskKinematicReference {
     pub joint_rates: [f64; 6],
     /// The steering was held at its last (β, κ) (locked form solved).
     pub holding: bool,
+    /// Smallest singular value of the 6 × 6 system (distance to a
+    /// singularity of the augmented task).
+    pub sigma_min: f64,
+    /// Solved damped (σ_min below [`DAMPING_THRESHOLD`]): (3.79) holds
+    /// only approximately.
+    pub damped: bool,
 }
 
 impl TaskKinematicReference {
@@ -263,7 +269,10 @@ impl TaskKinematicStability {
                 b[r] -= j[(r, 3 + k)] * out.joint_rates[k];
             }
         }
-        let z = solve6(tracking_matrix(j, input.heading, &self.free), b)?;
+        let solved = solve6(tracking_matrix(j, input.heading, &self.free), b)?;
+        let z = solved.z;
+        out.sigma_min = solved.sigma_min;
+        out.damped = solved.damped;
         let speed = z[0].hypot(z[1]);
         if speed < self.gains.min_speed {
             return self.solve_locked(input, self.held_beta, self.held_kappa);
@@ -302,7 +311,10 @@ impl TaskKinematicStability {
             }
         }
         let a = locked_matrix(j, input.heading, beta, kappa, &self.locked_free);
-        let z = solve6(a, b)?;
+        let solved = solve6(a, b)?;
+        let z = solved.z;
+        out.sigma_min = solved.sigma_min;
+        out.damped = solved.damped;
         out.nu = z[0];
         for (i, k) in self.locked_free.iter().enumerate() {
             out.joint_rates[*k] = z[1 + i];
@@ -357,14 +369,14 @@ impl TaskKinematicStability {
                 reference.kappa,
                 &self.locked_free,
             );
-            let z = solve6(a, b)?;
+            let z = solve6(a, b)?.z;
             out.nu_dot = z[0];
             for (i, k) in self.locked_free.iter().enumerate() {
                 out.joint_accelerations[*k] = z[1 + i];
             }
             return Ok(out);
         }
-        let z = solve6(tracking_matrix(j, input.heading, &self.free), b)?;
+        let z = solve6(tracking_matrix(j, input.heading, &self.free), b)?.z;
         // ν = |ᵇw_xy|, β = atan2(w_y, w_x), κ = ω / ν differentiated.
         let nu = reference.nu;
         out.nu_dot = (w[0] * z[0] + w[1] * z[1]) / nu;
@@ -406,19 +418,51 @@ fn locked_matrix(
     })
 }
 
-/// Solves a z = b by LU with partial pivoting; a pivot below 10⁻¹⁰ of the
-/// largest entry counts as singular.
-fn solve6(a: Matrix6<f64>, b: Vector6<f64>) -> Result<Vector6<f64>, SingularTask> {
+/// Below this smallest singular value of the 6 × 6 system, (3.79) is solved
+/// in the damped least-squares sense (Nakamura's singularity-robust
+/// inverse): near a singularity of the augmented task an exact solution
+/// needs unbounded rates (ν_ref of 1000 m/s was seen on the physics
+/// simulator), the damped one trades a small error in (3.79) for bounded
+/// ones.
+pub const DAMPING_THRESHOLD: f64 = 0.03;
+/// The damping λ at σ_min = 0 (it rises as 1 − (σ_min / threshold)²).
+pub const MAX_DAMPING: f64 = 0.03;
+
+/// z of A z = b with the singular values of A.
+struct Solved {
+    z: Vector6<f64>,
+    sigma_min: f64,
+    damped: bool,
+}
+
+/// Solves a z = b by SVD: exactly, or damped below [`DAMPING_THRESHOLD`];
+/// a structurally singular a (σ_min ≤ 10⁻⁹ σ_max) is an error.
+fn solve6(a: Matrix6<f64>, b: Vector6<f64>) -> Result<Solved, SingularTask> {
     let scale = a.amax();
     if !(scale.is_finite() && scale > 0.0 && b.iter().all(|x| x.is_finite())) {
         return Err(SingularTask);
     }
-    let lu = a.lu();
-    let u = lu.u();
-    if (0..M).any(|i| u[(i, i)].abs() < 1e-10 * scale) {
+    let svd = a.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(SingularTask);
+    };
+    let sv = svd.singular_values;
+    let (sigma_min, sigma_max) = (sv.min(), sv.max());
+    if sigma_min.is_nan() || sigma_min <= 1e-9 * sigma_max {
         return Err(SingularTask);
     }
-    lu.solve(&b).ok_or(SingularTask)
+    let lambda2 = if sigma_min < DAMPING_THRESHOLD {
+        (1.0 - (sigma_min / DAMPING_THRESHOLD).powi(2)) * MAX_DAMPING * MAX_DAMPING
+    } else {
+        0.0
+    };
+    let ub = u.transpose() * b;
+    let scaled = Vector6::from_fn(|i, _| sv[i] / (sv[i] * sv[i] + lambda2) * ub[i]);
+    Ok(Solved {
+        z: v_t.transpose() * scaled,
+        sigma_min,
+        damped: lambda2 > 0.0,
+    })
 }
 
 #[cfg(test)]
@@ -448,7 +492,29 @@ mod tests {
     }
 
     impl Case {
+        /// A random case whose tracking and locked systems are far from
+        /// singular (σ_min > 0.1: solved exactly, not damped).
         fn random(r: &mut Rng) -> Self {
+            loop {
+                let c = Self::any(r);
+                let free = [1, 2, 4];
+                let locked_free = [0, 1, 2, 3, 4];
+                let sigma = |a: Matrix6<f64>| a.singular_values().min();
+                if sigma(tracking_matrix(&c.jacobian, c.heading, &free)) > 0.1
+                    && sigma(locked_matrix(
+                        &c.jacobian,
+                        c.heading,
+                        0.0,
+                        0.0,
+                        &locked_free,
+                    )) > 0.1
+                {
+                    return c;
+                }
+            }
+        }
+
+        fn any(r: &mut Rng) -> Self {
             Self {
                 jacobian: SMatrix::from_fn(|_, _| r.uniform(-1.0, 1.0)),
                 heading: r.uniform(-3.0, 3.0),
@@ -526,6 +592,9 @@ mod tests {
             let (beta, kappa) = (rng.uniform(-1.5, 1.5), rng.uniform(-0.5, 0.5));
             let r = ks.solve_locked(&case.input(), beta, kappa).unwrap();
             assert!(r.holding && r.beta == beta && r.kappa == kappa);
+            if r.damped {
+                continue; // (3.79) holds only approximately near a singularity
+            }
             let rhs = Vector6::from_fn(|i, _| {
                 case.task_velocity_des[i] - gains.omega_x[i] * case.task_error[i]
             });
@@ -574,6 +643,15 @@ mod tests {
             case.jacobian[(r, 4)] = case.jacobian[(r, 2)];
         }
         assert_eq!(ks.solve(&case.input()), Err(SingularTask));
+        // Nearly singular: solved damped, with bounded rates.
+        for r in 0..M {
+            case.jacobian[(r, 4)] += 1e-4 * (r as f64 - 2.5);
+        }
+        let near = ks.solve(&case.input()).unwrap();
+        assert!(near.damped && near.sigma_min < 1e-3, "{near:?}");
+        let b = case.task_velocity_des.norm() + 0.7 * case.task_error.norm() + 1.0;
+        assert!(near.nu < b / MAX_DAMPING, "ν {} unbounded", near.nu);
+        assert!(near.joint_rates.iter().all(|w| w.abs() < b / MAX_DAMPING));
         let mut bad = TaskKinematicGains::default();
         bad.omega_x[2] = 0.0;
         assert_eq!(
@@ -638,7 +716,7 @@ mod tests {
                     }
                 };
                 let r0 = solve(&case).unwrap();
-                if r0.holding != locked || r0.nu.abs() < 0.02 {
+                if r0.holding != locked || r0.nu.abs() < 0.02 || r0.damped || r0.sigma_min < 0.05 {
                     continue; // near the steering singularity: no clean difference
                 }
                 let rates = ks.rates(&case.input(), &motion, &r0).unwrap();
