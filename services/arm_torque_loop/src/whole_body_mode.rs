@@ -30,6 +30,27 @@ pub struct PlatformFeedback {
     pub steering_consistent: bool,
 }
 
+impl PlatformFeedback {
+    /// q = (x, y, θ, η) of the whole-body model.
+    pub fn configuration(&self, eta: &[f64; N_ARM]) -> [f64; N_PLATFORM + N_ARM] {
+        let mut q = [0.0; N_PLATFORM + N_ARM];
+        q[..N_PLATFORM].copy_from_slice(&self.pose);
+        q[N_PLATFORM..].copy_from_slice(eta);
+        q
+    }
+}
+
+/// The end-effector coordinates x = (p, ψ, θ, ϕ) of `model` at `q`
+/// (forward kinematics into `data`).
+pub(crate) fn end_effector_coordinates(
+    model: &WmmModel,
+    data: &mut ArmData,
+    q: &[f64],
+) -> nalgebra::Vector6<f64> {
+    arm::forward_kinematics(&model.tree, data, q);
+    pose_coordinates(&arm::frame_placement(&model.tree, data, model.tree.tip))
+}
+
 /// What one whole-body step commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WholeBodyCommand {
@@ -114,9 +135,7 @@ impl WholeBodyMode {
         eta_dot: &[f64; N_ARM],
         platform: &PlatformFeedback,
     ) -> WholeBodyCommand {
-        let mut q = [0.0; N_PLATFORM + N_ARM];
-        q[..N_PLATFORM].copy_from_slice(&platform.pose);
-        q[N_PLATFORM..].copy_from_slice(eta);
+        let q = platform.configuration(eta);
         // ν of the static steering φ_i = 0 (β = κ = 0): ν = σᵀ v_b / ‖σ‖², (2.14).
         let sigma = velocity_basis(0.0, 0.0);
         let vb = platform.body_velocity;
@@ -127,13 +146,7 @@ impl WholeBodyMode {
         let anchor = match self.anchor {
             Some(a) => a,
             None => {
-                let model = self.wbc.model();
-                arm::forward_kinematics(&model.tree, &mut self.kinematics, &q);
-                let x = pose_coordinates(&arm::frame_placement(
-                    &model.tree,
-                    &self.kinematics,
-                    model.tree.tip,
-                ));
+                let x = end_effector_coordinates(self.wbc.model(), &mut self.kinematics, &q);
                 let a: [f64; N_TASK] = std::array::from_fn(|i| x[i]);
                 self.anchor = Some(a);
                 if self.section.posture_at_switch {

@@ -20,12 +20,11 @@ use etna_control::whole_body_tracking::{
     WholeBodyTracking, WholeBodyTrackingSection, WholeBodyTrackingWorkspace,
 };
 use etna_model::arm::{self, ArmData, Pose};
-use etna_model::task::pose_coordinates;
-use etna_model::wmm::{WmmModel, N_PLATFORM};
+use etna_model::wmm::WmmModel;
 use etna_model::PlatformModel;
 use nalgebra::Vector6;
 
-use crate::whole_body_mode::PlatformFeedback;
+use crate::whole_body_mode::{end_effector_coordinates, PlatformFeedback};
 
 /// Below this measured speed the steering at the switch is taken as β = κ = 0, m/s.
 const STANDSTILL_SPEED: f64 = 0.01;
@@ -130,20 +129,12 @@ impl WholeBodyTrackingMode {
         eta_dot: &[f64; N_ARM],
         platform: &PlatformFeedback,
     ) -> TrackingCommand {
-        let mut q = [0.0; N_PLATFORM + N_ARM];
-        q[..N_PLATFORM].copy_from_slice(&platform.pose);
-        q[N_PLATFORM..].copy_from_slice(eta);
+        let q = platform.configuration(eta);
         let vb = platform.body_velocity;
         let (x0, t0) = match self.anchor {
             Some(a) => a,
             None => {
-                let model = self.wbt.model();
-                arm::forward_kinematics(&model.tree, &mut self.kinematics, &q);
-                let x = pose_coordinates(&arm::frame_placement(
-                    &model.tree,
-                    &self.kinematics,
-                    model.tree.tip,
-                ));
+                let x = end_effector_coordinates(self.wbt.model(), &mut self.kinematics, &q);
                 if self.section.posture_at_switch {
                     self.posture = *eta;
                 }

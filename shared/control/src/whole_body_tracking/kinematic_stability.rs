@@ -31,6 +31,7 @@
 
 use crate::parameter::InvalidParameter;
 use nalgebra::{Matrix6, SMatrix, Vector3, Vector6};
+use std::cell::Cell;
 
 /// Configuration coordinates q = (x, y, θ, η_1..6).
 pub const NQ: usize = 9;
@@ -189,7 +190,7 @@ pub struct TaskKinematicRates {
 pub struct SingularTask;
 
 /// Solver of (3.79)–(3.80), keeping the last steering for the hold.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TaskKinematicStability {
     gains: TaskKinematicGains,
     /// The arm joints (0-based) solved from (3.79) while tracking.
@@ -198,6 +199,8 @@ pub struct TaskKinematicStability {
     locked_free: [usize; 5],
     held_beta: f64,
     held_kappa: f64,
+    /// The last factorization (shared by a solve and its rates).
+    factorization: Cell<Option<Factorization>>,
 }
 
 impl TaskKinematicStability {
@@ -222,6 +225,7 @@ impl TaskKinematicStability {
             locked_free,
             held_beta: 0.0,
             held_kappa: 0.0,
+            factorization: Cell::new(None),
         })
     }
 
@@ -241,6 +245,16 @@ impl TaskKinematicStability {
     pub fn null_joints(&self, locked: bool) -> impl Iterator<Item = (usize, f64)> + '_ {
         let first = if locked { N_Y - 1 } else { 0 };
         (first..N_Y).map(|i| (self.gains.null_joints[i], self.gains.null_space[i]))
+    }
+
+    /// Solves a z = b, reusing the factorization of the last a if it is the same.
+    fn solve6(&self, a: Matrix6<f64>, b: Vector6<f64>) -> Result<Solved, SingularTask> {
+        if let Some(f) = self.factorization.get().filter(|f| f.a == a) {
+            return f.solve(&b);
+        }
+        let f = Factorization::new(a).ok_or(SingularTask)?;
+        self.factorization.set(Some(f));
+        f.solve(&b)
     }
 
     /// ẋ_des − Ω_x x̃, the right-hand side of (3.79).
@@ -269,7 +283,7 @@ impl TaskKinematicStability {
                 b[r] -= j[(r, 3 + k)] * out.joint_rates[k];
             }
         }
-        let solved = solve6(tracking_matrix(j, input.heading, &self.free), b)?;
+        let solved = self.solve6(tracking_matrix(j, input.heading, &self.free), b)?;
         let z = solved.z;
         out.sigma_min = solved.sigma_min;
         out.damped = solved.damped;
@@ -311,7 +325,7 @@ impl TaskKinematicStability {
             }
         }
         let a = locked_matrix(j, input.heading, beta, kappa, &self.locked_free);
-        let solved = solve6(a, b)?;
+        let solved = self.solve6(a, b)?;
         let z = solved.z;
         out.sigma_min = solved.sigma_min;
         out.damped = solved.damped;
@@ -369,14 +383,16 @@ impl TaskKinematicStability {
                 reference.kappa,
                 &self.locked_free,
             );
-            let z = solve6(a, b)?.z;
+            let z = self.solve6(a, b)?.z;
             out.nu_dot = z[0];
             for (i, k) in self.locked_free.iter().enumerate() {
                 out.joint_accelerations[*k] = z[1 + i];
             }
             return Ok(out);
         }
-        let z = solve6(tracking_matrix(j, input.heading, &self.free), b)?.z;
+        let z = self
+            .solve6(tracking_matrix(j, input.heading, &self.free), b)?
+            .z;
         // ν = |ᵇw_xy|, β = atan2(w_y, w_x), κ = ω / ν differentiated.
         let nu = reference.nu;
         out.nu_dot = (w[0] * z[0] + w[1] * z[1]) / nu;
@@ -435,34 +451,59 @@ struct Solved {
     damped: bool,
 }
 
-/// Solves a z = b by SVD: exactly, or damped below [`DAMPING_THRESHOLD`];
-/// a structurally singular a (σ_min ≤ 10⁻⁹ σ_max) is an error.
-fn solve6(a: Matrix6<f64>, b: Vector6<f64>) -> Result<Solved, SingularTask> {
-    let scale = a.amax();
-    if !(scale.is_finite() && scale > 0.0 && b.iter().all(|x| x.is_finite())) {
-        return Err(SingularTask);
+/// The SVD of one 6 × 6 system with its damping: the solve and the rates
+/// of the same tick share the matrix, so the second one reuses it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Factorization {
+    a: Matrix6<f64>,
+    u: Matrix6<f64>,
+    v_t: Matrix6<f64>,
+    sv: Vector6<f64>,
+    lambda2: f64,
+}
+
+impl Factorization {
+    /// `None` for a non-finite or structurally singular a (σ_min ≤ 10⁻⁹ σ_max).
+    fn new(a: Matrix6<f64>) -> Option<Self> {
+        let scale = a.amax();
+        if !(scale.is_finite() && scale > 0.0) {
+            return None;
+        }
+        let svd = a.svd(true, true);
+        let (u, v_t) = (svd.u?, svd.v_t?);
+        let sv = svd.singular_values;
+        let (sigma_min, sigma_max) = (sv.min(), sv.max());
+        if sigma_min.is_nan() || sigma_min <= 1e-9 * sigma_max {
+            return None;
+        }
+        let lambda2 = if sigma_min < DAMPING_THRESHOLD {
+            (1.0 - (sigma_min / DAMPING_THRESHOLD).powi(2)) * MAX_DAMPING * MAX_DAMPING
+        } else {
+            0.0
+        };
+        Some(Self {
+            a,
+            u,
+            v_t,
+            sv,
+            lambda2,
+        })
     }
-    let svd = a.svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(SingularTask);
-    };
-    let sv = svd.singular_values;
-    let (sigma_min, sigma_max) = (sv.min(), sv.max());
-    if sigma_min.is_nan() || sigma_min <= 1e-9 * sigma_max {
-        return Err(SingularTask);
+
+    /// z = V diag(σ / (σ² + λ²)) Uᵀ b: exact, or damped below [`DAMPING_THRESHOLD`].
+    fn solve(&self, b: &Vector6<f64>) -> Result<Solved, SingularTask> {
+        if !b.iter().all(|x| x.is_finite()) {
+            return Err(SingularTask);
+        }
+        let ub = self.u.transpose() * b;
+        let sv = &self.sv;
+        let scaled = Vector6::from_fn(|i, _| sv[i] / (sv[i] * sv[i] + self.lambda2) * ub[i]);
+        Ok(Solved {
+            z: self.v_t.transpose() * scaled,
+            sigma_min: sv.min(),
+            damped: self.lambda2 > 0.0,
+        })
     }
-    let lambda2 = if sigma_min < DAMPING_THRESHOLD {
-        (1.0 - (sigma_min / DAMPING_THRESHOLD).powi(2)) * MAX_DAMPING * MAX_DAMPING
-    } else {
-        0.0
-    };
-    let ub = u.transpose() * b;
-    let scaled = Vector6::from_fn(|i, _| sv[i] / (sv[i] * sv[i] + lambda2) * ub[i]);
-    Ok(Solved {
-        z: v_t.transpose() * scaled,
-        sigma_min,
-        damped: lambda2 > 0.0,
-    })
 }
 
 #[cfg(test)]
