@@ -3,11 +3,12 @@
 //! (x, y, z, ψ, θ, ϕ) a quintic ramp plus a periodic part,
 //!
 //! ```text
-//! Δx_i(t) = r_i σ(t / T_r) + a_i (cos φ_i − cos(2π t / T_i + φ_i)),
+//! Δx_i(t) = c_i t + r_i σ(t / T_r) + a_i (cos φ_i − cos(2π t / T_i + φ_i)),
 //! σ(s) = 10 s³ − 15 s⁴ + 6 s⁵ (s clamped to [0, 1]),
 //! ```
 //!
-//! until `stop_s`, after which every desired value stays where it was
+//! (c_i a constant rate, e.g. Exp. 3.8's line at −5 cm/s) until `stop_s`,
+//! after which every desired value stays where it was
 //! (ẋ_des ≡ 0) and the end of the trajectory is signalled (§3.3.3).
 //!
 //! Exp. 3.7's trajectory (Fig. 3.12) is only given as a plot: periodic in
@@ -54,6 +55,8 @@ pub struct TaskTrajectoryConfig {
     pub period_s: [f64; M],
     /// φ_i, rad.
     pub phase: [f64; M],
+    /// c_i, a constant rate, m/s / rad/s (needs `stop_s`).
+    pub velocity: [f64; M],
     /// The trajectory stops this long after the switch, s; `None`: runs
     /// until the mode is left.
     pub stop_s: Option<f64>,
@@ -72,6 +75,7 @@ impl Default for TaskTrajectoryConfig {
             amplitude: [0.0; M],
             period_s: [20.0; M],
             phase: [0.0; M],
+            velocity: [0.0; M],
             stop_s: None,
             max_speed: 0.5,
             max_angular_rate: 1.0,
@@ -133,6 +137,7 @@ impl TaskTrajectory {
             ("ramp", &c.ramp),
             ("amplitude", &c.amplitude),
             ("phase", &c.phase),
+            ("velocity", &c.velocity),
         ] {
             if let Some(x) = values.iter().find(|x| !x.is_finite()) {
                 return Err(InvalidParameter::new(
@@ -147,8 +152,19 @@ impl TaskTrajectory {
         if let Some(s) = c.stop_s {
             positive("stop_s", s)?;
         }
+        let drift_s = match c.stop_s {
+            Some(s) => s,
+            None if c.velocity.iter().any(|v| *v != 0.0) => {
+                return Err(InvalidParameter::new(
+                    "velocity",
+                    "a constant rate needs `stop_s`: the trajectory would travel without bound",
+                ));
+            }
+            None => 0.0,
+        };
         for i in 0..M {
-            let travel = c.ramp[i].abs() + 2.0 * c.amplitude[i].abs();
+            let travel =
+                c.ramp[i].abs() + 2.0 * c.amplitude[i].abs() + c.velocity[i].abs() * drift_s;
             let (limit, what) = match i {
                 0 | 1 => (MAX_PLANAR_TRAVEL_M, "m in x/y"),
                 2 => (MAX_HEIGHT_TRAVEL_M, "m in z"),
@@ -157,7 +173,11 @@ impl TaskTrajectory {
             };
             if travel > limit {
                 return Err(InvalidParameter::new(
-                    if c.ramp[i].abs() > c.amplitude[i].abs() {
+                    if c.velocity[i].abs() * drift_s
+                        > c.ramp[i].abs().max(2.0 * c.amplitude[i].abs())
+                    {
+                        "velocity"
+                    } else if c.ramp[i].abs() > c.amplitude[i].abs() {
                         "ramp"
                     } else {
                         "amplitude"
@@ -233,9 +253,9 @@ impl TaskTrajectory {
             let w = TAU / c.period_s[i];
             let (s, co) = (w * t + c.phase[i]).sin_cos();
             let a = c.amplitude[i];
-            out.offset[i] = c.ramp[i] * r[0] + a * (c.phase[i].cos() - co);
+            out.offset[i] = c.velocity[i] * t + c.ramp[i] * r[0] + a * (c.phase[i].cos() - co);
             if !stopped {
-                out.velocity[i] = c.ramp[i] * r[1] / c.ramp_s + a * w * s;
+                out.velocity[i] = c.velocity[i] + c.ramp[i] * r[1] / c.ramp_s + a * w * s;
                 out.acceleration[i] = c.ramp[i] * r[2] / (c.ramp_s * c.ramp_s) + a * w * w * co;
             }
         }
@@ -295,6 +315,31 @@ mod tests {
         assert!((tr.at(20.0).offset[2] - 0.1).abs() < 1e-12, "ramp reached");
         let peak = tr.peak_speed();
         assert!(peak > 0.1 && peak < 0.14, "peak {peak} m/s");
+    }
+
+    #[test]
+    fn a_line_at_constant_speed_stops_where_it_got() {
+        let line = TaskTrajectory::new(&TaskTrajectoryConfig {
+            velocity: [-0.05, 0.0, 0.0, 0.0, 0.0, 0.0],
+            stop_s: Some(30.0),
+            ..TaskTrajectoryConfig::default()
+        })
+        .unwrap();
+        let s = line.at(10.0);
+        assert!((s.offset[0] + 0.5).abs() < 1e-12 && (s.velocity[0] + 0.05).abs() < 1e-15);
+        assert!((line.at(40.0).offset[0] + 1.5).abs() < 1e-12);
+        assert_eq!(line.at(40.0).velocity[0], 0.0);
+        let endless = TaskTrajectoryConfig {
+            velocity: [-0.05, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ..TaskTrajectoryConfig::default()
+        };
+        assert_eq!(TaskTrajectory::new(&endless).unwrap_err().key, "velocity");
+        let far = TaskTrajectoryConfig {
+            velocity: [0.0, 0.0, 0.02, 0.0, 0.0, 0.0],
+            stop_s: Some(30.0),
+            ..TaskTrajectoryConfig::default()
+        };
+        assert_eq!(TaskTrajectory::new(&far).unwrap_err().key, "velocity");
     }
 
     #[test]
