@@ -397,6 +397,20 @@ fn velocity_interface_arm_rows_track_the_task() {
     assert!(samples.iter().any(|s| s.nu_ref > 0.05));
 }
 
+/// At the pose `x`, moving 5 cm/s along world x, the posture `posture`.
+fn moving_from(x: &Vector6<f64>, posture: [f64; 6]) -> TrackingDesired {
+    TrackingDesired {
+        pose: pose_from(x),
+        velocity: Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0),
+        acceleration: Vector6::zeros(),
+        posture,
+        posture_velocity: [0.0; 6],
+        posture_acceleration: [0.0; 6],
+        end_of_trajectory: false,
+        nu_limit: f64::INFINITY,
+    }
+}
+
 #[test]
 fn bad_samples_hold_gravity_or_zero_torque() {
     let model = lru2();
@@ -406,16 +420,7 @@ fn bad_samples_hold_gravity_or_zero_torque() {
     q[3..].copy_from_slice(&POSE);
     let mut arm = ArmData::new(&model.tree);
     let x = ee_coordinates(&model, &mut arm, &q);
-    let good = TrackingDesired {
-        pose: pose_from(&x),
-        velocity: Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0),
-        acceleration: Vector6::zeros(),
-        posture: POSE,
-        posture_velocity: [0.0; 6],
-        posture_acceleration: [0.0; 6],
-        end_of_trajectory: false,
-        nu_limit: f64::INFINITY,
-    };
+    let good = moving_from(&x, POSE);
     let state = TrackingState {
         q: &q,
         body_velocity: &[0.0; 3],
@@ -469,16 +474,7 @@ fn the_thesis_null_space_joints_4_5_6_are_singular_for_the_upright_arm() {
         let mut q = [0.0; 9];
         q[3..].copy_from_slice(&pose);
         let x = ee_coordinates(&model, &mut arm, &q);
-        let desired = TrackingDesired {
-            pose: pose_from(&x),
-            velocity: Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0),
-            acceleration: Vector6::zeros(),
-            posture: pose,
-            posture_velocity: [0.0; 6],
-            posture_acceleration: [0.0; 6],
-            end_of_trajectory: false,
-            nu_limit: f64::INFINITY,
-        };
+        let desired = moving_from(&x, pose);
         let state = TrackingState {
             q: &q,
             body_velocity: &[0.0; 3],
