@@ -305,11 +305,7 @@ impl ArmController {
             (mode, self.whole_body.as_mut(), platform)
         {
             let c = wb.step(tick as f64 * TICK_S, q, qd, p);
-            let posture = wb.posture();
-            status.q_des[..N].copy_from_slice(posture);
-            for i in 0..N {
-                status.position_error[i] = q[i] - posture[i];
-            }
+            report_posture(status, q, wb.posture());
             let outcome = match c.outcome {
                 WholeBodyOutcome::Controlled | WholeBodyOutcome::Clipped(_) => {
                     arm_outcome::CONTROLLING
@@ -330,11 +326,7 @@ impl ArmController {
             (mode, self.tracking.as_mut(), platform)
         {
             let c = wbt.step(tick as f64 * TICK_S, q, qd, p);
-            let posture = wbt.posture();
-            status.q_des[..N].copy_from_slice(posture);
-            for i in 0..N {
-                status.position_error[i] = q[i] - posture[i];
-            }
+            report_posture(status, q, wbt.posture());
             let outcome = match c.outcome {
                 TrackingOutcome::Hold(_) => arm_outcome::HOLD_FAULT,
                 TrackingOutcome::ZeroTorque(_) => arm_outcome::ZERO_TORQUE,
@@ -651,6 +643,15 @@ impl ArmController {
         status.refusal = self.refusal;
         status.refused_switches = sat_u32(self.counters.refused_switches);
         status.reference_faults = sat_u32(self.counters.reference_faults);
+    }
+}
+
+/// The null-space posture of a whole-body mode as the arm status's q_des,
+/// and the joints' deviation from it.
+fn report_posture(status: &mut ArmStatus, q: &[f64; N], posture: &[f64; N]) {
+    status.q_des[..N].copy_from_slice(posture);
+    for i in 0..N {
+        status.position_error[i] = q[i] - posture[i];
     }
 }
 
