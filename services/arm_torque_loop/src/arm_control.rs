@@ -27,8 +27,10 @@ use etna_model::PlatformModel;
 
 use crate::whole_body_mode::{PlatformFeedback, WholeBodyMode};
 use crate::whole_body_tracking_mode::WholeBodyTrackingMode;
-use etna_contracts::{wrench_kind, WholeBodyTrackingStatus};
-use etna_control::whole_body_tracking::{LimitedSteeringReference, TrackingOutcome};
+use etna_contracts::{steering_drive, wrench_kind, WholeBodyTrackingStatus};
+use etna_control::whole_body_tracking::{
+    LimitedSteeringReference, PlatformInterface, TrackingOutcome,
+};
 
 const N: usize = JACO2_JOINTS;
 const _: () = assert!(N <= MAX_ARM_JOINTS);
@@ -110,6 +112,9 @@ pub struct ArmCycle {
     /// The steering reference of the tracking mode (rate limited), `None`
     /// in the other modes (β = κ = ν = 0 holds the wheels).
     pub steering: Option<LimitedSteeringReference>,
+    /// [`steering_drive`] of `steering`: VELOCITY when the wheel interface
+    /// is to drive its ν on the velocity interface (no platform wrench then).
+    pub platform_drive: u32,
     /// The tracking controller's status, when `[arm.whole_body_tracking]`
     /// is configured (outcome INACTIVE while another mode runs).
     pub whole_body_tracking: Option<WholeBodyTrackingStatus>,
@@ -122,6 +127,8 @@ struct LawTorque {
     /// The law commands the platform with this [`wrench_kind`].
     platform_kind: Option<u32>,
     steering: Option<LimitedSteeringReference>,
+    /// [`steering_drive`] of `steering`.
+    platform_drive: u32,
     outcome: u32,
     saturated: usize,
 }
@@ -318,6 +325,7 @@ impl ArmController {
                 platform_force: c.platform_force,
                 platform_kind: Some(wrench_kind::BODY),
                 steering: None,
+                platform_drive: steering_drive::STEERING_ONLY,
                 outcome,
                 saturated: c.saturated_joints,
             };
@@ -335,8 +343,15 @@ impl ArmController {
             return LawTorque {
                 torque: c.arm,
                 platform_force: c.platform_force,
-                platform_kind: Some(wrench_kind::REDUCED),
+                platform_kind: match wbt.interface() {
+                    PlatformInterface::Torque => Some(wrench_kind::REDUCED),
+                    PlatformInterface::Velocity => None,
+                },
                 steering: Some(c.steering),
+                platform_drive: match wbt.interface() {
+                    PlatformInterface::Torque => steering_drive::STEERING_ONLY,
+                    PlatformInterface::Velocity => steering_drive::VELOCITY,
+                },
                 outcome,
                 saturated: 0,
             };
@@ -376,6 +391,7 @@ impl ArmController {
                     platform_force: 0.0,
                     platform_kind: None,
                     steering: None,
+                    platform_drive: steering_drive::STEERING_ONLY,
                     outcome,
                     saturated: step.saturated_joints,
                 }
@@ -404,6 +420,7 @@ impl ArmController {
                     platform_force: 0.0,
                     platform_kind: None,
                     steering: None,
+                    platform_drive: steering_drive::STEERING_ONLY,
                     outcome: arm_outcome::CONTROLLING,
                     saturated: r.saturated.iter().filter(|s| **s).count(),
                 }
@@ -479,6 +496,7 @@ impl ArmController {
                 whole_body: self.whole_body.as_ref().map(|_| inactive_status()),
                 platform_wrench_kind: wrench_kind::BODY,
                 steering: None,
+                platform_drive: steering_drive::STEERING_ONLY,
                 whole_body_tracking: self.tracking.as_ref().map(|_| inactive_tracking_status()),
             };
         };
@@ -538,6 +556,7 @@ impl ArmController {
         let mut platform_force = new.platform_force;
         let mut platform_kind = new.platform_kind;
         let mut steering = new.steering;
+        let mut platform_drive = new.platform_drive;
         let mut saturated = new.saturated;
         if let Some(s) = self.switch {
             let elapsed = tick.saturating_sub(s.start_tick);
@@ -576,6 +595,18 @@ impl ArmController {
                     }
                     (None, None) => 0.0,
                 };
+                // A platform the old law drove on the velocity interface
+                // slows down with the switch unless the new law drives it.
+                if old.platform_drive == steering_drive::VELOCITY
+                    && new.platform_drive != steering_drive::VELOCITY
+                    && new.platform_kind.is_none()
+                {
+                    platform_drive = steering_drive::VELOCITY;
+                    steering = old.steering.map(|mut r| {
+                        r.nu *= 1.0 - w;
+                        r
+                    });
+                }
                 saturated = saturated.max(old.saturated);
                 status.blend = w;
             }
@@ -632,6 +663,7 @@ impl ArmController {
             whole_body,
             platform_wrench_kind: platform_kind.unwrap_or(wrench_kind::BODY),
             steering,
+            platform_drive,
             whole_body_tracking,
         }
     }

@@ -24,7 +24,8 @@ pub mod whole_body_tracking_mode;
 use arm_control::ArmController;
 pub use arm_control::STATE_TIMEOUT_TICKS;
 use etna_contracts::{
-    arm_mode, flags, wrench_kind, ArmCmd, PlatformWrench, Sample, SourceId, SteeringRef,
+    arm_mode, flags, steering_drive, wrench_kind, ArmCmd, PlatformWrench, Sample, SourceId,
+    SteeringRef,
 };
 use etna_control::arm_pd::JACO2_JOINTS;
 use etna_control::arm_section::ArmSection;
@@ -298,13 +299,18 @@ impl Node for ArmNode {
             // ν = 0 in the steering reference lets the steering loop hold.
             // §3.3: the reduced wrench τ_ν at the steering reference sent,
             // allocated with (3.12)–(3.14).
-            let mut wrench = PlatformWrench::zeroed();
-            wrench.header.flags = flags::VALID;
-            wrench.kind = cycle.platform_wrench_kind;
-            wrench.wrench = [cycle.platform_force, 0.0, 0.0];
-            out.platform_wrench = Some(wrench);
+            // §3.3 on the velocity interface: no wrench; the wheel
+            // interface drives ν along the steering reference.
+            if cycle.platform_drive != steering_drive::VELOCITY {
+                let mut wrench = PlatformWrench::zeroed();
+                wrench.header.flags = flags::VALID;
+                wrench.kind = cycle.platform_wrench_kind;
+                wrench.wrench = [cycle.platform_force, 0.0, 0.0];
+                out.platform_wrench = Some(wrench);
+            }
             let mut steering = SteeringRef::zeroed();
             steering.header.flags = flags::VALID;
+            steering.drive = cycle.platform_drive;
             if let Some(r) = cycle.steering {
                 steering.beta = r.beta;
                 steering.kappa = r.kappa;

@@ -7,6 +7,11 @@
 //! interface the platform gets the reduced wrench τ_ν at the steering sent
 //! (allocated with (3.12)–(3.14) by the wheel interface).
 //!
+//! On the velocity interface, (3.52)–(3.58), the platform gets no force:
+//! the wheel interface drives the ν sent along (β, κ) on its velocity
+//! interface (`steering_drive::VELOCITY`), and the arm takes the arm rows
+//! of the law, which contain the inertia-coupling compensation of (3.58).
+//!
 //! ν_ref is limited to `inconsistent_speed` in the law while the steering
 //! was not consistent on the previous tick (Remark 1, Exp. 3.7's 0.5 m/s).
 
@@ -66,14 +71,6 @@ impl WholeBodyTrackingMode {
         let err =
             |e: etna_control::parameter::InvalidParameter| format!("[arm.whole_body_tracking] {e}");
         section.validate().map_err(err)?;
-        if section.interface == PlatformInterface::Velocity {
-            return Err(
-                "[arm.whole_body_tracking] interface = \"velocity\": the velocity-interface \
-                 variant runs in etna_control (tests) but is not wired to the wheel \
-                 interface of the process graph yet; use \"torque\""
-                    .into(),
-            );
-        }
         let model = WmmModel::new(platform.clone(), arm::jaco2(), WmmModel::default_mount());
         let kinematics = ArmData::new(&model.tree);
         let wbt = WholeBodyTracking::new(model, &section.gains)
@@ -109,6 +106,11 @@ impl WholeBodyTrackingMode {
     /// steering it finds and starts the trajectory there.
     pub fn restart(&mut self) {
         self.anchor = None;
+    }
+
+    /// The platform interface the mode commands.
+    pub fn interface(&self) -> PlatformInterface {
+        self.section.interface
     }
 
     /// The null-space posture η_des in use.
@@ -203,7 +205,10 @@ impl WholeBodyTrackingMode {
         self.fill_status(outcome, t - t0, &x_des, platform, &steering);
         TrackingCommand {
             arm: self.ws.arm_torques(),
-            platform_force: self.ws.platform_force(),
+            platform_force: match self.section.interface {
+                PlatformInterface::Torque => self.ws.platform_force(),
+                PlatformInterface::Velocity => 0.0,
+            },
             steering,
             outcome,
         }

@@ -1,7 +1,11 @@
 //! Node of the RTC wheel interface, in velocity or torque mode.
 //!
 //! - Velocity mode: wheel speeds from the commanded body velocity
-//!   (Eq. 2.6–2.8), `etna/obc/velocity_cmd`.
+//!   (Eq. 2.6–2.8): from `etna/rtc/steering_ref` when it asks to drive
+//!   (`drive = steering_drive::VELOCITY`: the body velocity (2.14) of its
+//!   (β, κ, ν), the velocity-interface variant of §3.3), otherwise
+//!   `etna/obc/velocity_cmd`. The RTC drive reference wins, as it does in the
+//!   steering loop, so steering and wheel speeds follow the same command.
 //! - Torque mode: wheel forces allocated from `etna/rtc/platform_wrench`
 //!   (body wrench: full (3.4)–(3.7) or simplified (3.8)–(3.10) form; reduced
 //!   wrench: (3.12)–(3.14) with (β, κ) from `etna/rtc/steering_ref`), sent as
@@ -17,8 +21,8 @@
 //! (`[wheels] mode`, `switching`, `transfer_s`).
 
 use etna_contracts::{
-    drive_mode, flags, wrench_kind, Header, PlatformState, Sample, SourceId, SteeringStatus,
-    WheelCmd, N_WHEELS,
+    drive_mode, flags, steering_drive, wrench_kind, Header, PlatformState, Sample, SourceId,
+    SteeringStatus, WheelCmd, N_WHEELS,
 };
 use etna_control::allocation::{
     select_mode, AllocationStatus, BumplessTransfer, DriveMode, ModeSwitching, WheelForceAllocator,
@@ -28,6 +32,7 @@ use etna_control::drive_friction::DriveFrictionConfig;
 use etna_control::steering::SteeringLoopConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
+use etna_model::platform::velocity_kinematics::{body_velocity, BodyVelocity, SteeringParameters};
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
@@ -152,6 +157,28 @@ impl WheelNode {
         }
     }
 
+    /// The body velocity velocity mode follows: a fresh driving steering
+    /// reference's (2.14), else a fresh OBC command (yaw-rate limited, as
+    /// in the steering loop), else `None`.
+    fn velocity_command(&self, ctx: &StepContext, bus: &Bus) -> Option<BodyVelocity> {
+        let timeout = self.command_timeout_ticks;
+        if let Some(r) = bus
+            .steering_ref
+            .filter(|r| r.drive == steering_drive::VELOCITY && self.fresh(ctx, &r.header, timeout))
+        {
+            // Not yaw-rate limited: clipping ω alone would move the ICR
+            // away from the steering the loop sets for (β, κ).
+            return Some(body_velocity(&SteeringParameters {
+                beta: r.beta,
+                kappa: r.kappa,
+                nu: r.nu,
+            }));
+        }
+        bus.velocity_cmd
+            .filter(|v| self.fresh(ctx, &v.header, timeout))
+            .map(|v| etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity))
+    }
+
     /// Wheel speeds (velocity mode), or `None` without a fresh command.
     fn velocity_target(
         &mut self,
@@ -159,11 +186,12 @@ impl WheelNode {
         bus: &Bus,
         steering: &SteeringOutput,
     ) -> Option<Command> {
-        let v = bus
-            .velocity_cmd
-            .filter(|v| self.fresh(ctx, &v.header, self.command_timeout_ticks))?;
+        let v_cmd = self.velocity_command(ctx, bus)?;
+        if v_cmd.iter().any(|v| !v.is_finite()) {
+            self.counts.invalid_input += 1;
+            return Some(Command::Zero);
+        }
         let clips = self.velocity.clip_count();
-        let v_cmd = etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity);
         let r = self.velocity.step(&v_cmd, steering);
         self.counts.velocity_clips += self.velocity.clip_count() - clips;
         if r.gated {
@@ -259,10 +287,11 @@ impl Node for WheelNode {
         };
         let cmd_timeout = self.command_timeout_ticks;
         self.command_seen |= bus.velocity_cmd.is_some_and(|v| v.header.is_valid())
-            || bus.platform_wrench.is_some_and(|w| w.header.is_valid());
-        let velocity_fresh = bus
-            .velocity_cmd
-            .is_some_and(|v| self.fresh(ctx, &v.header, cmd_timeout));
+            || bus.platform_wrench.is_some_and(|w| w.header.is_valid())
+            || bus
+                .steering_ref
+                .is_some_and(|r| r.header.is_valid() && r.drive == steering_drive::VELOCITY);
+        let velocity_fresh = self.velocity_command(ctx, bus).is_some();
         let wrench_fresh = bus
             .platform_wrench
             .is_some_and(|w| self.fresh(ctx, &w.header, cmd_timeout));

@@ -323,3 +323,64 @@ fn fixed_mode_ignores_the_other_input_and_a_bad_config_is_refused() {
         .unwrap();
     assert!(e.contains("torque_limit_nm"), "{e}");
 }
+
+/// A steering reference with `drive = VELOCITY` (the velocity-interface
+/// variant of §3.3): velocity mode drives its (β, κ, ν) through (2.14),
+/// wins over the OBC's velocity command, and a non-finite one is refused.
+#[test]
+fn a_driving_steering_reference_wins_in_velocity_mode() {
+    use etna_contracts::steering_drive;
+    use etna_model::platform::velocity_kinematics::{
+        body_velocity, wheel_steering_from_parameters, SteeringParameters,
+    };
+    let platform = PlatformModel::lru();
+    let p = SteeringParameters {
+        beta: 0.3,
+        kappa: 0.2,
+        nu: 0.1,
+    };
+    let wheels = wheel_steering_from_parameters(&platform, &p);
+    let phi = wheels.map(|w| w.angle);
+    let drive = |tick: u64, p: &SteeringParameters| {
+        let mut r = SteeringRef::zeroed();
+        r.beta = p.beta;
+        r.kappa = p.kappa;
+        r.nu = p.nu;
+        r.drive = steering_drive::VELOCITY;
+        Some(valid(r, tick.saturating_sub(1)))
+    };
+    let mut n = node("[wheels]\nmode = \"velocity\"");
+    let mut b = bus(5, phi, [0.0; 4], [0.0; 4]);
+    // The OBC asks for something else: the RTC reference wins.
+    b.velocity_cmd = velocity(5, [-0.2, 0.0, 0.0]);
+    b.steering_ref = drive(5, &p);
+    let cmd = step(&mut n, 5, &b);
+    assert_eq!(cmd.mode, drive_mode::VELOCITY);
+    let expected = body_velocity(&p);
+    for (i, w) in wheels.iter().enumerate() {
+        assert!(
+            (cmd.speed[i] - w.speed / R).abs() < 1e-9,
+            "wheel {i}: {} rad/s for {expected:?}, expected {}",
+            cmd.speed[i],
+            w.speed / R
+        );
+    }
+    // Without the drive flag the same reference only steers: the OBC's
+    // command drives (0.2 m/s straight: 2 rad/s on every wheel).
+    let mut steer_only = b.clone();
+    if let Some(r) = steer_only.steering_ref.as_mut() {
+        r.drive = steering_drive::STEERING_ONLY;
+    }
+    let cmd = step(&mut n, 6, &steer_only);
+    assert!(
+        cmd.speed.iter().all(|s| (s.abs() - 0.2 / R).abs() < 1e-9),
+        "{:?}",
+        cmd.speed
+    );
+    // A non-finite reference: zero speed and a counted fault.
+    let before = n.counter_values().invalid_input;
+    b.steering_ref = drive(7, &SteeringParameters { nu: f64::NAN, ..p });
+    let cmd = step(&mut n, 7, &b);
+    assert_eq!(cmd.speed, [0.0; 4]);
+    assert_eq!(n.counter_values().invalid_input, before + 1);
+}

@@ -31,9 +31,9 @@ pub use samples::obc::{
     arm_control_mode, ArmModeCmd, ArmReference, Pose, TrackingStatus, Trajectory, VelocityCmd,
 };
 pub use samples::rtc::{
-    arm_outcome, arm_refusal, tracking_outcome, tracking_steering, whole_body_outcome, wrench_kind,
-    ArmStatus, PlatformWrench, SteeringRef, SteeringStatus, WholeBodyStatus,
-    WholeBodyTrackingStatus, WHOLE_BODY_NV,
+    arm_outcome, arm_refusal, steering_drive, tracking_outcome, tracking_steering,
+    whole_body_outcome, wrench_kind, ArmStatus, PlatformWrench, SteeringRef, SteeringStatus,
+    WholeBodyStatus, WholeBodyTrackingStatus, WHOLE_BODY_NV,
 };
 
 /// Number of wheels of the LRU platform.

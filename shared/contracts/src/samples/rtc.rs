@@ -288,9 +288,20 @@ sample! {
     }
 }
 
+/// Meaning of [`SteeringRef::drive`]: who turns the wheels.
+pub mod steering_drive {
+    /// The reference steers only; the wheels follow the platform wrench
+    /// (torque interface) or the OBC's velocity command.
+    pub const STEERING_ONLY: u32 = 0;
+    /// The wheel interface drives ν along (β, κ) on its velocity interface,
+    /// Eq. (2.14) (the velocity-interface variant of §3.3, (3.52)–(3.58));
+    /// this wins over `etna/obc/velocity_cmd`.
+    pub const VELOCITY: u32 = 1;
+}
+
 sample! {
     /// Steering reference in the (β, κ) parameterisation, Eq. (2.14).
-    pub struct SteeringRef = "etna.SteeringRef", size 80 {
+    pub struct SteeringRef = "etna.SteeringRef", size 88 {
         /// Lateral driving angle β.
         beta: f64 => "rad",
         /// Path curvature κ.
@@ -301,6 +312,10 @@ sample! {
         kappa_rate: f64 => "1/(m s)",
         /// Tangential velocity ν (sign gives the travel direction).
         nu: f64 => "m/s",
+        /// [`steering_drive`]: 0 steering only, 1 the wheels drive ν on the velocity interface.
+        drive: u32 => "",
+        /// Reserved, zero.
+        reserved: u32 => "",
     }
 }
 
