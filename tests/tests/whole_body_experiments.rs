@@ -41,6 +41,11 @@ fn num(m: &Value, key: &str) -> f64 {
 
 /// (t, sample) of every message on `topic` in the recording in `out`.
 fn samples(out: &Path, topic: &str) -> Vec<(f64, Value)> {
+    samples_min(out, topic, 1000)
+}
+
+/// [`samples`], asserting at least `min` of them.
+fn samples_min(out: &Path, topic: &str, min: usize) -> Vec<(f64, Value)> {
     let rec = read_recording_topics(out.join("recording.mcap"), &[topic]).unwrap();
     let mut v: Vec<(f64, Value)> = rec
         .on_topic(topic)
@@ -50,7 +55,7 @@ fn samples(out: &Path, topic: &str) -> Vec<(f64, Value)> {
         })
         .collect();
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    assert!(v.len() > 1000, "{topic}: {} samples", v.len());
+    assert!(v.len() >= min, "{topic}: {} samples", v.len());
     v
 }
 
@@ -313,4 +318,96 @@ fn exp_3_7_end_of_trajectory_with_zero_reference_converges() {
     let w = exp_3_7("deploy/scenarios/exp3_7_wbt_zero_reference.toml", &out);
     println!("Exp. 3.7 (zero reference): {w}");
     assert_end_of_trajectory_regulation(&out, &w, 10.0);
+}
+
+/// Locomotion → whole-body tracking → locomotion (§3.3.5), switched from
+/// the OBC by the planner's arm mode schedule: the NLC drives on the
+/// velocity interface, the tracking mode takes the platform on the torque
+/// interface, and back. Every switch is bumpless: the arm torques blend,
+/// and each wheel mode starts from what the drives measure.
+#[test]
+fn locomotion_and_whole_body_tracking_switch_bumplessly_from_the_obc() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("switch");
+    let m = run_in_process("deploy/scenarios/locomotion_wbt_switch.toml", &out, None);
+    let w = &m["whole_body_tracking"];
+    println!("switch: {w}");
+    assert!((num(w, "active_from_s") - 7.001).abs() < 1e-6, "{w}");
+    assert_eq!(num(w, "hold_fault_samples"), 0.0, "{w}");
+    assert!(num(w, "rmse_translation_m") < 0.03, "{w}");
+
+    // The OBC commanded both switches, and they are in the recording.
+    let modes: Vec<(f64, Value)> = samples_min(&out, "etna/obc/arm_mode", 1);
+    assert!(modes
+        .iter()
+        .any(|(t, v)| (*t - 7.0).abs() < 1e-9 && v["mode"] == 3));
+    assert!(modes
+        .iter()
+        .any(|(t, v)| (*t - 17.0).abs() < 1e-9 && v["mode"] == 0));
+    let arm = samples(&out, "etna/rtc/arm_status");
+    let mode_at = |t: f64| arm.iter().find(|(s, _)| *s >= t).unwrap().1["mode"].clone();
+    assert_eq!(mode_at(6.9), 0);
+    assert_eq!(mode_at(7.01), 3);
+    assert_eq!(mode_at(17.01), 0);
+    for (from, to) in [(6.9, 7.5), (16.9, 17.5)] {
+        let window: Vec<_> = arm.iter().filter(|(t, _)| (from..to).contains(t)).collect();
+        for p in window.windows(2) {
+            for j in 0..6 {
+                let jump = (at(&p[1].1, "tau_cmd", j) - at(&p[0].1, "tau_cmd", j)).abs();
+                assert!(
+                    jump < 0.05,
+                    "joint {} jumps {jump} N m at {} s",
+                    j + 1,
+                    p[1].0
+                );
+            }
+        }
+    }
+
+    // Wheels: velocity (the NLC), torque while tracking, velocity again;
+    // each mode's first command is what the drives measure, then it ramps.
+    let cmd = samples(&out, "etna/hal/wheel_cmd");
+    let state = samples(&out, "etna/hal/platform_state");
+    let switches: Vec<usize> = (1..cmd.len())
+        .filter(|&i| cmd[i].1["mode"] != cmd[i - 1].1["mode"])
+        .filter(|&i| cmd[i].0 > 0.5)
+        .collect();
+    assert_eq!(switches.len(), 2, "two wheel mode switches: {switches:?}");
+    let (into_torque, into_velocity) = (switches[0], switches[1]);
+    assert_eq!(cmd[into_torque].1["mode"], 1);
+    assert!((7.0..7.1).contains(&cmd[into_torque].0));
+    assert_eq!(cmd[into_velocity].1["mode"], 0);
+    assert!((17.0..17.5).contains(&cmd[into_velocity].0));
+    for (i, key, measured, bound) in [
+        (into_torque, "torque", "wheel_torque", 0.02),
+        (into_velocity, "speed", "wheel_speed", 0.02),
+    ] {
+        let tick = cmd[i].1["header"]["tick"].clone();
+        let (_, s) = state
+            .iter()
+            .find(|(_, s)| s["header"]["tick"] == tick)
+            .unwrap();
+        for j in 0..4 {
+            assert!(
+                (at(&cmd[i].1, key, j) - at(s, measured, j)).abs() < 1e-9,
+                "wheel {j}: first {key} command is not the measured one"
+            );
+        }
+        // The 0.2 s bumpless transfer.
+        for p in cmd[i..i + 200].windows(2) {
+            for j in 0..4 {
+                let jump = (at(&p[1].1, key, j) - at(&p[0].1, key, j)).abs();
+                assert!(jump < bound, "wheel {j} {key} jumps {jump} at {} s", p[1].0);
+            }
+        }
+    }
+    // Locomotion resumes after the manipulation: the rover drives on.
+    let gt = samples_min(&out, "etna/hal/ground_truth", 100);
+    let x_at = |t: f64| {
+        gt.iter().find(|(s, _)| *s >= t).unwrap().1["position"][0]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(x_at(18.0) < 0.65, "holding at 0.6 m: {}", x_at(18.0));
+    assert!(x_at(25.9) > 1.1, "drove on to {} m", x_at(25.9));
 }

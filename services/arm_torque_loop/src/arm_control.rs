@@ -115,6 +115,11 @@ pub struct ArmCycle {
     /// [`steering_drive`] of `steering`: VELOCITY when the wheel interface
     /// is to drive its ν on the velocity interface (no platform wrench then).
     pub platform_drive: u32,
+    /// The active law (or the one fading out of a switch) commands the
+    /// platform: only then does the node publish a wrench and a steering
+    /// reference, so that in the other modes the OBC's velocity command
+    /// drives (locomotion).
+    pub commands_platform: bool,
     /// The tracking controller's status, when `[arm.whole_body_tracking]`
     /// is configured (outcome INACTIVE while another mode runs).
     pub whole_body_tracking: Option<WholeBodyTrackingStatus>,
@@ -497,6 +502,7 @@ impl ArmController {
                 platform_wrench_kind: wrench_kind::BODY,
                 steering: None,
                 platform_drive: steering_drive::STEERING_ONLY,
+                commands_platform: false,
                 whole_body_tracking: self.tracking.as_ref().map(|_| inactive_tracking_status()),
             };
         };
@@ -664,6 +670,7 @@ impl ArmController {
             platform_wrench_kind: platform_kind.unwrap_or(wrench_kind::BODY),
             steering,
             platform_drive,
+            commands_platform: platform_kind.is_some() || steering.is_some(),
             whole_body_tracking,
         }
     }

@@ -11,7 +11,11 @@
 //! ([`whole_body_tracking_mode`], with `[arm.whole_body_tracking]`): the
 //! §3.3 controller, which commands the reduced wrench τ_ν and the
 //! steering reference (β, κ, ν) from the kinematic stability condition and
-//! reports `etna/rtc/whole_body_tracking_status`. Platform: with
+//! reports `etna/rtc/whole_body_tracking_status`. The wrench and the
+//! steering reference are published only while a whole-body mode runs or
+//! fades out of a switch; in the other modes the OBC's velocity command
+//! drives the platform (locomotion), and the wheel interface (`switching =
+//! "follow_input"`) follows whichever is fresh. Platform: with
 //! `controller.kind = "passivity_torque"` it runs the passivity-based
 //! platform tracking controller, with `"platform_impedance"` the platform
 //! impedance of Exp. 3.1/3.2 ([`platform_tracking`]).
@@ -292,7 +296,9 @@ impl Node for ArmNode {
         );
         out.arm_cmd = Some(cycle.cmd);
         out.arm_status = Some(cycle.status);
-        if self.whole_body.is_some() {
+        out.whole_body_status = cycle.whole_body;
+        out.whole_body_tracking_status = cycle.whole_body_tracking;
+        if self.whole_body.is_some() && cycle.commands_platform {
             // §3.2: φ_i = 0 throughout (§3.2.3): ν is the body x, and the
             // body wrench (τ_ν, 0, 0) is allocated with (3.8)–(3.10) and the
             // `[wheels.allocation]` Q_e, as in the thesis' experiments;
@@ -319,8 +325,6 @@ impl Node for ArmNode {
                 steering.nu = r.nu;
             }
             out.steering_ref = Some(steering);
-            out.whole_body_status = cycle.whole_body;
-            out.whole_body_tracking_status = cycle.whole_body_tracking;
         }
     }
 

@@ -237,6 +237,8 @@ fn whole_body_tracking_commands_the_reduced_wrench_and_a_rate_limited_steering()
         c.whole_body_tracking.unwrap().outcome,
         tracking_outcome::INACTIVE
     );
+    // Holding, the loop leaves the platform to the OBC's velocity command.
+    assert!(!c.commands_platform);
     let req = request(arm_control_mode::WHOLE_BODY_TRACKING, 2);
     let mut last = c.cmd.tau;
     let mut max_jump: f64 = 0.0;
@@ -256,6 +258,7 @@ fn whole_body_tracking_commands_the_reduced_wrench_and_a_rate_limited_steering()
             s.outcome
         );
         assert_eq!(c.platform_wrench_kind, wrench_kind::REDUCED);
+        assert!(c.commands_platform);
         let steering = c.steering.expect("a steering reference");
         // No wheel turns faster than 80 °/s: β (the dominant change here)
         // moves at most 80 °/s · 1 ms per tick.
