@@ -163,3 +163,65 @@ fn rtc_loops_refuses_unknown_and_repeated_loops() {
         assert!(stderr.contains(reason), "--hosts {hosts}: {stderr}");
     }
 }
+
+/// The whole-body tracking mode's end-effector trajectory (§3.3) is checked
+/// at load: unreachable, non-finite or too fast is refused with file:line
+/// and the key, before anything runs.
+#[test]
+fn an_unreachable_non_finite_or_too_fast_end_effector_trajectory_is_refused_at_load() {
+    let original =
+        std::fs::read_to_string(workspace().join("deploy/scenarios/exp3_7_wbt_torque.toml"))
+            .unwrap()
+            .replace(
+                "\"../../config/",
+                &format!("\"{}/config/", workspace().display()),
+            );
+    // (key replaced, its new line, the line the error names, the reason):
+    // `max_speed` is not in the file, so the `[arm]` table is named.
+    let amplitude_z = "amplitude = [0.1, 0.4, 0.3, 0.1, 0.0, 0.0]";
+    let amplitude_nan = "amplitude = [0.1, nan, 0.0, 0.1, 0.0, 0.0]";
+    let fast = "period_s = [1.0, 20.0, 20.0, 20.0, 20.0, 20.0]";
+    for (key, line, named, reason) in [
+        (
+            "amplitude",
+            amplitude_z,
+            amplitude_z,
+            "beyond the reachable 0.4 m in z",
+        ),
+        ("amplitude", amplitude_nan, amplitude_nan, "must be finite"),
+        ("period_s", fast, "[arm]", "above max_speed 0.5 m/s"),
+    ] {
+        let text: String = original
+            .lines()
+            .map(|l| {
+                if l.starts_with(&format!("{key} = ")) {
+                    line.to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.toml");
+        std::fs::write(&path, &text).unwrap();
+        let out = dir.path().join("out");
+        let (status, log, _) = run_deploy(
+            &[
+                "sim",
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            dir.path(),
+            Duration::from_secs(60),
+        );
+        assert_eq!(status.code(), Some(2), "{line}: {log}");
+        let at = text.lines().position(|l| l == named).unwrap() + 1;
+        assert!(
+            log.contains(&format!("bad.toml:{at}")) && log.contains(reason),
+            "{line}: no bad.toml:{at} / {reason:?} in {log}"
+        );
+        assert!(!out.join("metrics.json").exists(), "nothing ran");
+    }
+}

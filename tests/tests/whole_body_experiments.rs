@@ -411,3 +411,27 @@ fn locomotion_and_whole_body_tracking_switch_bumplessly_from_the_obc() {
     assert!(x_at(18.0) < 0.65, "holding at 0.6 m: {}", x_at(18.0));
     assert!(x_at(25.9) > 1.1, "drove on to {} m", x_at(25.9));
 }
+
+/// Exp. 3.7 on the velocity interface through the lockstep process graph:
+/// the planner process streams the end-effector trajectory over iceoryx2,
+/// the arm loop drives the platform along its steering reference. The
+/// first 4 s equal the in-process run.
+#[test]
+fn exp_3_7_through_the_lockstep_process_graph_equals_the_in_process_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = run_graph_lockstep(
+        "deploy/graphs/exp3_7_wbt.toml",
+        "4",
+        &dir.path().join("graph"),
+    );
+    let p = run_in_process(
+        "deploy/scenarios/exp3_7_wbt_velocity.toml",
+        &dir.path().join("in_process"),
+        Some("4"),
+    );
+    let w = &g["whole_body_tracking"];
+    assert!((num(w, "active_from_s") - 0.301).abs() < 1e-6, "{w}");
+    assert_eq!(num(w, "hold_fault_samples"), 0.0, "{w}");
+    assert!(num(w, "platform_path_m") > 0.1, "{w}");
+    assert_eq!(g, p, "graph and in-process Exp. 3.7 differ");
+}

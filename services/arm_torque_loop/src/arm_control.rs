@@ -93,6 +93,9 @@ pub struct ArmController {
     refusal: u32,
     counters: ArmControlCounters,
     torque_limit: [f64; N],
+    /// The OBC's newest arm reference of this cycle (the tracking mode's
+    /// streamed trajectory).
+    streamed: Option<ArmReference>,
 }
 
 /// What one cycle gives the node to publish.
@@ -218,6 +221,7 @@ impl ArmController {
             refusal: arm_refusal::NONE,
             counters: ArmControlCounters::default(),
             torque_limit,
+            streamed: None,
         })
     }
 
@@ -338,11 +342,13 @@ impl ArmController {
         if let (arm_control_mode::WHOLE_BODY_TRACKING, Some(wbt), Some(p)) =
             (mode, self.tracking.as_mut(), platform)
         {
-            let c = wbt.step(tick as f64 * TICK_S, q, qd, p);
+            let c = wbt.step(tick, tick as f64 * TICK_S, self.streamed.as_ref(), q, qd, p);
             report_posture(status, q, wbt.posture());
             let outcome = match c.outcome {
                 TrackingOutcome::Hold(_) => arm_outcome::HOLD_FAULT,
                 TrackingOutcome::ZeroTorque(_) => arm_outcome::ZERO_TORQUE,
+                // A refused streamed sample: the desired pose is held.
+                _ if c.reference_fault.is_some() => arm_outcome::HOLD_FAULT,
                 _ => arm_outcome::CONTROLLING,
             };
             return LawTorque {
@@ -511,6 +517,7 @@ impl ArmController {
         q.copy_from_slice(&state.q[..N]);
         qd.copy_from_slice(&state.qd[..N]);
         let desired = self.desired_at(tick, reference);
+        self.streamed = reference.copied();
         let beta = reference.map_or(0.0, |r| r.beta);
 
         let source = |c: &ArmModeCmd| (c.header.source_id as usize).min(REQUEST_SOURCES - 1);

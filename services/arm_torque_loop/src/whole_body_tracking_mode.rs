@@ -12,17 +12,26 @@
 //! interface (`steering_drive::VELOCITY`), and the arm takes the arm rows
 //! of the law, which contain the inertia-coupling compensation of (3.58).
 //!
+//! With `trajectory_source = "obc"` the trajectory comes from the planner
+//! on `etna/obc/arm_reference` (task offsets). Every sample is checked
+//! ([`TaskTrajectory::check_streamed`]); a missing, stale or bad one holds
+//! the last accepted desired pose at rest and counts as a reference fault
+//! (outcome HOLD_FAULT). Before the first sample after the switch the
+//! anchor is held without a fault: the OBC sees the switch one hop late.
+//!
 //! ν_ref is limited to `inconsistent_speed` in the law while the steering
 //! was not consistent on the previous tick (Remark 1, Exp. 3.7's 0.5 m/s).
 
 use etna_contracts::{
-    tracking_outcome, tracking_steering, Sample, WholeBodyTrackingStatus, WHOLE_BODY_NV,
+    ee_reference, tracking_outcome, tracking_steering, ArmReference, Sample,
+    WholeBodyTrackingStatus, WHOLE_BODY_NV,
 };
 use etna_control::whole_body::N_ARM;
 use etna_control::whole_body_tracking::{
     LimitedSteeringReference, PlatformInterface, SteeringReferenceGenerator,
-    SteeringReferenceLimits, TaskTrajectory, TrackingDesired, TrackingOutcome, TrackingState,
-    WholeBodyTracking, WholeBodyTrackingSection, WholeBodyTrackingWorkspace,
+    SteeringReferenceLimits, StreamedSampleFault, TaskTrajectory, TaskTrajectorySample,
+    TrackingDesired, TrackingOutcome, TrackingState, TrajectorySource, WholeBodyTracking,
+    WholeBodyTrackingSection, WholeBodyTrackingWorkspace,
 };
 use etna_model::arm::{self, ArmData, Pose};
 use etna_model::wmm::WmmModel;
@@ -45,6 +54,15 @@ pub struct TrackingCommand {
     pub steering: LimitedSteeringReference,
     /// The step's outcome.
     pub outcome: TrackingOutcome,
+    /// The streamed trajectory sample was refused: the desired pose is held.
+    pub reference_fault: Option<StreamedSampleFault>,
+}
+
+/// The last accepted streamed sample and its time (`ArmReference::t`).
+#[derive(Debug, Clone, Copy)]
+struct Accepted {
+    sample: TaskTrajectorySample,
+    t: f64,
 }
 
 /// The mode: controller, workspace, trajectory, the anchor latched at the switch.
@@ -60,6 +78,9 @@ pub struct WholeBodyTrackingMode {
     posture: [f64; N_ARM],
     consistent: bool,
     status: WholeBodyTrackingStatus,
+    /// `trajectory_source = "obc"`: the last accepted sample since the switch.
+    accepted: Option<Accepted>,
+    reference_timeout_ticks: u64,
 }
 
 impl WholeBodyTrackingMode {
@@ -94,6 +115,10 @@ impl WholeBodyTrackingMode {
             anchor: None,
             consistent: false,
             status: WholeBodyTrackingStatus::zeroed(),
+            accepted: None,
+            reference_timeout_ticks: etna_contracts::ticks_from_seconds(
+                section.reference_timeout_s,
+            ),
         })
     }
 
@@ -106,6 +131,54 @@ impl WholeBodyTrackingMode {
     /// steering it finds and starts the trajectory there.
     pub fn restart(&mut self) {
         self.anchor = None;
+        self.accepted = None;
+    }
+
+    /// The desired offset of this tick: evaluated here, or the OBC's
+    /// streamed sample if it passes the checks (else the last accepted one
+    /// at rest, and the fault).
+    fn desired_offset(
+        &mut self,
+        tick: u64,
+        t: f64,
+        streamed: Option<&ArmReference>,
+    ) -> (TaskTrajectorySample, Option<StreamedSampleFault>) {
+        if self.section.trajectory_source == TrajectorySource::Rtc {
+            return (self.trajectory.at(t), None);
+        }
+        let at_rest = |a: Option<Accepted>| {
+            a.map_or(self.trajectory.at(0.0), |a| TaskTrajectorySample {
+                velocity: nalgebra::Vector6::zeros(),
+                acceleration: nalgebra::Vector6::zeros(),
+                ..a.sample
+            })
+        };
+        let fresh = streamed.filter(|r| {
+            r.header.is_fresh_at(tick, self.reference_timeout_ticks)
+                && r.ee_pose_valid == ee_reference::TASK_OFFSET
+        });
+        let Some(r) = fresh else {
+            // Nothing streamed yet since the switch: hold the anchor.
+            let fault = self.accepted.map(|_| StreamedSampleFault::Missing);
+            return (at_rest(self.accepted), fault);
+        };
+        let sample = TaskTrajectorySample {
+            offset: r.ee_pose.into(),
+            velocity: r.ee_velocity.into(),
+            acceleration: r.ee_acceleration.into(),
+            stopped: r.ee_stopped != 0,
+        };
+        let previous = self.accepted.map(|a| (a.sample, r.t - a.t));
+        match self
+            .trajectory
+            .check_streamed(&sample, previous.as_ref().map(|(s, dt)| (s, *dt)))
+        {
+            Ok(()) => {
+                self.accepted = Some(Accepted { sample, t: r.t });
+                (sample, None)
+            }
+            Err(f) => (at_rest(self.accepted), Some(f)),
+        }
     }
 
     /// The platform interface the mode commands.
@@ -123,10 +196,13 @@ impl WholeBodyTrackingMode {
         &self.status
     }
 
-    /// One step at time `t`, s.
+    /// One step at `tick` (time `t`, s), with the OBC's newest arm
+    /// reference (read with `trajectory_source = "obc"`).
     pub fn step(
         &mut self,
+        tick: u64,
         t: f64,
+        streamed: Option<&ArmReference>,
         eta: &[f64; N_ARM],
         eta_dot: &[f64; N_ARM],
         platform: &PlatformFeedback,
@@ -153,7 +229,7 @@ impl WholeBodyTrackingMode {
                 (x, t)
             }
         };
-        let s = self.trajectory.at(t - t0);
+        let (s, reference_fault) = self.desired_offset(tick, t - t0, streamed);
         let x_des = x0 + s.offset;
         let desired = TrackingDesired {
             pose: Pose::from_xyz_rpy(
@@ -211,6 +287,7 @@ impl WholeBodyTrackingMode {
             },
             steering,
             outcome,
+            reference_fault,
         }
     }
 

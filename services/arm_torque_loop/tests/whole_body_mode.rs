@@ -316,3 +316,88 @@ fn the_node_publishes_tracking_status_and_reads_the_steering_status() {
     }
     assert!(node.inputs().contains(Topic::steering_status));
 }
+
+/// `trajectory_source = "obc"`: the streamed end-effector trajectory is
+/// checked every tick. A non-finite, jumping, too fast or missing sample
+/// holds the last accepted desired pose at rest and counts a reference
+/// fault; good samples resume tracking.
+#[test]
+fn a_bad_streamed_trajectory_sample_holds_the_desired_pose_and_counts_a_fault() {
+    use etna_contracts::{arm_outcome, ee_reference, flags, ArmReference, Sample};
+    use etna_control::whole_body_tracking::{TaskTrajectory, TrajectorySource};
+    let mut section = tracking_section();
+    let w = section.whole_body_tracking.as_mut().unwrap();
+    w.trajectory_source = TrajectorySource::Obc;
+    let trajectory = TaskTrajectory::new(&w.trajectory).unwrap();
+    let mut arm = controller(&section);
+    let streamed = |tick: u64, t: f64| {
+        let d = trajectory.at(t);
+        let mut r = ArmReference::zeroed();
+        r.header.flags = flags::VALID;
+        r.header.tick = tick.saturating_sub(1);
+        r.ee_pose_valid = ee_reference::TASK_OFFSET;
+        r.t = t;
+        r.ee_pose = d.offset.into();
+        r.ee_velocity = d.velocity.into();
+        r.ee_acceleration = d.acceleration.into();
+        r
+    };
+    let req = request(arm_control_mode::WHOLE_BODY_TRACKING, 1);
+    // Before the first sample the anchor is held without a fault.
+    let c = arm.step(0, Some(&state(0)), None, Some(&req), Some(&AT_REST));
+    assert_eq!(c.status.mode, arm_control_mode::WHOLE_BODY_TRACKING);
+    assert_eq!(c.status.outcome, arm_outcome::CONTROLLING);
+    let mut held = None;
+    for tick in 1..=600u64 {
+        let t = tick as f64 * 1e-3;
+        let mut r = streamed(tick, t + 12.0);
+        let bad = match tick {
+            200..=209 => {
+                r.ee_acceleration[1] = f64::NAN;
+                true
+            }
+            300..=309 => {
+                r.ee_pose[0] += 0.05; // 5 cm in a tick
+                true
+            }
+            400..=409 => {
+                r.ee_velocity[0] = 0.8; // beyond max_speed 0.5 m/s
+                true
+            }
+            _ => false,
+        };
+        // 500–519: nothing arrives.
+        let missing = (500..520).contains(&tick);
+        let reference = (!missing).then_some(&r);
+        let c = arm.step(
+            tick,
+            Some(&state(tick)),
+            reference,
+            Some(&req),
+            Some(&AT_REST),
+        );
+        let s = c.whole_body_tracking.unwrap();
+        if bad || missing {
+            assert_eq!(c.status.outcome, arm_outcome::HOLD_FAULT, "tick {tick}");
+            let pose = s.ee_pose_des;
+            let h = *held.get_or_insert(pose);
+            assert_eq!(pose, h, "tick {tick}: the desired pose is held");
+        } else {
+            held = None;
+            assert_eq!(c.status.outcome, arm_outcome::CONTROLLING, "tick {tick}");
+        }
+        assert!(c.cmd.tau.iter().all(|x| x.is_finite()));
+    }
+    // A sample older than `reference_timeout_s` (20 ms) is a fault too.
+    let old = streamed(580, 12.58);
+    let c = arm.step(
+        601,
+        Some(&state(601)),
+        Some(&old),
+        Some(&req),
+        Some(&AT_REST),
+    );
+    assert_eq!(c.status.outcome, arm_outcome::HOLD_FAULT);
+    // 10 non-finite, 10 jumps, 10 too fast, 20 missing, 1 stale.
+    assert_eq!(c.status.reference_faults, 51);
+}

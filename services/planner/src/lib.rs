@@ -11,14 +11,19 @@
 //! arm's desired motion every tick (`etna/obc/arm_reference`, for the tick
 //! it will be used at: one tick ahead) and the scheduled mode requests
 //! (`etna/obc/arm_mode`, repeated every 100 ms so a late subscriber sees them).
+//! With `[arm.whole_body_tracking] trajectory_source = "obc"` it streams the
+//! end-effector trajectory of the tracking mode in the same sample (task
+//! offsets, `ee_reference::TASK_OFFSET`), timed from the tick the arm
+//! status first reports the mode; it reads `etna/rtc/arm_status` for that.
 
 use etna_contracts::{
-    flags, ArmModeCmd, ArmReference, Sample, SourceId, Trajectory as TrajectorySample, TICK_S,
-    TRAJECTORY_POINTS,
+    arm_control_mode, ee_reference, flags, ArmModeCmd, ArmReference, Sample, SourceId,
+    Trajectory as TrajectorySample, TICK_S, TRAJECTORY_POINTS,
 };
 use etna_control::arm_pd::JACO2_JOINTS;
 use etna_control::arm_section::{ArmModeName, ArmSection};
 use etna_control::trajectory::{fill_window, Trajectory, WindowMut};
+use etna_control::whole_body_tracking::TaskTrajectory;
 use etna_runtime::{Bus, Node, Outbox, Side, StepContext, Topic, TopicSet};
 use etna_scenario::Scenario;
 
@@ -38,6 +43,10 @@ pub struct PlannerNode {
     arm_center: Option<[f64; JACO2_JOINTS]>,
     /// Index of the newest mode request sent.
     arm_request: Option<usize>,
+    /// The tracking mode's end-effector trajectory, when streamed from here.
+    task_trajectory: Option<TaskTrajectory>,
+    /// Tick at which the arm status first reported the tracking mode.
+    tracking_since: Option<u64>,
 }
 
 /// Mode requests are repeated this often, ticks.
@@ -77,7 +86,16 @@ impl PlannerNode {
             q.copy_from_slice(&c[..JACO2_JOINTS]);
             q
         });
+        let task_trajectory = match &arm.whole_body_tracking {
+            Some(w) if arm.streams_task_trajectory() => Some(
+                TaskTrajectory::new(&w.trajectory)
+                    .map_err(|e| format!("[arm.whole_body_tracking.trajectory] {e}"))?,
+            ),
+            _ => None,
+        };
         Ok(Self {
+            task_trajectory,
+            tracking_since: None,
             trajectory: s.trajectory.clone(),
             period,
             dt: config.window_dt_s,
@@ -108,6 +126,9 @@ impl Node for PlannerNode {
         };
         if self.arm.is_some() && self.arm_center.is_none() {
             t = t.with(Topic::arm_state);
+        }
+        if self.task_trajectory.is_some() {
+            t = t.with(Topic::arm_status);
         }
         t
     }
@@ -180,17 +201,46 @@ impl PlannerNode {
                 self.arm_center = Some(q);
             }
         }
+        let mut r = ArmReference::zeroed();
+        r.header.flags = flags::VALID;
+        let mut publish = false;
         if let (true, Some(center)) = (arm.reference.is_some(), self.arm_center) {
             // Used by the arm loop at the next tick (one hop).
             let t = (ctx.tick + 1) as f64 * TICK_S;
             let d = arm.reference.sample(t, &center);
-            let mut r = ArmReference::zeroed();
-            r.header.flags = flags::VALID;
             r.n_joints = JACO2_JOINTS as u32;
             r.t = t;
             r.q[..JACO2_JOINTS].copy_from_slice(&d.q);
             r.qd[..JACO2_JOINTS].copy_from_slice(&d.qd);
             r.qdd[..JACO2_JOINTS].copy_from_slice(&d.qdd);
+            publish = true;
+        }
+        if let Some(task) = &self.task_trajectory {
+            let tracking = bus
+                .arm_status
+                .filter(|s| s.header.is_valid())
+                .and_then(|s| {
+                    (s.mode == arm_control_mode::WHOLE_BODY_TRACKING).then_some(s.header.tick)
+                });
+            self.tracking_since = match (self.tracking_since, tracking) {
+                (_, None) => None,
+                (None, Some(since)) => Some(since),
+                (kept, Some(_)) => kept,
+            };
+            if let Some(since) = self.tracking_since {
+                // Trajectory time of the tick the arm loop uses it at.
+                let t = (ctx.tick + 1).saturating_sub(since) as f64 * TICK_S;
+                let d = task.at(t);
+                r.ee_pose_valid = ee_reference::TASK_OFFSET;
+                r.t = t;
+                r.ee_pose = d.offset.into();
+                r.ee_velocity = d.velocity.into();
+                r.ee_acceleration = d.acceleration.into();
+                r.ee_stopped = u32::from(d.stopped);
+                publish = true;
+            }
+        }
+        if publish {
             out.arm_reference = Some(r);
         }
         let now = etna_contracts::seconds_from_ticks(ctx.tick);

@@ -28,7 +28,8 @@ pub use samples::hal::{
 pub use samples::lbmpc::{lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, LBMPC_HORIZON};
 pub use samples::nn::{NnReloadCmd, NnRequest, NnResponse};
 pub use samples::obc::{
-    arm_control_mode, ArmModeCmd, ArmReference, Pose, TrackingStatus, Trajectory, VelocityCmd,
+    arm_control_mode, ee_reference, ArmModeCmd, ArmReference, Pose, TrackingStatus, Trajectory,
+    VelocityCmd,
 };
 pub use samples::rtc::{
     arm_outcome, arm_refusal, steering_drive, tracking_outcome, tracking_steering,

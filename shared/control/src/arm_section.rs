@@ -177,7 +177,15 @@ impl ArmSection {
 
     /// True if the planner publishes arm samples (a reference or mode requests).
     pub fn planner_publishes(&self) -> bool {
-        self.reference.is_some() || !self.mode_schedule.is_empty()
+        self.reference.is_some() || !self.mode_schedule.is_empty() || self.streams_task_trajectory()
+    }
+
+    /// The planner streams the whole-body tracking mode's end-effector
+    /// trajectory (`trajectory_source = "obc"`).
+    pub fn streams_task_trajectory(&self) -> bool {
+        self.whole_body_tracking.as_ref().is_some_and(|w| {
+            w.trajectory_source == crate::whole_body_tracking::TrajectorySource::Obc
+        })
     }
 }
 

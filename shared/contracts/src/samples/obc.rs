@@ -108,16 +108,31 @@ pub mod arm_control_mode {
     }
 }
 
+/// Meaning of [`ArmReference::ee_pose_valid`].
+pub mod ee_reference {
+    /// No end-effector reference.
+    pub const NONE: u32 = 0;
+    /// `ee_pose` is a world-frame pose (x, y, z, roll, pitch, yaw).
+    pub const WORLD_POSE: u32 = 1;
+    /// The end-effector trajectory of the whole-body tracking mode (§3.3):
+    /// `ee_pose` is the offset Δx from the end-effector pose at the switch
+    /// into the mode in task coordinates (x, y, z, ψ, θ, ϕ) (yaw-pitch-roll),
+    /// with `ee_velocity` = Δẋ, `ee_acceleration` = Δẍ, and `t` the time
+    /// since the OBC saw the mode start.
+    pub const TASK_OFFSET: u32 = 2;
+}
+
 sample! {
     /// Desired arm motion at one instant (OBC → RTC): the joint-space
-    /// reference η_des, η̇_des, η̈_des of the GTC (3.95) and the desired
-    /// end-effector pose of the whole-body impedance (3.15).
-    pub struct ArmReference = "etna.ArmReference", size 304 {
+    /// reference η_des, η̇_des, η̈_des of the GTC (3.95), and an
+    /// end-effector reference ([`ee_reference`]).
+    pub struct ArmReference = "etna.ArmReference", size 408 {
         /// Number of valid joints (≤ 8).
         n_joints: u32 => "",
-        /// 1 if `ee_pose` is given.
+        /// [`ee_reference`]: what `ee_pose` holds (0 nothing).
         ee_pose_valid: u32 => "",
-        /// Time the reference is for, since the run started.
+        /// Time the reference is for: since the run started, or, for a
+        /// task offset, since the tracking mode started.
         t: f64 => "s",
         /// η_des.
         q: [f64; MAX_ARM_JOINTS] => "rad",
@@ -127,8 +142,16 @@ sample! {
         qdd: [f64; MAX_ARM_JOINTS] => "rad/s^2",
         /// β(t) ≥ 0 of H_m = (α + β(t)) M_m, Eq. (3.114).
         beta: f64 => "1/s",
-        /// Desired end-effector pose (x, y, z, roll, pitch, yaw), world frame.
+        /// Desired end-effector pose or task offset, see [`ee_reference`].
         ee_pose: [f64; 6] => "m, rad",
+        /// Rate of the task offset (task coordinates).
+        ee_velocity: [f64; 6] => "m/s, rad/s",
+        /// Second derivative of the task offset.
+        ee_acceleration: [f64; 6] => "m/s^2, rad/s^2",
+        /// 1 once the end-effector trajectory has stopped (end of trajectory, §3.3.3).
+        ee_stopped: u32 => "",
+        /// Reserved, zero.
+        reserved: u32 => "",
     }
 }
 
@@ -146,13 +169,17 @@ sample! {
 
 impl RangeCheck for ArmReference {
     fn check_ranges(&self) -> Result<(), SampleError> {
-        if self.n_joints as usize > MAX_ARM_JOINTS || self.ee_pose_valid > 1 {
+        if self.n_joints as usize > MAX_ARM_JOINTS
+            || self.ee_pose_valid > ee_reference::TASK_OFFSET
+            || self.ee_stopped > 1
+        {
             return Err(SampleError {
                 type_name: "etna.ArmReference",
                 field: "n_joints",
                 reason: format!(
-                    "n_joints {} (≤ {MAX_ARM_JOINTS}) / ee_pose_valid {} (0 or 1) out of range",
-                    self.n_joints, self.ee_pose_valid
+                    "n_joints {} (≤ {MAX_ARM_JOINTS}) / ee_pose_valid {} (0…2) / ee_stopped {} \
+                     (0 or 1) out of range",
+                    self.n_joints, self.ee_pose_valid, self.ee_stopped
                 ),
             });
         }

@@ -32,8 +32,10 @@ pub use kinematic_stability::{
     SingularTask, TaskKinematicGains, TaskKinematicInput, TaskKinematicMotion, TaskKinematicRates,
     TaskKinematicReference, TaskKinematicStability,
 };
-pub use section::{PlatformInterface, WholeBodyTrackingSection};
+pub use section::{PlatformInterface, TrajectorySource, WholeBodyTrackingSection};
 pub use steering_reference::{
     LimitedSteeringReference, SteeringReferenceGenerator, SteeringReferenceLimits,
 };
-pub use trajectory::{TaskTrajectory, TaskTrajectoryConfig, TaskTrajectorySample};
+pub use trajectory::{
+    StreamedSampleFault, TaskTrajectory, TaskTrajectoryConfig, TaskTrajectorySample,
+};

@@ -10,6 +10,8 @@
 //! interface = "torque"          # or "velocity" (3.52)–(3.58)
 //! posture_at_switch = true      # η_y,des = the null-space joints at the switch
 //! inconsistent_speed = 0.5      # |ν_ref| while the steering is not consistent, m/s
+//! trajectory_source = "rtc"     # or "obc": streamed by the planner
+//! reference_timeout_s = 0.02    # a streamed sample older than this is a fault
 //! [arm.whole_body_tracking.gains]       # WholeBodyTrackingConfig (Table 3.1)
 //! [arm.whole_body_tracking.trajectory]  # TaskTrajectoryConfig
 //! ```
@@ -33,6 +35,19 @@ pub enum PlatformInterface {
     Velocity,
 }
 
+/// Where the end-effector trajectory is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrajectorySource {
+    /// In the arm loop, from `[arm.whole_body_tracking.trajectory]`.
+    #[default]
+    Rtc,
+    /// On the OBC: the planner samples the same trajectory and streams it on
+    /// `etna/obc/arm_reference` (task offsets, `ee_reference::TASK_OFFSET`);
+    /// the arm loop checks every sample at run time.
+    Obc,
+}
+
 /// `[arm.whole_body_tracking]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -52,6 +67,10 @@ pub struct WholeBodyTrackingSection {
     pub posture: [f64; 6],
     /// |ν_ref| while the steering is not consistent, m/s (LRU2: 0.5).
     pub inconsistent_speed: f64,
+    /// Where the end-effector trajectory comes from.
+    pub trajectory_source: TrajectorySource,
+    /// A streamed trajectory sample older than this is a fault (hold), s.
+    pub reference_timeout_s: f64,
     /// Gains (Table 3.1).
     pub gains: WholeBodyTrackingConfig,
     /// The end-effector trajectory, relative to the pose at the switch.
@@ -67,6 +86,8 @@ impl Default for WholeBodyTrackingSection {
             posture_at_switch: true,
             posture: [0.0; 6],
             inconsistent_speed: 0.5,
+            trajectory_source: TrajectorySource::Rtc,
+            reference_timeout_s: 0.02,
             gains: WholeBodyTrackingConfig::default(),
             trajectory: TaskTrajectoryConfig::default(),
         }
@@ -78,6 +99,7 @@ impl WholeBodyTrackingSection {
     pub fn validate(&self) -> Result<(), InvalidParameter> {
         positive("pose_timeout_s", self.pose_timeout_s)?;
         positive("inconsistent_speed", self.inconsistent_speed)?;
+        positive("reference_timeout_s", self.reference_timeout_s)?;
         if let Some(x) = self.posture.iter().find(|x| !x.is_finite()) {
             return Err(InvalidParameter::new(
                 "posture",

@@ -96,6 +96,22 @@ pub struct TaskTrajectorySample {
     pub stopped: bool,
 }
 
+/// Why a streamed trajectory sample was refused at run time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StreamedSampleFault {
+    /// Missing, stale, or not a task offset.
+    Missing,
+    /// A value is NaN or infinite.
+    NonFinite,
+    /// The offset is beyond the reachable travel.
+    Unreachable,
+    /// The velocity is beyond `max_speed` or `max_angular_rate`.
+    TooFast,
+    /// The offset jumped further than the rate limits allow since the last
+    /// accepted sample.
+    Jump,
+}
+
 /// The trajectory (validated).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskTrajectory {
@@ -237,6 +253,57 @@ impl TaskTrajectory {
             .fold(0.0, f64::max)
     }
 
+    /// Checks a sample streamed by the OBC (`trajectory_source = "obc"`)
+    /// against this configuration's limits: finite, within the reachable
+    /// travel, within `max_speed` and `max_angular_rate`, and, against
+    /// `previous` (the last accepted sample and its age `dt` s), no jump
+    /// larger than those rates allow.
+    pub fn check_streamed(
+        &self,
+        sample: &TaskTrajectorySample,
+        previous: Option<(&TaskTrajectorySample, f64)>,
+    ) -> Result<(), StreamedSampleFault> {
+        let c = &self.config;
+        let values = sample
+            .offset
+            .iter()
+            .chain(sample.velocity.iter())
+            .chain(sample.acceleration.iter());
+        if values.clone().any(|v| !v.is_finite()) {
+            return Err(StreamedSampleFault::NonFinite);
+        }
+        for i in 0..M {
+            let limit = match i {
+                0 | 1 => MAX_PLANAR_TRAVEL_M,
+                2 => MAX_HEIGHT_TRAVEL_M,
+                3 => std::f64::consts::PI,
+                _ => MAX_TILT_TRAVEL_RAD,
+            };
+            if sample.offset[i].abs() > limit {
+                return Err(StreamedSampleFault::Unreachable);
+            }
+        }
+        let v = &sample.velocity;
+        let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let slack = 1.0 + 1e-9;
+        if speed > c.max_speed * slack || (3..M).any(|i| v[i].abs() > c.max_angular_rate * slack) {
+            return Err(StreamedSampleFault::TooFast);
+        }
+        if let Some((p, dt)) = previous {
+            let step = sample.offset - p.offset;
+            let dt = dt.max(0.0);
+            // Twice the limit rate over the sample interval, plus rounding.
+            let translation = step.fixed_rows::<3>(0).norm();
+            let rotation = step.fixed_rows::<3>(3).amax();
+            if translation > 2.0 * c.max_speed * dt + 1e-9
+                || rotation > 2.0 * c.max_angular_rate * dt + 1e-9
+            {
+                return Err(StreamedSampleFault::Jump);
+            }
+        }
+        Ok(())
+    }
+
     /// The sample at `t` s after the switch (t < 0 counts as 0).
     pub fn at(&self, t: f64) -> TaskTrajectorySample {
         let c = &self.config;
@@ -277,6 +344,46 @@ mod tests {
             stop_s: Some(40.0),
             ..TaskTrajectoryConfig::default()
         }
+    }
+
+    #[test]
+    fn streamed_samples_are_checked_against_the_limits() {
+        let tr = TaskTrajectory::new(&exp_3_7_like()).unwrap();
+        let a = tr.at(10.0);
+        let b = tr.at(10.001);
+        assert_eq!(tr.check_streamed(&b, Some((&a, 0.001))), Ok(()));
+        let mut nan = b;
+        nan.acceleration[4] = f64::NAN;
+        assert_eq!(
+            tr.check_streamed(&nan, None),
+            Err(StreamedSampleFault::NonFinite)
+        );
+        let mut far = b;
+        far.offset[2] = 0.5;
+        assert_eq!(
+            tr.check_streamed(&far, None),
+            Err(StreamedSampleFault::Unreachable)
+        );
+        let mut fast = b;
+        fast.velocity[0] = 0.6;
+        assert_eq!(
+            tr.check_streamed(&fast, None),
+            Err(StreamedSampleFault::TooFast)
+        );
+        let mut spin = b;
+        spin.velocity[3] = 1.5;
+        assert_eq!(
+            tr.check_streamed(&spin, None),
+            Err(StreamedSampleFault::TooFast)
+        );
+        // 2 cm in 1 ms is 20 m/s.
+        let mut jump = b;
+        jump.offset[1] += 0.02;
+        assert_eq!(
+            tr.check_streamed(&jump, Some((&a, 0.001))),
+            Err(StreamedSampleFault::Jump)
+        );
+        assert_eq!(tr.check_streamed(&jump, Some((&a, 0.1))), Ok(()));
     }
 
     #[test]
