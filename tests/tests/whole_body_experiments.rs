@@ -216,6 +216,7 @@ fn exp_3_7(scenario: &str, out: &Path) -> Value {
         "wbt_path.png",
         "wbt_ee.png",
         "wbt_errors.png",
+        "wbt_error_norms.png",
         "wbt_steering.png",
         "wbt_arm_torques.png",
         "wbt_storage.png",
@@ -434,4 +435,91 @@ fn exp_3_7_through_the_lockstep_process_graph_equals_the_in_process_run() {
     assert_eq!(num(w, "hold_fault_samples"), 0.0, "{w}");
     assert!(num(w, "platform_path_m") > 0.1, "{w}");
     assert_eq!(g, p, "graph and in-process Exp. 3.7 differ");
+}
+
+/// Exp. 3.8 (§3.3.4): the end effector tracks a −5 cm/s line with the
+/// contact gains while it is pushed sideways (6–8 s) and down (11–13 s),
+/// and the platform is pushed against its motion (16–18 s). On the torque
+/// interface the platform gives way; on the velocity interface it does not.
+#[test]
+fn exp_3_8_pushes_are_recovered_within_5_s_and_only_the_torque_interface_is_compliant() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut platform_deviation = Vec::new();
+    for (scenario, torque) in [
+        ("deploy/scenarios/exp3_8_wbt_contact.toml", true),
+        ("deploy/scenarios/exp3_8_wbt_contact_velocity.toml", false),
+    ] {
+        let out = dir.path().join(if torque { "torque" } else { "velocity" });
+        let m = run_in_process(scenario, &out, None);
+        let w = &m["whole_body_tracking"];
+        println!("Exp. 3.8 ({scenario}): {w}");
+        assert!(out.join("wbt_error_norms.png").exists(), "Fig. 3.20");
+        assert_eq!(num(w, "hold_fault_samples"), 0.0, "{w}");
+        let status = samples(&out, "etna/rtc/whole_body_tracking_status");
+        let window = |a: f64, b: f64| status.iter().filter(move |(t, _)| (a..b).contains(t));
+        let error = |v: &Value| {
+            (0..3)
+                .map(|i| at(v, "pose_error", i).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let nu_mean = |a: f64, b: f64| {
+            let n = window(a, b).count() as f64;
+            window(a, b)
+                .map(|(_, v)| v["nu"].as_f64().unwrap())
+                .sum::<f64>()
+                / n
+        };
+        let pose = |t: f64| {
+            let (_, v) = status.iter().find(|(s, _)| *s >= t).unwrap();
+            [at(v, "platform_pose", 0), at(v, "platform_pose", 1)]
+        };
+        for (a, b, next, on_end_effector) in [
+            (6.0, 8.0, 11.0, true),
+            (11.0, 13.0, 16.0, true),
+            (16.0, 18.0, 23.0, false),
+        ] {
+            let peak = window(a, b).map(|(_, v)| error(v)).fold(0.0, f64::max);
+            if on_end_effector {
+                assert!(
+                    peak > 0.025,
+                    "{scenario}: the push at {a} s moves the end effector {peak} m"
+                );
+            }
+            // Back below 2 cm within 5 s of the release, and it stays there.
+            let back = window(b, next)
+                .find(|(_, v)| error(v) < 0.02)
+                .map(|(t, _)| t - b)
+                .unwrap_or(f64::INFINITY);
+            assert!(back < 5.0, "{scenario}: {back} s after the push at {a} s");
+            let settled = window(b + 2.0, next)
+                .map(|(_, v)| error(v))
+                .fold(0.0, f64::max);
+            assert!(settled < 0.02, "{scenario}: {settled} m from {} s", b + 2.0);
+        }
+        // The platform push: how far the platform leaves its motion before
+        // the push (extrapolated from 15–16 s).
+        let (p0, pa, pb) = (pose(15.0), pose(16.0), pose(17.999));
+        let expected = [
+            pa[0] + (pa[0] - p0[0]) * 1.999,
+            pa[1] + (pa[1] - p0[1]) * 1.999,
+        ];
+        platform_deviation.push((pb[0] - expected[0]).hypot(pb[1] - expected[1]));
+        let (before, during) = (nu_mean(15.0, 16.0), nu_mean(16.5, 18.0));
+        if torque {
+            // Compliant: pushed back against its motion.
+            assert!(during < before - 0.03, "ν {before} → {during} m/s");
+        } else {
+            // The velocity loops hold ν_ref.
+            assert!((during - before).abs() < 0.01, "ν {before} → {during} m/s");
+        }
+    }
+    // Measured: 18 cm on the torque interface, 0.6 cm on the velocity one.
+    let (torque, velocity) = (platform_deviation[0], platform_deviation[1]);
+    println!("Exp. 3.8: the platform push moves it {torque} m (torque), {velocity} m (velocity)");
+    assert!(torque > 0.05, "torque interface: {torque} m off its motion");
+    assert!(
+        velocity < 0.02,
+        "velocity interface: {velocity} m off its motion"
+    );
 }

@@ -211,7 +211,8 @@ fn metrics(samples: &[Sample], settle_s: f64) -> Option<WholeBodyTrackingMetrics
 
 /// Writes `whole_body_tracking` into `metrics.json` and the figures
 /// `wbt_path.png` (Fig. 3.13, top view), `wbt_ee.png` (Fig. 3.12),
-/// `wbt_errors.png` (Fig. 3.14), `wbt_steering.png` (Fig. 3.16),
+/// `wbt_errors.png` (Fig. 3.14), `wbt_error_norms.png` (Fig. 3.20),
+/// `wbt_steering.png` (Fig. 3.16, 3.21),
 /// `wbt_arm_torques.png` (Fig. 3.17 a) and `wbt_storage.png` (Fig. 3.23)
 /// into `out_dir`; `None` if the controller never ran.
 pub fn write(
@@ -286,6 +287,18 @@ pub fn write(
         out_dir.join("wbt_errors.png"),
         &refs,
         "End-effector errors (Fig. 3.14, 3.22)",
+        "m, rad",
+    )
+    .map_err(err)?;
+    let translation = series(&|s| s.translation_error());
+    let rotation = series(&|s| s.rotation_error());
+    plot_time_series(
+        out_dir.join("wbt_error_norms.png"),
+        &[
+            ("|x̃_trans| [m]", &translation),
+            ("|x̃_rot| [rad]", &rotation),
+        ],
+        "End-effector error norms (Fig. 3.20)",
         "m, rad",
     )
     .map_err(err)?;
