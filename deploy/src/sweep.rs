@@ -1,7 +1,9 @@
 //! `etna-deploy sweep SCENARIO… --out DIR`: runs scenarios that differ in
 //! a gain, each in process into `DIR/<name>/`, and compares them in
 //! `DIR/sweep.md` / `sweep.json`. For GTC runs it also plots the joint
-//! RMSE against K_m / H_m (joint 1), as Fig. 3.24 b does for Exp. 3.9.
+//! RMSE against K_m / H_m (joint 1), as Fig. 3.24 b does for Exp. 3.9; for
+//! whole-body tracking runs it tabulates the end-effector RMSE per task
+//! coordinate, as Fig. 3.15 does for Exp. 3.7's two platform interfaces.
 
 use crate::sim::{run_scenario, SimOptions};
 use etna_control::arm_section::ArmSection;
@@ -25,6 +27,9 @@ pub struct SweepRow {
     pub arm_rmse_position_rad: Option<f64>,
     /// Arm RMSE of ‖η̃̇‖, rad/s.
     pub arm_rmse_velocity_rad_s: Option<f64>,
+    /// Whole-body tracking: end-effector RMSE per task coordinate (m, m, m,
+    /// deg, deg, deg), then of the translation (m) and rotation (deg) norms.
+    pub ee_rmse: Option<([f64; 6], f64, f64)>,
 }
 
 /// K_m / H_m of joint 1 of a GTC configuration with a diagonal H_m, 1/s.
@@ -77,6 +82,13 @@ pub fn sweep(scenarios: &[PathBuf], out: &Path) -> Result<Vec<SweepRow>, String>
             platform_rmse_m: r.metrics.rmse_translation_m,
             arm_rmse_position_rad: r.arm.as_ref().map(|a| a.rmse_position_rad),
             arm_rmse_velocity_rad_s: r.arm.as_ref().map(|a| a.rmse_velocity_rad_s),
+            ee_rmse: r.whole_body_tracking.as_ref().map(|w| {
+                (
+                    w.rmse_per_coordinate,
+                    w.rmse_translation_m,
+                    w.rmse_rotation_deg,
+                )
+            }),
         });
     }
     write(&rows, out)?;
@@ -97,6 +109,25 @@ fn write(rows: &[SweepRow], out: &Path) -> Result<(), String> {
             fmt(r.arm_rmse_position_rad, 5),
             fmt(r.arm_rmse_velocity_rad_s, 5)
         );
+    }
+    if rows.iter().any(|r| r.ee_rmse.is_some()) {
+        md += "\nEnd-effector RMSE per coordinate (Fig. 3.15):\n\n| scenario | x̃ [cm] | ỹ [cm] | z̃ [cm] | ψ̃ [°] | θ̃ [°] | ϕ̃ [°] | translation [cm] | rotation [°] |\n|---|---|---|---|---|---|---|---|---|\n";
+        for r in rows {
+            if let Some((c, t, rot)) = r.ee_rmse {
+                md += &format!(
+                    "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+                    r.name,
+                    c[0] * 100.0,
+                    c[1] * 100.0,
+                    c[2] * 100.0,
+                    c[3],
+                    c[4],
+                    c[5],
+                    t * 100.0,
+                    rot
+                );
+            }
+        }
     }
     std::fs::write(out.join("sweep.md"), md).map_err(|e| format!("sweep.md: {e}"))?;
     let json = serde_json::to_string_pretty(rows).map_err(|e| e.to_string())?;

@@ -226,6 +226,19 @@ fn exp_3_7(scenario: &str, out: &Path) -> Value {
     assert!((num(&w, "active_from_s") - 0.301).abs() < 1e-6, "{w}");
     assert_eq!(num(&w, "hold_fault_samples"), 0.0, "{w}");
     assert!(num(&w, "max_nu_reference_m_s") < 0.5, "{w}");
+    // The per-coordinate RMSE (Fig. 3.15) adds up to the norm's:
+    // mean ‖x̃‖² = Σ mean x̃_i².
+    let per: Vec<f64> = (0..6).map(|i| at(&w, "rmse_per_coordinate", i)).collect();
+    let translation = (per[0].powi(2) + per[1].powi(2) + per[2].powi(2)).sqrt();
+    let rotation = (per[3].powi(2) + per[4].powi(2) + per[5].powi(2)).sqrt();
+    assert!(
+        (translation - num(&w, "rmse_translation_m")).abs() < 1e-9,
+        "{w}"
+    );
+    assert!(
+        (rotation - num(&w, "rmse_rotation_deg")).abs() < 1e-6,
+        "{w}"
+    );
     assert!(
         num(&w, "platform_path_m") > 0.5,
         "{scenario}: the platform takes part: {w}"

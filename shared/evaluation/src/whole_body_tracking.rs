@@ -77,6 +77,9 @@ pub struct WholeBodyTrackingMetrics {
     pub rmse_translation_m: f64,
     /// RMSE of ‖(ψ̃, θ̃, ϕ̃)‖ over the same samples (Exp. 3.7: 4.6°, 9.9°), deg.
     pub rmse_rotation_deg: f64,
+    /// RMSE per task coordinate (x̃, ỹ, z̃ in m; ψ̃, θ̃, ϕ̃ in deg) over the
+    /// same samples, the bars of Fig. 3.15.
+    pub rmse_per_coordinate: [f64; 6],
     /// Largest ‖p − p_des‖ while tracking, m.
     pub max_translation_error_m: f64,
     /// ‖p − p_des‖ and ‖angle error‖ of the last sample, m and deg.
@@ -189,6 +192,14 @@ fn metrics(samples: &[Sample], settle_s: f64) -> Option<WholeBodyTrackingMetrics
         speed_limited_samples: count(&|s| s.steering_flags & tracking_steering::SPEED_LIMITED != 0),
         rmse_translation_m: rms(&|s| s.translation_error()),
         rmse_rotation_deg: rms(&|s| s.rotation_error()).to_degrees(),
+        rmse_per_coordinate: std::array::from_fn(|i| {
+            let r = rms(&|s| s.pose_error[i]);
+            if i < 3 {
+                r
+            } else {
+                r.to_degrees()
+            }
+        }),
         max_translation_error_m: tracked
             .iter()
             .map(|s| s.translation_error())
