@@ -247,8 +247,12 @@ fn exp_3_7(scenario: &str, out: &Path) -> Value {
 }
 
 /// After the end of the trajectory at `stop_s`: the null-space part of
-/// V_{x,y} drops as q_y gives up all but its last joint (Fig. 3.23), V
-/// decays, and x̃ converges.
+/// V_{x,y} drops as q_y gives up all but its last joint (Fig. 3.23; faded
+/// over `null_space_release_s` = 0.5 s), V decays, x̃ converges, and no
+/// arm torque steps by 1 N m: dropping q_y at once was a step of G q̃
+/// (8 N m at joint 1 on the torque interface). What remains (≤ 0.8 N m at
+/// joint 3) is the desired motion itself stopping at once, as the
+/// operator's stop does in the thesis.
 fn assert_end_of_trajectory_regulation(out: &Path, w: &Value, stop_s: f64) {
     assert!(num(w, "regulating_samples") > 7000.0, "{w}");
     let status = samples(out, "etna/rtc/whole_body_tracking_status");
@@ -257,7 +261,7 @@ fn assert_end_of_trajectory_regulation(out: &Path, w: &Value, stop_s: f64) {
         [0, 1, 2].map(|i| at(v, "storage", i))
     };
     let before = storage(stop_s + 0.29);
-    let after = storage(stop_s + 0.31);
+    let after = storage(stop_s + 0.9);
     assert!(
         after[2] < 0.5 * before[2],
         "null-space storage {} J before the stop, {} J after",
@@ -271,6 +275,22 @@ fn assert_end_of_trajectory_regulation(out: &Path, w: &Value, stop_s: f64) {
         num(w, "storage_final_j") < num(w, "storage_at_stop_j"),
         "{w}"
     );
+    let arm = samples(out, "etna/rtc/arm_status");
+    let window: Vec<_> = arm
+        .iter()
+        .filter(|(t, _)| (stop_s + 0.2..stop_s + 1.0).contains(t))
+        .collect();
+    for p in window.windows(2) {
+        for j in 0..6 {
+            let jump = (at(&p[1].1, "tau_cmd", j) - at(&p[0].1, "tau_cmd", j)).abs();
+            assert!(
+                jump < 1.0,
+                "joint {} jumps {jump} N m at {} s",
+                j + 1,
+                p[1].0
+            );
+        }
+    }
 }
 
 /// Exp. 3.7 (§3.3.4), both platform interfaces: the end effector tracks

@@ -130,6 +130,7 @@ fn samples(model: &WmmModel, n: usize) -> Vec<Sample> {
                 posture_acceleration: [0.0; 6],
                 end_of_trajectory: false,
                 nu_limit: f64::INFINITY,
+                null_space_weight: None,
             },
         });
     }

@@ -81,6 +81,11 @@ pub struct WholeBodyTrackingMode {
     /// `trajectory_source = "obc"`: the last accepted sample since the switch.
     accepted: Option<Accepted>,
     reference_timeout_ticks: u64,
+    /// Weights of the null-space coordinates' stiffness torque, faded
+    /// towards the form of the last step (`null_space_release_s`).
+    null_space_weight: [f64; 3],
+    /// The last step solved the locked form (only the last q_y kept).
+    locked: bool,
 }
 
 impl WholeBodyTrackingMode {
@@ -119,6 +124,8 @@ impl WholeBodyTrackingMode {
             reference_timeout_ticks: etna_contracts::ticks_from_seconds(
                 section.reference_timeout_s,
             ),
+            null_space_weight: [1.0; 3],
+            locked: false,
         })
     }
 
@@ -132,6 +139,29 @@ impl WholeBodyTrackingMode {
     pub fn restart(&mut self) {
         self.anchor = None;
         self.accepted = None;
+        self.null_space_weight = [1.0; 3];
+        self.locked = false;
+    }
+
+    /// The null-space weights for this step: towards 1 for the coordinates
+    /// of the last step's form, towards 0 for the dropped ones, at
+    /// 1/`null_space_release_s` per second; `None` (the thesis' law) with
+    /// a release time of 0.
+    fn fade_null_space(&mut self) -> Option<[f64; 3]> {
+        let release = self.section.null_space_release_s;
+        if release <= 0.0 {
+            return None;
+        }
+        let step = etna_contracts::TICK_S / release;
+        for (i, w) in self.null_space_weight.iter_mut().enumerate() {
+            let target = if self.locked && i + 1 < 3 { 0.0 } else { 1.0 };
+            *w = if *w < target {
+                (*w + step).min(target)
+            } else {
+                (*w - step).max(target)
+            };
+        }
+        Some(self.null_space_weight)
     }
 
     /// The desired offset of this tick: evaluated here, or the OBC's
@@ -242,6 +272,7 @@ impl WholeBodyTrackingMode {
             posture_velocity: [0.0; N_ARM],
             posture_acceleration: [0.0; N_ARM],
             end_of_trajectory: s.stopped,
+            null_space_weight: self.fade_null_space(),
             nu_limit: if self.consistent {
                 f64::INFINITY
             } else {
@@ -258,6 +289,9 @@ impl WholeBodyTrackingMode {
             &desired,
         );
         let r = self.ws.reference;
+        if outcome.fault().is_none() {
+            self.locked = r.holding;
+        }
         let steering = if outcome.fault().is_some() {
             // No reference this tick: keep the steering where it was sent.
             let (beta, kappa) = self.steering.current();

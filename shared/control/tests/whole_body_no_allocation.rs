@@ -99,6 +99,7 @@ fn whole_body_tracking_step_does_not_allocate() {
                 posture_acceleration: eta,
                 end_of_trajectory: i % 5 == 4,
                 nu_limit: if i % 3 == 0 { 0.02 } else { f64::INFINITY },
+                null_space_weight: (i % 2 == 0).then_some([0.3, 0.6, 1.0]),
             };
             let state = TrackingState {
                 q: &q,

@@ -227,6 +227,7 @@ fn run(
             posture_acceleration: [0.0; 6],
             end_of_trajectory: stopped,
             nu_limit: f64::INFINITY,
+            null_space_weight: None,
         };
         let eta_dot: [f64; 6] = std::array::from_fn(|i| plant.v[1 + i]);
         let q = plant.q;
@@ -408,6 +409,7 @@ fn moving_from(x: &Vector6<f64>, posture: [f64; 6]) -> TrackingDesired {
         posture_acceleration: [0.0; 6],
         end_of_trajectory: false,
         nu_limit: f64::INFINITY,
+        null_space_weight: None,
     }
 }
 
@@ -492,4 +494,68 @@ fn the_thesis_null_space_joints_4_5_6_are_singular_for_the_upright_arm() {
             TrackingOutcome::Tracking
         );
     }
+}
+
+/// The null-space weights: `None` is the thesis' τ_y of the form solved
+/// (locked: only the last q_y), `Some(w)` weighs each of the three, so a
+/// caller can fade a dropped coordinate: the arm torque differs by
+/// exactly w G q̃ at that joint; a weight outside [0, 1] is refused.
+#[test]
+fn null_space_weights_scale_each_coordinates_stiffness_torque() {
+    let model = lru2();
+    let config = WholeBodyTrackingConfig::default();
+    let wbt = WholeBodyTracking::new(model.clone(), &config).unwrap();
+    let mut ws = WholeBodyTrackingWorkspace::new(&wbt);
+    let mut q = [0.0; 9];
+    q[3..].copy_from_slice(&POSE);
+    let mut arm = ArmData::new(&model.tree);
+    let x = ee_coordinates(&model, &mut arm, &q);
+    // The posture 0.1 rad off at every joint, the trajectory stopped
+    // (locked steering: only the last null-space joint kept).
+    let mut desired = moving_from(&x, POSE.map(|p| p - 0.1));
+    desired.end_of_trajectory = true;
+    desired.velocity = Vector6::zeros();
+    let state = TrackingState {
+        q: &q,
+        body_velocity: &[0.0; 3],
+        joint_velocity: &[0.0; 6],
+    };
+    let torques = |ws: &mut WholeBodyTrackingWorkspace, w: Option<[f64; 3]>| {
+        // (A struct update of `desired` in this closure crashed rustc 1.95 (broken MIR).)
+        let mut d = desired;
+        d.null_space_weight = w;
+        assert!(wbt.step(ws, &state, &d).fault().is_none());
+        (ws.arm_torques(), ws.storage.null_space)
+    };
+    let (thesis, e_thesis) = torques(&mut ws, None);
+    let (same, e_same) = torques(&mut ws, Some([0.0, 0.0, 1.0]));
+    assert_eq!(thesis, same);
+    assert_eq!(e_thesis, e_same);
+    let (faded, e_faded) = torques(&mut ws, Some([0.5, 0.25, 1.0]));
+    let joints: Vec<(usize, f64)> = wbt.null_space_joints(false).collect();
+    for (i, (k, g)) in joints.iter().enumerate() {
+        let w = [0.5, 0.25, 0.0][i];
+        // τ = … − τ_y, q̃ = +0.1 rad.
+        let expected = thesis[*k] - w * g * 0.1;
+        assert!(
+            (faded[*k] - expected).abs() < 1e-9,
+            "joint {}: {} vs {expected}",
+            k + 1,
+            faded[*k]
+        );
+    }
+    let dropped: f64 = joints[..2]
+        .iter()
+        .zip([0.5, 0.25])
+        .map(|((_, g), w)| 0.5 * w * g * 0.01)
+        .sum();
+    assert!((e_faded - e_thesis - dropped).abs() < 1e-12);
+    let bad = TrackingDesired {
+        null_space_weight: Some([1.5, 0.0, 1.0]),
+        ..desired
+    };
+    assert_eq!(
+        wbt.step(&mut ws, &state, &bad),
+        TrackingOutcome::Hold(WholeBodyFault::NonFiniteDesired)
+    );
 }

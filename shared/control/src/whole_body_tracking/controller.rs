@@ -88,6 +88,12 @@ pub struct TrackingDesired {
     /// limit). The LRU2 limits it to 0.5 m/s while the steering is not
     /// consistent (Exp. 3.7); a limited ν_ref has ν̇_ref = 0.
     pub nu_limit: f64,
+    /// `None`: τ_y of (3.75) over the null-space joints of the form solved
+    /// (all three while tracking, the last with the steering locked), as
+    /// in the thesis. `Some(w)`: τ_y = Σ w_k G_k q̃_k over all three, so a
+    /// caller can fade the dropped coordinates out instead of dropping
+    /// their torque at once (the jump of Fig. 3.23).
+    pub null_space_weight: Option<[f64; N_Y]>,
 }
 
 /// Which law produced the command.
@@ -312,7 +318,10 @@ impl WholeBodyTracking {
             .chain(&desired.posture_acceleration)
             .all(|x| x.is_finite())
             && !desired.nu_limit.is_nan()
-            && desired.nu_limit >= 0.0;
+            && desired.nu_limit >= 0.0
+            && desired
+                .null_space_weight
+                .is_none_or(|w| w.iter().all(|x| (0.0..=1.0).contains(x)));
         if !desired_finite {
             return self.hold(ws, state, WholeBodyFault::NonFiniteDesired);
         }
@@ -487,9 +496,15 @@ impl WholeBodyTracking {
         let task_force = k_x.component_mul(&ws.pose_error);
         let mut tau_y = SVector::<f64, N_V>::zeros();
         let mut null_energy = 0.0;
-        for (k, g) in self.null_space_joints(locked_form) {
-            tau_y[1 + k] = g * joint_error[k];
-            null_energy += 0.5 * g * joint_error[k] * joint_error[k];
+        let all = self.null_space_joints(false).zip(0..N_Y);
+        for ((k, g), i) in all {
+            let w = match desired.null_space_weight {
+                Some(w) => w[i],
+                None if locked_form && i + 1 < N_Y => 0.0,
+                None => 1.0,
+            };
+            tau_y[1 + k] = w * g * joint_error[k];
+            null_energy += 0.5 * w * g * joint_error[k] * joint_error[k];
         }
         ws.torque = ws.mass_matrix * v_ref_dot + coriolis * v_ref + ws.gravity
             - ws.damping * ws.sliding

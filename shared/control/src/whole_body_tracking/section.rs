@@ -12,6 +12,7 @@
 //! inconsistent_speed = 0.5      # |ν_ref| while the steering is not consistent, m/s
 //! trajectory_source = "rtc"     # or "obc": streamed by the planner
 //! reference_timeout_s = 0.02    # a streamed sample older than this is a fault
+//! null_space_release_s = 0.5    # dropped null-space coordinates fade out (0: at once)
 //! [arm.whole_body_tracking.gains]       # WholeBodyTrackingConfig (Table 3.1)
 //! [arm.whole_body_tracking.trajectory]  # TaskTrajectoryConfig
 //! ```
@@ -71,6 +72,13 @@ pub struct WholeBodyTrackingSection {
     pub trajectory_source: TrajectorySource,
     /// A streamed trajectory sample older than this is a fault (hold), s.
     pub reference_timeout_s: f64,
+    /// When the steering locks (end of trajectory, or held at a
+    /// standstill) the null-space coordinates other than the last are
+    /// dropped (§3.3.3); their stiffness torque fades out over this time
+    /// instead of at once, and back in when tracking resumes, s. 0: the
+    /// thesis' immediate drop (a torque step of G q̃, 8 N m at joint 1 in
+    /// Exp. 3.7).
+    pub null_space_release_s: f64,
     /// Gains (Table 3.1).
     pub gains: WholeBodyTrackingConfig,
     /// The end-effector trajectory, relative to the pose at the switch.
@@ -88,6 +96,7 @@ impl Default for WholeBodyTrackingSection {
             inconsistent_speed: 0.5,
             trajectory_source: TrajectorySource::Rtc,
             reference_timeout_s: 0.02,
+            null_space_release_s: 0.5,
             gains: WholeBodyTrackingConfig::default(),
             trajectory: TaskTrajectoryConfig::default(),
         }
@@ -100,6 +109,12 @@ impl WholeBodyTrackingSection {
         positive("pose_timeout_s", self.pose_timeout_s)?;
         positive("inconsistent_speed", self.inconsistent_speed)?;
         positive("reference_timeout_s", self.reference_timeout_s)?;
+        if !(self.null_space_release_s.is_finite() && self.null_space_release_s >= 0.0) {
+            return Err(InvalidParameter::new(
+                "null_space_release_s",
+                format!("must be finite and ≥ 0, got {}", self.null_space_release_s),
+            ));
+        }
         if let Some(x) = self.posture.iter().find(|x| !x.is_finite()) {
             return Err(InvalidParameter::new(
                 "posture",
