@@ -187,21 +187,23 @@ fn exp_3_4_through_the_lockstep_process_graph_equals_the_in_process_run() {
     // The whole-body controller in the RTC arm loop process, the wheel torque
     // interface and the steering loop beside it, the mode request from the
     // planner process over iceoryx2: the first push (from 1 s).
-    let dir = tempfile::tempdir().unwrap();
-    let g = run_graph_lockstep(
+    let g = graph_equals_in_process(
         "deploy/graphs/exp3_4_wbc.toml",
-        "4",
-        &dir.path().join("graph"),
-    );
-    let p = run_in_process(
         "deploy/scenarios/exp3_4_wbc_platform_push.toml",
-        &dir.path().join("in_process"),
-        Some("4"),
     );
     let wb = &g["whole_body"];
     assert!((num(wb, "active_from_s") - 0.301).abs() < 1e-6, "{wb}");
     assert!(num(wb, "platform_x_max_m") > 0.1, "{wb}");
-    assert_eq!(g, p, "graph and in-process Exp. 3.4 differ");
+}
+
+/// The first 4 s of `graph` in lockstep and of `scenario` in process: the
+/// metrics are equal (asserted); the graph's are returned.
+fn graph_equals_in_process(graph: &str, scenario: &str) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let g = run_graph_lockstep(graph, "4", &dir.path().join("graph"));
+    let p = run_in_process(scenario, &dir.path().join("in_process"), Some("4"));
+    assert_eq!(g, p, "graph {graph} and in-process {scenario} differ");
+    g
 }
 
 /// One Exp. 3.7 run in process: its whole-body tracking metrics, after
@@ -452,22 +454,14 @@ fn locomotion_and_whole_body_tracking_switch_bumplessly_from_the_obc() {
 /// first 4 s equal the in-process run.
 #[test]
 fn exp_3_7_through_the_lockstep_process_graph_equals_the_in_process_run() {
-    let dir = tempfile::tempdir().unwrap();
-    let g = run_graph_lockstep(
+    let g = graph_equals_in_process(
         "deploy/graphs/exp3_7_wbt.toml",
-        "4",
-        &dir.path().join("graph"),
-    );
-    let p = run_in_process(
         "deploy/scenarios/exp3_7_wbt_velocity.toml",
-        &dir.path().join("in_process"),
-        Some("4"),
     );
     let w = &g["whole_body_tracking"];
     assert!((num(w, "active_from_s") - 0.301).abs() < 1e-6, "{w}");
     assert_eq!(num(w, "hold_fault_samples"), 0.0, "{w}");
     assert!(num(w, "platform_path_m") > 0.1, "{w}");
-    assert_eq!(g, p, "graph and in-process Exp. 3.7 differ");
 }
 
 /// Exp. 3.8 (§3.3.4): the end effector tracks a −5 cm/s line with the
