@@ -354,6 +354,18 @@ fn exp_3_7_end_of_trajectory_with_zero_reference_converges() {
     let w = exp_3_7("deploy/scenarios/exp3_7_wbt_zero_reference.toml", &out);
     println!("Exp. 3.7 (zero reference): {w}");
     assert_end_of_trajectory_regulation(&out, &w, 10.0);
+    // `null_space_release_s = 0`: the thesis' jump of the null-space part
+    // within a tick of the stop (Fig. 3.23).
+    let status = samples(&out, "etna/rtc/whole_body_tracking_status");
+    let null_space = |t: f64| {
+        at(
+            &status.iter().find(|(s, _)| *s >= t).unwrap().1,
+            "storage",
+            2,
+        )
+    };
+    let (before, after) = (null_space(10.2995), null_space(10.3015));
+    assert!(after < 0.5 * before, "{before} J → {after} J at the stop");
 }
 
 /// Locomotion → whole-body tracking → locomotion (§3.3.5), switched from
