@@ -1,0 +1,16 @@
+//! etna-hal-ethercat: the functional core of the EtherCAT hardware adapter
+//! for the LRU's Elmo drives (§2.1.3: EtherCAT at 1 kHz, steering in
+//! position mode, wheels in velocity or torque mode).
+//!
+//! So far it holds the CiA402 (IEC 61800-7-201) power state machine in
+//! both roles ([`cia402`]):
+//! - [`cia402::DriveSequencer`], the MainDevice side: from a drive's
+//!   statusword and the wanted target, the controlword of this cycle
+//!   (enable, quick stop, disable, fault reset on request);
+//! - [`cia402::DriveModel`], the SubDevice side: the state machine a drive
+//!   runs on the controlwords it receives, for the emulator.
+//!
+//! Both are plain values with no IO and no allocation; the bus process
+//! (ethercrab, PDO exchange, distributed clocks) is not built yet.
+
+pub mod cia402;
