@@ -2,8 +2,13 @@
 //! for the LRU's Elmo drives (§2.1.3: EtherCAT at 1 kHz, steering in
 //! position mode, wheels in velocity or torque mode).
 //!
-//! So far it holds the CiA402 (IEC 61800-7-201) power state machine in
-//! both roles ([`cia402`]):
+//! So far it holds:
+//! - [`pdo`]: the cyclic process data of one drive in CSP / CSV / CST,
+//!   packed as the process image carries it;
+//! - [`axis`]: SI at the joint ↔ encoder counts and per mille of the rated
+//!   torque at the motor;
+//! - the CiA402 (IEC 61800-7-201) power state machine in both roles
+//!   ([`cia402`]):
 //! - [`cia402::DriveSequencer`], the MainDevice side: from a drive's
 //!   statusword and the wanted target, the controlword of this cycle
 //!   (enable, quick stop, disable, fault reset on request);
@@ -13,4 +18,6 @@
 //! Both are plain values with no IO and no allocation; the bus process
 //! (ethercrab, PDO exchange, distributed clocks) is not built yet.
 
+pub mod axis;
 pub mod cia402;
+pub mod pdo;
