@@ -7,6 +7,8 @@
 //!   packed as the process image carries it;
 //! - [`axis`]: SI at the joint ↔ encoder counts and per mille of the rated
 //!   torque at the motor;
+//! - [`bus_config`]: the bus file (`config/ethercat/*.toml`), refused at
+//!   load with file:line, and checked against the bus scan;
 //! - the CiA402 (IEC 61800-7-201) power state machine in both roles
 //!   ([`cia402`]):
 //! - [`cia402::DriveSequencer`], the MainDevice side: from a drive's
@@ -19,5 +21,6 @@
 //! (ethercrab, PDO exchange, distributed clocks) is not built yet.
 
 pub mod axis;
+pub mod bus_config;
 pub mod cia402;
 pub mod pdo;

@@ -1,0 +1,254 @@
+//! The EtherCAT bus of the LRU in TOML (`config/ethercat/*.toml`): the
+//! network interface and cycle, and per SubDevice its ring position,
+//! identity, the axis it drives and that axis' units. Refused at load with
+//! file:line when inconsistent, and checked against the SubDevices the bus
+//! scan finds before any goes to operation, naming the slave.
+//!
+//! ```toml
+//! [bus]
+//! interface = "eth1"
+//! cycle_us = 1000
+//!
+//! [[slave]]
+//! name = "wheel_fl"
+//! position = 0
+//! vendor_id = 0x9a          # Elmo Motion Control
+//! product_code = 0x30924
+//! axis = "wheel"            # or "steering"
+//! index = 0                 # wheel / steering 0…3 (FL, FR, RL, RR)
+//! counts_per_revolution = 4096
+//! gear_ratio = 100.0
+//! rated_torque_nm = 0.05
+//! efficiency = 0.9
+//! direction = 1.0
+//! ```
+
+use crate::axis::AxisUnits;
+use crate::pdo::{RX_SIZE, TX_SIZE};
+use etna_config::ConfigError;
+use serde::Deserialize;
+use std::path::Path;
+
+/// Number of drives of the LRU: four wheels and four steering axes.
+pub const DRIVES: usize = 8;
+
+/// `[bus]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusSection {
+    /// The network interface of the MainDevice.
+    pub interface: String,
+    /// Bus cycle, µs (1000: the LRU's 1 kHz).
+    pub cycle_us: u32,
+}
+
+/// What a drive moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AxisKind {
+    /// A wheel's propulsion (CSV or CST).
+    Wheel,
+    /// A wheel's steering (CSP).
+    Steering,
+}
+
+/// One `[[slave]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlaveEntry {
+    /// Name in diagnostics and errors.
+    pub name: String,
+    /// Position in the ring, 0 = next to the MainDevice.
+    pub position: u16,
+    /// Vendor ID (SII / 0x1018:1).
+    pub vendor_id: u32,
+    /// Product code (0x1018:2).
+    pub product_code: u32,
+    /// The axis it drives.
+    pub axis: AxisKind,
+    /// Which wheel or steering axis, 0…3 (FL, FR, RL, RR).
+    pub index: usize,
+    /// Encoder counts per motor revolution.
+    pub counts_per_revolution: f64,
+    /// Gear ratio.
+    pub gear_ratio: f64,
+    /// Rated motor torque (0x6076), N m.
+    pub rated_torque_nm: f64,
+    /// Gear efficiency.
+    pub efficiency: f64,
+    /// ±1.
+    pub direction: f64,
+}
+
+impl SlaveEntry {
+    /// The axis units of the entry.
+    pub fn units(&self) -> AxisUnits {
+        AxisUnits {
+            counts_per_revolution: self.counts_per_revolution,
+            gear_ratio: self.gear_ratio,
+            rated_torque_nm: self.rated_torque_nm,
+            efficiency: self.efficiency,
+            direction: self.direction,
+        }
+    }
+}
+
+/// A whole bus file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// `[bus]`.
+    pub bus: BusSection,
+    /// `[[slave]]`, in file order.
+    pub slave: Vec<SlaveEntry>,
+}
+
+/// What the bus scan reports of one SubDevice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DiscoveredSlave {
+    /// Ring position.
+    pub position: u16,
+    /// Vendor ID.
+    pub vendor_id: u32,
+    /// Product code.
+    pub product_code: u32,
+    /// Bytes of its output (RxPDO) process data.
+    pub output_bytes: usize,
+    /// Bytes of its input (TxPDO) process data.
+    pub input_bytes: usize,
+}
+
+/// 1-based line of the `n`-th (0-based) `[[slave]]` header in `text`.
+fn slave_line(text: &str, n: usize) -> Option<usize> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim() == "[[slave]]")
+        .nth(n)
+        .map(|(i, _)| i + 1)
+}
+
+impl BusConfig {
+    /// Parses and checks a bus file; errors name the file, the line of the
+    /// offending `[[slave]]` (or key) and the reason.
+    pub fn parse(file: &Path, text: &str) -> Result<Self, ConfigError> {
+        let c: BusConfig = etna_config::parse_toml(file, text)?;
+        let at_slave = |n: usize, reason: String| ConfigError {
+            file: file.to_path_buf(),
+            line: slave_line(text, n),
+            column: slave_line(text, n).map(|_| 1),
+            reason,
+        };
+        if !(250..=10_000).contains(&c.bus.cycle_us) {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "cycle_us",
+                format!("`cycle_us` must be 250…10000 µs, got {}", c.bus.cycle_us),
+            ));
+        }
+        if c.bus.interface.trim().is_empty() {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "interface",
+                "`interface` must name a network interface",
+            ));
+        }
+        if c.slave.len() != DRIVES {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "slave",
+                format!(
+                    "the LRU has {DRIVES} drives (4 wheels, 4 steering); {} `[[slave]]` given",
+                    c.slave.len()
+                ),
+            ));
+        }
+        for (n, s) in c.slave.iter().enumerate() {
+            let name = &s.name;
+            s.units()
+                .validate()
+                .map_err(|e| at_slave(n, format!("slave `{name}`: {e}")))?;
+            if s.index >= 4 {
+                return Err(at_slave(
+                    n,
+                    format!("slave `{name}`: `index` must be 0…3, got {}", s.index),
+                ));
+            }
+            if let Some(m) = c.slave[..n].iter().position(|o| o.name == s.name) {
+                return Err(at_slave(
+                    n,
+                    format!("slave `{name}`: the name is used by slave {} too", m + 1),
+                ));
+            }
+            if let Some(o) = c.slave[..n].iter().find(|o| o.position == s.position) {
+                return Err(at_slave(
+                    n,
+                    format!(
+                        "slave `{name}`: ring position {} is `{}`'s already",
+                        s.position, o.name
+                    ),
+                ));
+            }
+            if let Some(o) = c.slave[..n]
+                .iter()
+                .find(|o| o.axis == s.axis && o.index == s.index)
+            {
+                return Err(at_slave(
+                    n,
+                    format!(
+                        "slave `{name}`: {:?} {} is driven by `{}` already",
+                        s.axis, s.index, o.name
+                    ),
+                ));
+            }
+            if usize::from(s.position) >= DRIVES {
+                return Err(at_slave(
+                    n,
+                    format!(
+                        "slave `{name}`: ring position {} beyond the {DRIVES} drives",
+                        s.position
+                    ),
+                ));
+            }
+        }
+        Ok(c)
+    }
+
+    /// Checks the bus scan against the file before any SubDevice goes to
+    /// operation: count, identity and process-data sizes; the error names
+    /// the slave.
+    pub fn check_against(&self, found: &[DiscoveredSlave]) -> Result<(), String> {
+        if found.len() != self.slave.len() {
+            return Err(format!(
+                "the bus has {} SubDevices, the configuration {}",
+                found.len(),
+                self.slave.len()
+            ));
+        }
+        for s in &self.slave {
+            let Some(d) = found.iter().find(|d| d.position == s.position) else {
+                return Err(format!(
+                    "slave `{}`: nothing at ring position {}",
+                    s.name, s.position
+                ));
+            };
+            if (d.vendor_id, d.product_code) != (s.vendor_id, s.product_code) {
+                return Err(format!(
+                    "slave `{}` at position {}: vendor {:#x} product {:#x} found, \
+                     {:#x} / {:#x} configured",
+                    s.name, s.position, d.vendor_id, d.product_code, s.vendor_id, s.product_code
+                ));
+            }
+            if (d.output_bytes, d.input_bytes) != (RX_SIZE, TX_SIZE) {
+                return Err(format!(
+                    "slave `{}` at position {}: process data {} B out / {} B in, \
+                     the mapping needs {RX_SIZE} / {TX_SIZE}",
+                    s.name, s.position, d.output_bytes, d.input_bytes
+                ));
+            }
+        }
+        Ok(())
+    }
+}
