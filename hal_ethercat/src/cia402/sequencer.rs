@@ -126,37 +126,46 @@ mod tests {
 
     /// The sequencer and a drive on a bus with one cycle of delay each way
     /// (the controlword of cycle k reaches the drive in cycle k + 1, as the
-    /// PDO exchange does). Returns the states the sequencer saw.
-    fn run(
-        seq: &mut DriveSequencer,
-        drive: &mut DriveModel,
-        cycles: usize,
-        target: Target,
-        statusword: &mut u16,
-        controlword: &mut u16,
-    ) -> Vec<SequencerOutput> {
-        (0..cycles)
-            .map(|_| {
-                let out = seq.step(*statusword, target);
-                *statusword = drive.step(*controlword);
-                *controlword = out.controlword;
-                out
-            })
-            .collect()
+    /// PDO exchange does).
+    struct Bus {
+        seq: DriveSequencer,
+        drive: DriveModel,
+        statusword: u16,
+        controlword: u16,
+    }
+
+    impl Bus {
+        fn new(drive: DriveModel) -> Self {
+            Self {
+                seq: DriveSequencer::new(),
+                statusword: drive.state().statusword(),
+                drive,
+                controlword: 0,
+            }
+        }
+
+        /// `cycles` bus cycles towards `target`: what the sequencer saw.
+        fn run(&mut self, cycles: usize, target: Target) -> Vec<SequencerOutput> {
+            (0..cycles)
+                .map(|_| {
+                    let out = self.seq.step(self.statusword, target);
+                    self.statusword = self.drive.step(self.controlword);
+                    self.controlword = out.controlword;
+                    out
+                })
+                .collect()
+        }
+
+        fn enabled(&mut self) {
+            self.run(12, Target::OperationEnabled);
+            assert_eq!(self.drive.state(), State::OperationEnabled);
+        }
     }
 
     #[test]
     fn a_drive_from_power_up_is_enabled_within_a_few_cycles() {
-        let (mut seq, mut drive) = (DriveSequencer::new(), DriveModel::new(3, 2));
-        let (mut sw, mut cw) = (0, 0);
-        let out = run(
-            &mut seq,
-            &mut drive,
-            20,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
+        let mut bus = Bus::new(DriveModel::new(3, 2));
+        let out = bus.run(20, Target::OperationEnabled);
         let first = out.iter().position(|o| o.enabled).expect("enabled");
         // 3 initialisation cycles, 3 transitions, 2 cycles of bus delay each.
         assert!(first <= 3 + 3 * 2 + 2, "enabled after {first} cycles");
@@ -165,103 +174,47 @@ mod tests {
 
     #[test]
     fn a_fault_is_reported_held_and_recovered_only_on_request() {
-        let (mut seq, mut drive) = (DriveSequencer::new(), DriveModel::new(0, 3));
-        let (mut sw, mut cw) = (0, 0);
-        run(
-            &mut seq,
-            &mut drive,
-            12,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
-        assert_eq!(drive.state(), State::OperationEnabled);
-        drive.inject_fault(0x2310, false);
-        let out = run(
-            &mut seq,
-            &mut drive,
-            30,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
+        let mut bus = Bus::new(DriveModel::new(0, 3));
+        bus.enabled();
+        bus.drive.inject_fault(0x2310, false);
+        let out = bus.run(30, Target::OperationEnabled);
         assert!(out[5..].iter().all(|o| o.fault && !o.enabled));
-        assert_eq!(drive.state(), State::Fault, "no reset without a request");
-        seq.request_fault_reset();
-        let out = run(
-            &mut seq,
-            &mut drive,
-            20,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
+        assert_eq!(
+            bus.drive.state(),
+            State::Fault,
+            "no reset without a request"
         );
+        bus.seq.request_fault_reset();
+        let out = bus.run(20, Target::OperationEnabled);
         assert!(out.last().unwrap().enabled, "{:?}", out.last());
-        assert!(!seq.reset_pending());
+        assert!(!bus.seq.reset_pending());
     }
 
     #[test]
     fn a_reset_is_retried_until_the_cause_is_gone() {
-        let (mut seq, mut drive) = (DriveSequencer::new(), DriveModel::new(0, 0));
-        let (mut sw, mut cw) = (0, 0);
-        run(
-            &mut seq,
-            &mut drive,
-            12,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
-        drive.inject_fault(0x8611, true);
-        seq.request_fault_reset();
-        let out = run(
-            &mut seq,
-            &mut drive,
-            20,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
+        let mut bus = Bus::new(DriveModel::new(0, 0));
+        bus.enabled();
+        bus.drive.inject_fault(0x8611, true);
+        bus.seq.request_fault_reset();
+        let out = bus.run(20, Target::OperationEnabled);
         assert!(out[3..].iter().all(|o| o.fault));
-        assert!(seq.reset_pending());
-        drive.clear_fault();
-        let out = run(
-            &mut seq,
-            &mut drive,
-            20,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
+        assert!(bus.seq.reset_pending());
+        bus.drive.clear_fault();
+        let out = bus.run(20, Target::OperationEnabled);
         assert!(out.last().unwrap().enabled);
     }
 
     #[test]
     fn quick_stop_holds_and_the_drive_re_enables_through_switch_on_disabled() {
-        let (mut seq, mut drive) = (DriveSequencer::new(), DriveModel::new(0, 0));
-        let (mut sw, mut cw) = (0, 0);
-        run(
-            &mut seq,
-            &mut drive,
-            12,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
-        run(&mut seq, &mut drive, 5, Target::QuickStop, &mut sw, &mut cw);
-        assert_eq!(drive.state(), State::QuickStopActive);
-        let out = run(
-            &mut seq,
-            &mut drive,
-            20,
-            Target::OperationEnabled,
-            &mut sw,
-            &mut cw,
-        );
+        let mut bus = Bus::new(DriveModel::new(0, 0));
+        bus.enabled();
+        bus.run(5, Target::QuickStop);
+        assert_eq!(bus.drive.state(), State::QuickStopActive);
+        let out = bus.run(20, Target::OperationEnabled);
         assert!(out.iter().any(|o| o.state == Some(State::SwitchOnDisabled)));
         assert!(out.last().unwrap().enabled);
-        run(&mut seq, &mut drive, 5, Target::Disabled, &mut sw, &mut cw);
-        assert_eq!(drive.state(), State::SwitchOnDisabled);
+        bus.run(5, Target::Disabled);
+        assert_eq!(bus.drive.state(), State::SwitchOnDisabled);
     }
 
     /// From every state a drive can be in, with a reset requested where it
@@ -270,39 +223,28 @@ mod tests {
     fn operation_enabled_is_reached_from_every_state() {
         for start in State::ALL {
             let mut drive = DriveModel::new(2, 2);
-            let mut seq = DriveSequencer::new();
             // Drive the model into `start` with raw commands.
-            let reach = |drive: &mut DriveModel| {
-                let mut guard = 0;
-                while drive.state() != start && guard < 50 {
-                    guard += 1;
-                    let c = match (start, drive.state()) {
-                        (State::FaultReactionActive | State::Fault, s) if !s.faulted() => {
-                            drive.inject_fault(0x1000, false);
-                            continue;
-                        }
-                        (State::QuickStopActive, State::OperationEnabled) => Command::QuickStop,
-                        (_, State::SwitchOnDisabled) => Command::Shutdown,
-                        (_, State::ReadyToSwitchOn) => Command::SwitchOn,
-                        _ => Command::EnableOperation,
-                    };
-                    drive.step(c.controlword());
-                }
-            };
-            reach(&mut drive);
-            assert_eq!(drive.state(), start);
-            let (mut sw, mut cw) = (drive.state().statusword(), 0);
-            if start.faulted() {
-                seq.request_fault_reset();
+            let mut guard = 0;
+            while drive.state() != start && guard < 50 {
+                guard += 1;
+                let c = match (start, drive.state()) {
+                    (State::FaultReactionActive | State::Fault, s) if !s.faulted() => {
+                        drive.inject_fault(0x1000, false);
+                        continue;
+                    }
+                    (State::QuickStopActive, State::OperationEnabled) => Command::QuickStop,
+                    (_, State::SwitchOnDisabled) => Command::Shutdown,
+                    (_, State::ReadyToSwitchOn) => Command::SwitchOn,
+                    _ => Command::EnableOperation,
+                };
+                drive.step(c.controlword());
             }
-            let out = run(
-                &mut seq,
-                &mut drive,
-                40,
-                Target::OperationEnabled,
-                &mut sw,
-                &mut cw,
-            );
+            assert_eq!(drive.state(), start);
+            let mut bus = Bus::new(drive);
+            if start.faulted() {
+                bus.seq.request_fault_reset();
+            }
+            let out = bus.run(40, Target::OperationEnabled);
             assert!(
                 out.last().unwrap().enabled,
                 "from {start:?}: {:?}",
