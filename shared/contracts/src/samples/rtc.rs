@@ -347,5 +347,40 @@ impl RangeCheck for PlatformWrench {
         Ok(())
     }
 }
-impl RangeCheck for SteeringRef {}
+impl RangeCheck for SteeringRef {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.drive > steering_drive::VELOCITY || self.reserved != 0 {
+            return Err(SampleError {
+                type_name: "etna.SteeringRef",
+                field: "drive",
+                reason: format!(
+                    "unknown drive {} (0 steering only, 1 velocity) / reserved {} (0)",
+                    self.drive, self.reserved
+                ),
+            });
+        }
+        Ok(())
+    }
+}
 impl RangeCheck for SteeringStatus {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{flags, Sample};
+
+    #[test]
+    fn a_steering_reference_with_an_unknown_drive_is_refused_naming_the_field() {
+        let mut r = SteeringRef::zeroed();
+        r.header.flags = flags::VALID;
+        assert!(r.validate().is_ok());
+        r.drive = steering_drive::VELOCITY;
+        assert!(r.validate().is_ok());
+        r.drive = 2;
+        let e = r.validate().unwrap_err();
+        assert_eq!(e.field, "drive");
+        r.drive = 0;
+        r.reserved = 1;
+        assert!(r.validate().is_err());
+    }
+}
