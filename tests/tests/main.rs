@@ -1,0 +1,19 @@
+//! The cross-process tests of etna, one module per experiment or concern,
+//! built as one test binary (see `autotests` in Cargo.toml): the process
+//! graph, the scenarios of the thesis, faults and bad input.
+
+mod arm_experiments;
+mod bad_input;
+mod crate_graph;
+mod curved_start;
+mod exp4_1_mpc_vs_nlc;
+mod exp4_2_lbmpc;
+mod graph_lockstep;
+mod lbmpc_graph_lockstep;
+mod long_range;
+mod nlc_tracking;
+mod physics_slope_drive;
+mod platform_experiments;
+mod replay;
+mod sigint;
+mod whole_body_experiments;
