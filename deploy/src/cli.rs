@@ -103,6 +103,10 @@ struct RunArgs {
     /// Output directory (overrides `[graph] out_dir`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Start only the processes of this `[[host]]` (the other hosts'
+    /// etna-deploy start theirs; samples cross on the link).
+    #[arg(long)]
+    host: Option<String>,
     /// Trajectory file forwarded to every process but tools as `--trajectory FILE`.
     #[arg(long, value_parser = existing_file)]
     trajectory: Option<PathBuf>,
@@ -277,6 +281,23 @@ fn run(args: RunArgs) -> ExitCode {
     if let Some(out) = args.out {
         graph.out_dir = out;
     }
+    if let Some(host) = &args.host {
+        graph = match graph.part_on(host) {
+            Ok(part) => part,
+            Err(e) => {
+                eprintln!("etna-deploy: {e}");
+                return ExitCode::from(2);
+            }
+        };
+        if graph.clock == ClockName::Lockstep {
+            // The lockstep handshake counts the participants of one
+            // iceoryx2 domain; the link does not carry it (docs/architecture.md).
+            eprintln!(
+                "etna-deploy: --host {host}: lockstep runs on one host only; run the hosts on the realtime clock"
+            );
+            return ExitCode::from(2);
+        }
+    }
     // The scenario (and a trajectory override) is validated before anything starts.
     let trajectory = args
         .trajectory
@@ -374,6 +395,18 @@ fn print_plan(graph: &Graph, trajectory: Option<&Path>, with_commands: bool) {
         graph.out_dir.display(),
         graph.processes.len()
     );
+    for h in &graph.hosts {
+        println!(
+            "host {}: link on {}, exports {}",
+            h.name,
+            h.link_endpoint,
+            if h.exports.is_empty() {
+                "nothing".to_string()
+            } else {
+                h.exports.join(", ")
+            }
+        );
+    }
     println!("start order:");
     for (i, p) in graph.processes.iter().enumerate() {
         let after = if p.depends_on.is_empty() {
@@ -392,8 +425,12 @@ fn print_plan(graph: &Graph, trajectory: Option<&Path>, with_commands: bool) {
             .hosts
             .as_ref()
             .map_or(String::new(), |h| format!(", hosts {}", h.join(", ")));
+        let host = p
+            .host
+            .as_ref()
+            .map_or(String::new(), |h| format!(" on {h}"));
         println!(
-            "  {:>2}. {} [{}]{hosts}{after}{ready}",
+            "  {:>2}. {} [{}]{host}{hosts}{after}{ready}",
             i + 1,
             p.name,
             p.side.as_str()

@@ -3,11 +3,13 @@
 //! fully validated before anything starts (including its data flow, see
 //! `wiring`); every refusal names the file, the line and the reason.
 
+mod hosts;
 mod schema;
 mod topology;
 mod validate;
 mod wiring;
 
+pub use hosts::HostSpec;
 pub use schema::{ClockName, Side};
 
 use etna_config::ConfigError;
@@ -33,6 +35,8 @@ pub struct Graph {
     /// `[graph] scenario`: the scenario file every process is configured from
     /// (relative to the graph file); processes use the built-in default otherwise.
     pub scenario: Option<PathBuf>,
+    /// `[[host]]`: the computers it runs on (empty: one computer runs everything).
+    pub hosts: Vec<HostSpec>,
     /// Every `[[process]]`, in start order.
     pub processes: Vec<ProcessSpec>,
 }
@@ -64,6 +68,9 @@ pub struct ProcessSpec {
     /// `hosts`: the nodes this process runs (`rtc_loops` runs several RTC
     /// loops); `None`: the process is one node of its own name.
     pub hosts: Option<Vec<String>>,
+    /// `host`: the `[[host]]` (computer) it runs on; `None` in a graph
+    /// without hosts.
+    pub host: Option<String>,
 }
 
 impl ProcessSpec {
@@ -127,6 +134,47 @@ impl Graph {
     /// The process called `name`.
     pub fn process(&self, name: &str) -> Option<&ProcessSpec> {
         self.processes.iter().find(|p| p.name == name)
+    }
+
+    /// The part of the graph that runs on host `name`: its processes, in
+    /// the same start order. A dependency on a process of another host is
+    /// dropped: that host's `etna-deploy` starts it, and what it publishes
+    /// arrives through the link. Refused for a host the graph does not
+    /// declare.
+    pub fn part_on(&self, name: &str) -> Result<Graph, String> {
+        if !self.hosts.iter().any(|h| h.name == name) {
+            let declared: Vec<&str> = self.hosts.iter().map(|h| h.name.as_str()).collect();
+            return Err(if declared.is_empty() {
+                format!(
+                    "--host {name}: graph `{}` declares no [[host]]; it runs on one computer",
+                    self.name
+                )
+            } else {
+                format!(
+                    "--host {name}: graph `{}` has no host `{name}` (its hosts: {})",
+                    self.name,
+                    declared.join(", ")
+                )
+            });
+        }
+        let here: Vec<ProcessSpec> = self
+            .processes
+            .iter()
+            .filter(|p| p.host.as_deref() == Some(name))
+            .cloned()
+            .collect();
+        let local: Vec<String> = here.iter().map(|p| p.name.clone()).collect();
+        let processes = here
+            .into_iter()
+            .map(|mut p| {
+                p.depends_on.retain(|d| local.contains(d));
+                p
+            })
+            .collect();
+        Ok(Graph {
+            processes,
+            ..self.clone()
+        })
     }
 }
 

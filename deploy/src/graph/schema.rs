@@ -5,11 +5,14 @@
 use serde::Deserialize;
 use toml::Spanned;
 
-/// The whole graph file: one `[graph]` table and the `[[process]]` entries.
+/// The whole graph file: one `[graph]` table, the `[[host]]` entries (none:
+/// one computer runs everything) and the `[[process]]` entries.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct GraphFile {
     pub graph: GraphSection,
+    #[serde(default, rename = "host")]
+    pub hosts: Vec<HostEntry>,
     #[serde(default, rename = "process")]
     pub processes: Vec<ProcessEntry>,
 }
@@ -87,6 +90,20 @@ impl Side {
     }
 }
 
+/// One `[[host]]`: a computer of the robot (the LRU's RTC and OBC are two).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct HostEntry {
+    pub name: Spanned<String>,
+    /// Where this host's link listens for the other hosts' links, as a
+    /// zenoh endpoint: `tcp/10.23.0.1:7447`.
+    pub link_endpoint: Spanned<String>,
+    /// Services published on this host that its link forwards to the
+    /// other hosts (as bytes, unchanged).
+    #[serde(default)]
+    pub exports: Vec<Spanned<String>>,
+}
+
 /// `restart = "never" | "on-failure"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -104,6 +121,8 @@ pub(crate) struct ProcessEntry {
     #[serde(default)]
     pub args: Vec<String>,
     pub side: Spanned<Side>,
+    /// The `[[host]]` (computer) it runs on; required once the graph has hosts.
+    pub host: Option<Spanned<String>>,
     pub cpu: Option<Spanned<i64>>,
     pub priority: Option<Spanned<i64>>,
     #[serde(default)]

@@ -42,7 +42,7 @@ pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-fn is_safe_name(name: &str) -> bool {
+pub(super) fn is_safe_name(name: &str) -> bool {
     !name.is_empty()
         && name
             .chars()
@@ -133,10 +133,13 @@ pub(super) fn validate(
         ));
     }
 
+    let hosts = super::hosts::validate_hosts(&mut errors, &file);
+    super::hosts::hint_nodes_named_like_hosts(&mut errors, &file);
+
     let mut first_line_of: HashMap<&str, usize> = HashMap::new();
     let mut hal_seen: Option<usize> = None;
     let mut specs: Vec<ProcessSpec> = Vec::with_capacity(file.processes.len());
-    for entry in &file.processes {
+    for (i, entry) in file.processes.iter().enumerate() {
         let pname = entry.name.get_ref().as_str();
         let (line, _) = line_column(text, entry.name.span().start);
         if !is_safe_name(pname) {
@@ -163,7 +166,9 @@ pub(super) fn validate(
                 hal_seen = Some(line);
             }
         }
-        specs.push(validate_process(&mut errors, entry, path, options));
+        let mut spec = validate_process(&mut errors, entry, path, options);
+        spec.host = super::hosts::process_host(&mut errors, &file, i);
+        specs.push(spec);
     }
 
     // Every node name (a process, or a node a process hosts) is one lockstep
@@ -254,7 +259,8 @@ pub(super) fn validate(
         match etna_scenario::load_or_default(scenario_path.as_deref(), None) {
             Ok(scenario) => {
                 let nodes: Vec<Vec<&str>> = specs.iter().map(ProcessSpec::nodes).collect();
-                super::wiring::check(&mut errors, &file, &nodes, &index_of, &scenario);
+                let ports = super::wiring::check(&mut errors, &file, &nodes, &index_of, &scenario);
+                super::hosts::check_forwarding(&mut errors, &file, &ports);
             }
             Err(e) => errors.list.push(e),
         }
@@ -278,6 +284,7 @@ pub(super) fn validate(
         duration_s,
         wall_timeout_s,
         scenario: scenario_path,
+        hosts,
         processes,
     })
 }
@@ -422,5 +429,6 @@ fn validate_process(
         restart,
         stop_timeout: Duration::from_secs_f64(stop_timeout_s),
         hosts,
+        host: None,
     }
 }

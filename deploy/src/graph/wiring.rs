@@ -26,11 +26,11 @@ use toml::Spanned;
 
 /// What a process reads and publishes.
 #[derive(Debug, Clone, Copy)]
-struct Ports {
-    inputs: TopicSet,
+pub(super) struct Ports {
+    pub inputs: TopicSet,
     /// Inputs it runs without (never refused for lack of a producer).
-    optional: TopicSet,
-    outputs: TopicSet,
+    pub optional: TopicSet,
+    pub outputs: TopicSet,
 }
 
 fn union(a: TopicSet, b: TopicSet) -> TopicSet {
@@ -140,14 +140,15 @@ fn ports_of(
 }
 
 /// Checks the data flow of `file` (its processes hosting `nodes`) against
-/// `scenario`; `index_of` maps process names to entries.
+/// `scenario`; `index_of` maps process names to entries. Returns the ports
+/// of each process (`None`: unknown), for the checks across hosts.
 pub(super) fn check(
     errors: &mut Errors,
     file: &GraphFile,
     nodes: &[Vec<&str>],
     index_of: &HashMap<&str, usize>,
     scenario: &Scenario,
-) {
+) -> Vec<Option<Ports>> {
     let ports: Vec<Option<Ports>> = file
         .processes
         .iter()
@@ -219,4 +220,5 @@ pub(super) fn check(
             }
         }
     }
+    ports
 }
