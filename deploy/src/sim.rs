@@ -42,7 +42,8 @@ pub fn build_node(name: &str, s: &Scenario) -> Option<Result<Box<dyn Node>, Stri
     fn boxed<N: Node + 'static>(n: Result<N, String>) -> Result<Box<dyn Node>, String> {
         n.map(|n| Box::new(n) as Box<dyn Node>)
     }
-    Some(match name {
+    // A refusal names the scenario file and the line of the key.
+    let built = match name {
         "steering_position_loop" => {
             boxed(etna_steering_position_loop::SteeringNode::from_scenario(s))
         }
@@ -53,7 +54,8 @@ pub fn build_node(name: &str, s: &Scenario) -> Option<Result<Box<dyn Node>, Stri
         "ekf" => boxed(etna_ekf::EkfNode::from_scenario(s)),
         "hal_sim" => boxed(build_hal(s, s.ticks())),
         _ => return None,
-    })
+    };
+    Some(built.map_err(|e| s.locate(&e)))
 }
 
 /// Every node of the default graph except the HAL, built from the scenario.

@@ -356,6 +356,9 @@ impl SimConfig {
     pub fn from_scenario(scenario: &Scenario) -> Result<Self, ConfigError> {
         let section = scenario.section("simulator");
         let mut config: Self = section.parse()?;
+        if config.physics.is_some() {
+            crate::physics::PhysicsParams::from_scenario_text(&scenario.file, scenario.text())?;
+        }
         if let Some(toml::Value::String(terrain)) = config
             .physics
             .as_mut()

@@ -129,7 +129,7 @@ pub(super) fn validate(
     if file.processes.is_empty() {
         errors.list.push(ConfigError::new(
             path,
-            "the graph has no [[process]] entries",
+            "the graph has no `[[process]]` entries (add at least the HAL)",
         ));
     }
 

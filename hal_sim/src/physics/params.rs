@@ -274,6 +274,31 @@ impl PhysicsParams {
         Ok(section.physics)
     }
 
+    /// Checks the `[simulator.physics]` table of a scenario text with its
+    /// spans, so that an unknown key or a bad value is refused at its
+    /// `file:line` (the table [`crate::config::SimConfig`] passes on has
+    /// lost them). `None` if the scenario has no such table.
+    pub fn from_scenario_text(file: &Path, text: &str) -> Result<Option<Self>, ConfigError> {
+        /// The scenario as far as `[simulator.physics]` (the rest is others').
+        #[derive(Deserialize)]
+        struct Scenario {
+            #[serde(default)]
+            simulator: Simulator,
+        }
+        #[derive(Deserialize, Default)]
+        struct Simulator {
+            physics: Option<PhysicsParams>,
+        }
+        let scenario: Scenario = etna_config::parse_toml(file, text)?;
+        match scenario.simulator.physics {
+            Some(params) => {
+                params.validate(file, text)?;
+                Ok(Some(params))
+            }
+            None => Ok(None),
+        }
+    }
+
     /// Reads the `[physics]` table already split off by [`crate::config::SimConfig`]
     /// (errors name `file` but carry no line: the table has lost its spans).
     pub fn from_table(file: &Path, table: &toml::Table) -> Result<Self, ConfigError> {

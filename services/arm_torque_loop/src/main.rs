@@ -4,6 +4,7 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("arm_torque_loop", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_arm_torque_loop::ArmNode::from_scenario(&scenario)?)
+        Ok(etna_arm_torque_loop::ArmNode::from_scenario(&scenario)
+            .map_err(|e| scenario.locate(&e))?)
     })
 }

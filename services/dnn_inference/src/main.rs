@@ -53,7 +53,7 @@ fn main() -> ExitCode {
     let config =
         match etna_scenario::load_or_default(args.service.scenario(), args.service.trajectory())
             .map_err(|e| e.to_string())
-            .and_then(|s| DnnInferenceConfig::from_scenario(&s))
+            .and_then(|s| DnnInferenceConfig::from_scenario(&s).map_err(|e| s.locate(&e)))
         {
             Ok(c) => c,
             Err(e) => {

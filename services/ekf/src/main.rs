@@ -4,6 +4,6 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("ekf", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_ekf::EkfNode::from_scenario(&scenario)?)
+        Ok(etna_ekf::EkfNode::from_scenario(&scenario).map_err(|e| scenario.locate(&e))?)
     })
 }

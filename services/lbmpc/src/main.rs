@@ -4,7 +4,8 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("lbmpc", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        let node = etna_lbmpc::LbmpcNode::for_process(&scenario)?;
+        let node =
+            etna_lbmpc::LbmpcNode::for_process(&scenario).map_err(|e| scenario.locate(&e))?;
         if let Some(source) = node.residual_source() {
             eprintln!(
                 "lbmpc: DNN term from {source}; a cycle without its answer in time runs the \

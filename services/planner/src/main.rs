@@ -4,6 +4,6 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("planner", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_planner::PlannerNode::from_scenario(&scenario)?)
+        Ok(etna_planner::PlannerNode::from_scenario(&scenario).map_err(|e| scenario.locate(&e))?)
     })
 }

@@ -33,12 +33,17 @@ struct Args {
 fn build(name: &str, scenario: &Scenario) -> Result<Box<dyn Node>, String> {
     Ok(match name {
         "steering_position_loop" => Box::new(
-            etna_steering_position_loop::SteeringNode::from_scenario(scenario)?,
+            etna_steering_position_loop::SteeringNode::from_scenario(scenario)
+                .map_err(|e| scenario.locate(&e))?,
         ),
         "wheel_torque_interface" => Box::new(
-            etna_wheel_torque_interface::WheelNode::from_scenario(scenario)?,
+            etna_wheel_torque_interface::WheelNode::from_scenario(scenario)
+                .map_err(|e| scenario.locate(&e))?,
         ),
-        "arm_torque_loop" => Box::new(etna_arm_torque_loop::ArmNode::from_scenario(scenario)?),
+        "arm_torque_loop" => Box::new(
+            etna_arm_torque_loop::ArmNode::from_scenario(scenario)
+                .map_err(|e| scenario.locate(&e))?,
+        ),
         other => {
             return Err(format!(
                 "--hosts: unknown RTC loop `{other}` (expected one of {})",

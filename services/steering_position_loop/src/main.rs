@@ -4,8 +4,9 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("steering_position_loop", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_steering_position_loop::SteeringNode::from_scenario(
-            &scenario,
-        )?)
+        Ok(
+            etna_steering_position_loop::SteeringNode::from_scenario(&scenario)
+                .map_err(|e| scenario.locate(&e))?,
+        )
     })
 }

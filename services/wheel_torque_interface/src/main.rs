@@ -4,8 +4,9 @@
 fn main() -> std::process::ExitCode {
     etna_runtime::service::service_main("wheel_torque_interface", |args| {
         let scenario = etna_scenario::load_or_default(args.scenario(), args.trajectory())?;
-        Ok(etna_wheel_torque_interface::WheelNode::from_scenario(
-            &scenario,
-        )?)
+        Ok(
+            etna_wheel_torque_interface::WheelNode::from_scenario(&scenario)
+                .map_err(|e| scenario.locate(&e))?,
+        )
     })
 }

@@ -80,12 +80,35 @@ pub struct Scenario {
     pub trajectory: Trajectory,
 }
 
-fn build_trajectory(config: &TrajectoryConfig, file: &Path) -> Result<Trajectory, ConfigError> {
-    config.build(file).map_err(|e| ConfigError {
-        file: e.file.clone(),
-        line: e.line,
-        column: None,
-        reason: e.reason.clone(),
+/// The trajectory of `[trajectory]` in the scenario `file` with `text`. A
+/// refusal without a line (an unreadable CSV file, an impossible circle)
+/// is placed at `[trajectory]` of the scenario; the CSV's own errors keep
+/// their file:line. Without `text` (a `--trajectory` CSV), as refused.
+fn build_trajectory(
+    config: &TrajectoryConfig,
+    file: &Path,
+    text: Option<&str>,
+) -> Result<Trajectory, ConfigError> {
+    config.build(file).map_err(|e| match (e.line, text) {
+        (Some(_), _) | (None, None) => ConfigError {
+            file: e.file.clone(),
+            line: e.line,
+            column: None,
+            reason: e.reason.clone(),
+        },
+        (None, Some(text)) => {
+            let key = if matches!(config, TrajectoryConfig::Csv { .. }) {
+                "path"
+            } else {
+                "kind"
+            };
+            let reason = if e.file == file {
+                e.reason.clone()
+            } else {
+                format!("`trajectory.{key}`: {}: {}", e.file.display(), e.reason)
+            };
+            Section::new(file, text, "trajectory").error_at(key, reason)
+        }
     })
 }
 
@@ -135,7 +158,14 @@ impl Scenario {
             return Err(run_section.error_at("settle_s", "`settle_s` must be ≥ 0"));
         }
         let platform = match &run.platform {
-            Some(p) => PlatformModel::from_file(&section::resolve(file, p))?,
+            Some(p) => PlatformModel::from_file(&section::resolve(file, p)).map_err(|e| {
+                if e.line.is_some() {
+                    e
+                } else {
+                    // The platform file could not be read: say which key named it.
+                    run_section.error_at("platform", format!("`scenario.platform`: {e}"))
+                }
+            })?,
             None => PlatformModel::lru(),
         };
         let mut trajectory_config = raw_trajectory;
@@ -145,7 +175,7 @@ impl Scenario {
             let resolved = section::resolve(file, path);
             *path = std::path::absolute(&resolved).unwrap_or(resolved);
         }
-        let trajectory = build_trajectory(&trajectory_config, file)?;
+        let trajectory = build_trajectory(&trajectory_config, file, Some(text))?;
         Ok(Self {
             file: file.to_path_buf(),
             text: text.to_string(),
@@ -173,9 +203,57 @@ impl Scenario {
             max_speed: etna_control::trajectory::CsvLimits::default().max_speed,
             max_yaw_rate: etna_control::trajectory::CsvLimits::default().max_yaw_rate,
         };
-        self.trajectory = build_trajectory(&config, path)?;
+        self.trajectory = build_trajectory(&config, path, None)?;
         self.trajectory_config = config;
         Ok(self)
+    }
+
+    /// A node's refusal of its configuration (`[controller.mpc] \`q\`: …`,
+    /// as the nodes word them) placed in this scenario: `file:line: …` at
+    /// the named key of the named table, else at the table's header, else
+    /// naming the file. A refusal that already names the file is returned
+    /// as it is.
+    pub fn locate(&self, refusal: &str) -> String {
+        let file = self.file.display().to_string();
+        if refusal.contains(&file) {
+            return refusal.to_string();
+        }
+        let table = refusal
+            .strip_prefix('[')
+            .and_then(|r| r.split_once(']'))
+            .map(|(t, _)| t);
+        let key = refusal
+            .split('`')
+            .nth(1)
+            .filter(|k| !k.is_empty() && !k.contains(char::is_whitespace));
+        let header_line = |t: &str| {
+            let header = format!("[{t}]");
+            self.text
+                .lines()
+                .position(|l| l.trim() == header)
+                .map(|i| i + 1)
+        };
+        let located = match (table, key) {
+            (Some(t), None) if header_line(t).is_some() => ConfigError {
+                file: self.file.clone(),
+                line: header_line(t),
+                column: Some(1),
+                reason: refusal.to_string(),
+            },
+            (Some(t), key) => {
+                let (section, sub) = t.split_once('.').unwrap_or((t, ""));
+                let key = match (sub, key) {
+                    ("", Some(k)) => k.to_string(),
+                    (sub, Some(k)) => format!("{sub}.{k}"),
+                    ("", None) => section.to_string(),
+                    (sub, None) => sub.to_string(),
+                };
+                Section::new(&self.file, &self.text, section).error_at(&key, refusal)
+            }
+            (None, Some(k)) => ConfigError::at_key(&self.file, &self.text, k, refusal),
+            (None, None) => ConfigError::new(&self.file, refusal),
+        };
+        located.to_string()
     }
 
     /// The scenario text as read (a recording stores it for replays).
@@ -314,5 +392,22 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.line, Some(3), "{e}");
+    }
+    #[test]
+    fn a_node_refusal_is_placed_at_its_key_its_table_or_the_file() {
+        let text = format!(
+            "{HEAD}\n[controller]\nkind = \"mpc\"\n\n[controller.mpc]\nq = [1.0]\nnominal_reference = [0.1, 0.0]\n"
+        );
+        let s = Scenario::parse(Path::new("s.toml"), &text).unwrap();
+        // Lines: [controller] 8, [controller.mpc] 11, nominal_reference 13.
+        let at = s.locate("[controller.mpc] `nominal_reference`: no stabilising DARE solution");
+        assert!(at.starts_with("s.toml:13:"), "{at}");
+        assert!(at.ends_with("[controller.mpc] `nominal_reference`: no stabilising DARE solution"));
+        assert!(s.locate("[controller.mpc] weights disagree").starts_with("s.toml:11:"));
+        assert!(s.locate("[controller] `kind` wants an MPC").starts_with("s.toml:9:"));
+        assert!(s.locate("`kind`: unknown").starts_with("s.toml:6:"));
+        assert_eq!(s.locate("no config at all"), "s.toml: no config at all");
+        // Already placed: unchanged.
+        assert_eq!(s.locate("s.toml:3: bad"), "s.toml:3: bad");
     }
 }

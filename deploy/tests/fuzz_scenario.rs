@@ -1,0 +1,52 @@
+//! Fuzzing the scenario files (issue 16, Build item 6): mutations of every
+//! shipped scenario, through the scenario parser and then every node that
+//! configures itself from it (the HAL with its terrain, the RTC loops, the
+//! OBC services). Nothing panics; each refusal names the file and the line
+//! or key. `PROPTEST_CASES=N` for a longer run.
+
+use etna_deploy::sim;
+use etna_scenario::Scenario;
+use proptest::prelude::*;
+use std::path::Path;
+
+fn scenario_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+/// The shipped scenarios, as text.
+fn shipped_scenarios() -> Vec<String> {
+    let mut files: Vec<_> = std::fs::read_dir(scenario_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+        .iter()
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(etna_fuzz_support::config())]
+
+    #[test]
+    fn a_mutated_scenario_configures_every_node_or_is_refused_naming_where(
+        text in proptest::sample::select(shipped_scenarios())
+            .prop_flat_map(|s| etna_fuzz_support::mutated_text(&s))
+    ) {
+        // Next to the shipped ones: relative terrain and trajectory paths resolve.
+        let path = scenario_dir().join("fuzzed.toml");
+        match Scenario::parse(&path, &text) {
+            Err(e) => etna_fuzz_support::assert_names_where(&e.to_string(), "fuzzed.toml"),
+            Ok(scenario) => {
+                for name in sim::NODE_NAMES.iter().chain(["hal_sim"].iter()) {
+                    let built = sim::build_node(name, &scenario).expect("a node of etna");
+                    if let Err(e) = built {
+                        etna_fuzz_support::assert_names_where(&e, "fuzzed.toml");
+                    }
+                }
+            }
+        }
+    }
+}
