@@ -122,6 +122,9 @@ fn build_soil(file: &Path, text: &str, key: &str, s: &SoilFile) -> Result<Soil, 
         .map_err(|e| ConfigError::at_key(file, text, key, format!("soil `{key}`: {e}")))
 }
 
+/// Shortest wave a terrain may have, m: shorter ones are narrower than a
+/// wheel's contact patch and their slopes are not ground the wheel rolls on.
+const MIN_WAVELENGTH_M: f64 = 0.1;
 /// Parses and validates a terrain description (`file` names it in errors).
 pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
     let raw: TerrainFile = etna_config::parse_toml(file, text)?;
@@ -134,6 +137,14 @@ pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
             format!("`bounds` = {b:?} must be finite with x_max > x_min and y_max > y_min"),
         ));
     }
+    if !raw.base_height.is_finite() {
+        return Err(ConfigError::at_key(
+            file,
+            text,
+            "base_height",
+            format!("`base_height` = {} must be finite", raw.base_height),
+        ));
+    }
     let default_soil = build_soil(file, text, "soil", &raw.soil)?;
     let mut ramps = Vec::with_capacity(raw.ramp.len());
     for (i, r) in raw.ramp.iter().enumerate() {
@@ -143,13 +154,14 @@ pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
             && r.transition.is_finite()
             && r.transition > 0.0
             && length > 0.0
+            && r.direction_deg.is_finite()
             && r.start.iter().all(|v| v.is_finite());
         if !valid {
             return Err(ConfigError::at_key(
                 file,
                 text,
                 "ramp",
-                format!("`ramp[{i}]` needs |slope_deg| < 60, transition > 0, length > 0 and a finite start"),
+                format!("`ramp[{i}]` needs |slope_deg| < 60, transition > 0, length > 0, a finite direction and a finite start"),
             ));
         }
         let d = r.direction_deg.to_radians();
@@ -163,20 +175,40 @@ pub fn parse_terrain(file: &Path, text: &str) -> Result<Terrain, ConfigError> {
     }
     let mut waves = Vec::with_capacity(raw.wave.len());
     for (i, w) in raw.wave.iter().enumerate() {
-        if !(w.amplitude.is_finite() && w.wavelength.is_finite() && w.wavelength > 0.0) {
+        let valid = w.amplitude.is_finite()
+            && w.wavelength.is_finite()
+            && w.wavelength >= MIN_WAVELENGTH_M
+            && w.direction_deg.is_finite()
+            && w.phase_deg.is_finite();
+        if !valid {
             return Err(ConfigError::at_key(
                 file,
                 text,
                 "wave",
-                format!("`wave[{i}]` needs a finite amplitude and wavelength > 0"),
+                format!(
+                    "`wave[{i}]` needs a finite amplitude, direction and phase and a wavelength ≥ {MIN_WAVELENGTH_M} m"
+                ),
             ));
         }
-        waves.push(Wave::new(
+        let wave = Wave::new(
             w.amplitude,
             w.wavelength,
             w.direction_deg.to_radians(),
             w.phase_deg.to_radians(),
-        ));
+        );
+        // The same bound as a ramp's: steeper ground than 60° is a wall.
+        if wave.max_gradient() >= 60f64.to_radians().tan() {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "wave",
+                format!(
+                    "`wave[{i}]` is steeper than 60° (amplitude × 2π / wavelength = {:.3})",
+                    wave.max_gradient()
+                ),
+            ));
+        }
+        waves.push(wave);
     }
     let mut patches = Vec::with_capacity(raw.patch.len());
     for (i, p) in raw.patch.iter().enumerate() {

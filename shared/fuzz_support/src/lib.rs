@@ -212,8 +212,19 @@ pub fn mutated_bytes(valid: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
     ]
 }
 
+/// [`assert_names_where`], or a refusal of the file as a whole that
+/// contains one of `whole_file` (what a file lacks has no line: "a
+/// trajectory needs at least 2 points").
+pub fn assert_names_where_or_whole_file(refusal: &str, file: &str, whole_file: &[&str]) {
+    if refusal.contains(file) && whole_file.iter().any(|w| refusal.contains(w)) {
+        return;
+    }
+    assert_names_where(refusal, file);
+}
+
 /// Asserts that a refusal (its `Display`) names the file `file` and where
-/// in it: a line (`file:N:`), or a key, field or tensor in backticks.
+/// in it: a line (`file:N:`), a key, field or tensor in backticks, or an
+/// XML element (`<joint name="j2">`).
 pub fn assert_names_where(refusal: &str, file: &str) {
     assert!(
         refusal.contains(file),
@@ -223,7 +234,11 @@ pub fn assert_names_where(refusal: &str, file: &str) {
     let line = after
         .strip_prefix(':')
         .is_some_and(|r| r.starts_with(|c: char| c.is_ascii_digit()));
-    let named = after.matches('`').count() >= 2;
+    let named = after.matches('`').count() >= 2
+        || after
+            .split('<')
+            .skip(1)
+            .any(|r| r.starts_with(|c: char| c.is_ascii_alphabetic()));
     assert!(
         line || named,
         "the refusal names neither a line nor a key: {refusal}"

@@ -403,8 +403,12 @@ mod tests {
         let at = s.locate("[controller.mpc] `nominal_reference`: no stabilising DARE solution");
         assert!(at.starts_with("s.toml:13:"), "{at}");
         assert!(at.ends_with("[controller.mpc] `nominal_reference`: no stabilising DARE solution"));
-        assert!(s.locate("[controller.mpc] weights disagree").starts_with("s.toml:11:"));
-        assert!(s.locate("[controller] `kind` wants an MPC").starts_with("s.toml:9:"));
+        assert!(s
+            .locate("[controller.mpc] weights disagree")
+            .starts_with("s.toml:11:"));
+        assert!(s
+            .locate("[controller] `kind` wants an MPC")
+            .starts_with("s.toml:9:"));
         assert!(s.locate("`kind`: unknown").starts_with("s.toml:6:"));
         assert_eq!(s.locate("no config at all"), "s.toml: no config at all");
         // Already placed: unchanged.
