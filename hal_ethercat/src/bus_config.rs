@@ -221,11 +221,32 @@ impl BusConfig {
     /// the slave.
     pub fn check_against(&self, found: &[DiscoveredSlave]) -> Result<(), String> {
         if found.len() != self.slave.len() {
-            return Err(format!(
+            let count = format!(
                 "the bus has {} SubDevices, the configuration {}",
                 found.len(),
                 self.slave.len()
-            ));
+            );
+            if let Some(s) = self
+                .slave
+                .iter()
+                .find(|s| !found.iter().any(|d| d.position == s.position))
+            {
+                return Err(format!(
+                    "slave `{}`: nothing at ring position {} ({count})",
+                    s.name, s.position
+                ));
+            }
+            if let Some(d) = found
+                .iter()
+                .find(|d| !self.slave.iter().any(|s| s.position == d.position))
+            {
+                return Err(format!(
+                    "the SubDevice at ring position {} (vendor {:#x} product {:#x}) \
+                     is not configured ({count})",
+                    d.position, d.vendor_id, d.product_code
+                ));
+            }
+            return Err(count);
         }
         for s in &self.slave {
             let Some(d) = found.iter().find(|d| d.position == s.position) else {

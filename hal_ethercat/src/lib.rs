@@ -23,4 +23,5 @@
 pub mod axis;
 pub mod bus_config;
 pub mod cia402;
+pub mod emulator;
 pub mod pdo;

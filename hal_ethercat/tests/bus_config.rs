@@ -146,10 +146,11 @@ fn a_bus_scan_that_does_not_match_is_refused_naming_the_slave() {
     let good = scan(&c);
     let mut short = good.clone();
     short.pop();
-    assert!(c
-        .check_against(&short)
-        .unwrap_err()
-        .contains("7 SubDevices"));
+    let e = c.check_against(&short).unwrap_err();
+    assert!(
+        e.contains("`steering_rr`: nothing at ring position 7") && e.contains("7 SubDevices"),
+        "{e}"
+    );
     let mut identity = good.clone();
     identity[4].product_code = 0x1234;
     let e = c.check_against(&identity).unwrap_err();
