@@ -9,8 +9,9 @@ use ethercrab::{
     Timeouts,
 };
 use etna_hal_ethercat::bus_config::{BusConfig, DiscoveredSlave};
-use etna_hal_ethercat::emulator::{AlState, Emulator};
-use etna_hal_ethercat::pdo::{RX_SIZE, TX_SIZE};
+use etna_hal_ethercat::cia402::{DriveSequencer, State, Target};
+use etna_hal_ethercat::emulator::{identities, AlState, Emulator, Identity, IntegratingAxes};
+use etna_hal_ethercat::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
 use std::cell::Cell;
 use std::future::Future;
 use std::path::Path;
@@ -125,22 +126,49 @@ fn scan(group: &SafeOpGroup, md: &MainDevice<'_>) -> Vec<DiscoveredSlave> {
         .collect()
 }
 
+type OpGroup =
+    SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, ethercrab::DefaultLock, ethercrab::subdevice_group::Op>;
+
+/// A MainDevice and its link to `emulator`, over `storage`.
+fn connect<'s>(
+    storage: &'s PduStorage<MAX_FRAMES, MAX_PDU_DATA>,
+    clock: &'s Cell<u64>,
+    emulator: Emulator,
+) -> (MainDevice<'s>, Link<'s>) {
+    let (tx, rx, pdu_loop) = storage.try_split().unwrap();
+    clock.set(emulator.now_ns());
+    let md = MainDevice::new(pdu_loop, timeouts(), main_device_config());
+    let link = Link {
+        tx,
+        rx,
+        emulator,
+        answer: vec![0; 1600],
+        clock,
+        frames: 0,
+    };
+    (md, link)
+}
+
+/// INIT → PRE-OP → SAFE-OP: the group and what the scan found.
+fn to_safe_op<'s>(
+    md: &'s MainDevice<'s>,
+    link: &mut Link<'s>,
+) -> (SafeOpGroup, Vec<DiscoveredSlave>) {
+    let clock = link.clock;
+    let group = link
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
+        .expect("init");
+    let group = link.run(group.into_safe_op(md)).expect("SAFE-OP");
+    let found = scan(&group, md);
+    (group, found)
+}
+
 #[test]
 fn the_lru2_bus_is_discovered_and_its_identities_pass_the_bus_check() {
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let (tx, rx, pdu_loop) = storage.try_split().unwrap();
     let clock = Cell::new(0);
-    let md = MainDevice::new(pdu_loop, timeouts(), main_device_config());
-    let mut link = Link {
-        tx,
-        rx,
-        emulator: Emulator::new(&c),
-        answer: vec![0; 1600],
-        clock: &clock,
-        frames: 0,
-    };
-    clock.set(link.emulator.now_ns());
+    let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
     let group = link
         .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
         .expect("init");
@@ -187,4 +215,291 @@ fn the_lru2_bus_is_discovered_and_its_identities_pass_the_bus_check() {
         link.emulator.stats().datagrams
     );
     drop(group);
+}
+
+/// An emulated bus of `ids` instead of the configured one.
+fn emulator_of(ids: &[Identity]) -> Emulator {
+    Emulator::with_plant(ids, 1_000_000, IntegratingAxes::new(ids.len()))
+}
+
+#[test]
+fn a_bus_that_differs_from_the_file_is_refused_before_op_naming_the_slave() {
+    let c = config();
+    // A wrong product code at ring position 3.
+    let mut ids = identities(&c);
+    ids[3].product_code = 0x0003_0925;
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, emulator_of(&ids));
+    let (_group, found) = to_safe_op(&md, &mut link);
+    let e = c.check_against(&found).unwrap_err();
+    assert!(
+        e.contains("`steering_fr` at position 3") && e.contains("0x30925"),
+        "{e}"
+    );
+    assert!(link
+        .emulator
+        .slaves()
+        .iter()
+        .all(|s| s.al_state() != AlState::Op));
+
+    // The last drive missing.
+    let ids = identities(&c);
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, emulator_of(&ids[..7]));
+    let (_group, found) = to_safe_op(&md, &mut link);
+    assert_eq!(found.len(), 7);
+    let e = c.check_against(&found).unwrap_err();
+    assert!(
+        e.contains("`steering_rr`: nothing at ring position 7"),
+        "{e}"
+    );
+}
+
+/// What the MainDevice commands each drive in a cycle.
+#[derive(Clone, Copy)]
+struct Setpoint {
+    mode: i8,
+    position: i32,
+    velocity: i32,
+    torque: i16,
+}
+
+/// The cyclic side of the adapter, for the tests: per cycle, each drive's
+/// sequencer reads its statusword from the inputs and writes the
+/// controlword and the setpoint into the outputs; then one LRW exchange.
+struct Cyclic {
+    seq: [DriveSequencer; 8],
+    last: [TxPdo; 8],
+    cycles: u64,
+}
+
+impl Cyclic {
+    fn new() -> Self {
+        Self {
+            seq: [DriveSequencer::new(); 8],
+            last: [TxPdo::default(); 8],
+            cycles: 0,
+        }
+    }
+
+    fn cycle<'s>(
+        &mut self,
+        md: &'s MainDevice<'s>,
+        link: &mut Link<'s>,
+        group: &OpGroup,
+        setpoint: impl Fn(usize) -> Setpoint,
+    ) {
+        for (i, sd) in group.iter(md).enumerate() {
+            let tx = TxPdo::unpack(&sd.inputs_raw()).unwrap();
+            self.last[i] = tx;
+            let out = self.seq[i].step(tx.statusword, Target::OperationEnabled);
+            let sp = setpoint(i);
+            RxPdo {
+                controlword: out.controlword,
+                mode: sp.mode,
+                target_position: sp.position,
+                target_velocity: sp.velocity,
+                target_torque: sp.torque,
+            }
+            .pack(&mut sd.outputs_raw_mut())
+            .unwrap();
+        }
+        let r = link.run(group.tx_rx(md)).expect("tx/rx");
+        // Each drive reads its outputs (+2) and answers its inputs (+1).
+        assert_eq!(r.working_counter, 3 * 8, "cycle {}", self.cycles);
+        self.cycles += 1;
+    }
+
+    fn states(&self) -> Vec<Option<State>> {
+        self.last
+            .iter()
+            .map(|t| State::from_statusword(t.statusword))
+            .collect()
+    }
+}
+
+/// Steering (odd ring positions) in CSP on a ramp of 7 counts per cycle,
+/// wheels in CSV at 4096 counts/s.
+fn lru_setpoint(cycle: u64) -> impl Fn(usize) -> Setpoint {
+    move |i| {
+        if i % 2 == 1 {
+            Setpoint {
+                mode: mode::CSP,
+                position: 7 * cycle as i32 + 100 * i as i32,
+                velocity: 0,
+                torque: 0,
+            }
+        } else {
+            Setpoint {
+                mode: mode::CSV,
+                position: 0,
+                velocity: 4096 * (1 + i as i32),
+                torque: 0,
+            }
+        }
+    }
+}
+
+#[test]
+fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
+    let c = config();
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
+    let (group, found) = to_safe_op(&md, &mut link);
+    c.check_against(&found).unwrap();
+    // The drives' mode is set by SDO in PRE-OP/SAFE-OP as well (the
+    // RxPDO carries it too); read back through the mailbox.
+    let sd = group.subdevice(&md, 1).unwrap();
+    link.run(sd.sdo_write(0x6060, 0, mode::CSP as u8))
+        .expect("SDO download");
+    let m: u8 = link.run(sd.sdo_read(0x6060, 0)).expect("SDO upload");
+    assert_eq!(m as i8, mode::CSP);
+    let product: u32 = link.run(sd.sdo_read(0x1018, 2)).expect("identity by SDO");
+    assert_eq!(product, c.slave[1].product_code);
+    let group = link.run(group.into_op(&md)).expect("OP");
+    let bring_up_frames = link.frames;
+
+    let mut cy = Cyclic::new();
+    let mut enabled_at = None;
+    let cycles = 2000;
+    for k in 0..cycles {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+        if enabled_at.is_none()
+            && cy
+                .states()
+                .iter()
+                .all(|s| *s == Some(State::OperationEnabled))
+        {
+            enabled_at = Some(k);
+        }
+    }
+    let enabled_at = enabled_at.expect("every drive reaches Operation enabled");
+    // Power-up (2 cycles), three transitions, one cycle of delay each way.
+    assert!(enabled_at <= 12, "enabled after {enabled_at} cycles");
+    let plant = link.emulator.plant();
+    for (i, tx) in cy.last.iter().enumerate() {
+        if i % 2 == 1 {
+            // The inputs read before exchange k came back with exchange
+            // k − 1 and answer the outputs of exchange k − 2 (one cycle
+            // of bus delay, as the sequencer tests assume, plus the
+            // read-before-write of the cycle).
+            let expected = 7 * (cycles as i32 - 3) + 100 * i as i32;
+            assert_eq!(tx.mode, mode::CSP);
+            assert_eq!(tx.position, expected, "steering at {i}");
+            assert_eq!(tx.velocity, 7000, "7 counts per 1 ms cycle");
+            assert_eq!(plant.position(i).round() as i32, expected + 2 * 7);
+        } else {
+            assert_eq!(tx.mode, mode::CSV);
+            assert_eq!(tx.velocity, 4096 * (1 + i as i32), "wheel at {i}");
+            assert_eq!(plant.velocity(i), f64::from(4096 * (1 + i as i32)));
+        }
+    }
+    let stats = link.emulator.stats();
+    assert!(stats.cycles >= cycles);
+    println!(
+        "{cycles} cycles; enabled after {enabled_at}; bring-up {bring_up_frames} frames, \
+         {} frames in all, {} process-data cycles in the emulator",
+        link.frames, stats.cycles
+    );
+}
+
+#[test]
+fn a_wheel_switches_from_csv_to_cst_at_run_time() {
+    let c = config();
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
+    let (group, _) = to_safe_op(&md, &mut link);
+    let group = link.run(group.into_op(&md)).expect("OP");
+    let mut cy = Cyclic::new();
+    for k in 0..100 {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+    }
+    assert_eq!(cy.last[0].velocity, 4096);
+    // wheel_fl to torque mode: 50 ‰, the default plant's 100 counts/s² per ‰.
+    let torque_mode = |k: u64| {
+        move |i: usize| {
+            if i == 0 {
+                Setpoint {
+                    mode: mode::CST,
+                    position: 0,
+                    velocity: 0,
+                    torque: 50,
+                }
+            } else {
+                lru_setpoint(k)(i)
+            }
+        }
+    };
+    let mut v = vec![];
+    for k in 100..300 {
+        cy.cycle(&md, &mut link, &group, torque_mode(k));
+        v.push(cy.last[0]);
+    }
+    let last = v.last().unwrap();
+    assert_eq!(last.mode, mode::CST);
+    assert_eq!(last.torque, 50);
+    assert_eq!(
+        State::from_statusword(last.statusword),
+        Some(State::OperationEnabled)
+    );
+    // 5000 counts/s² for 1 ms per cycle: +5 counts/s per cycle.
+    let (a, b) = (v[50].velocity, v[150].velocity);
+    assert_eq!(b - a, 500, "{a} → {b}");
+    assert!(
+        cy.last[2].velocity == 3 * 4096,
+        "the other wheels stay in CSV"
+    );
+}
+
+#[test]
+fn an_injected_fault_is_reported_with_its_error_code_and_a_reset_recovers_it() {
+    let c = config();
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
+    let (group, _) = to_safe_op(&md, &mut link);
+    let group = link.run(group.into_op(&md)).expect("OP");
+    let mut cy = Cyclic::new();
+    for k in 0..50 {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+    }
+    // Overcurrent (CiA402 error code 0x2310) on steering_fr.
+    link.emulator.inject_fault(3, 0x2310);
+    for k in 50..80 {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+    }
+    let states = cy.states();
+    assert_eq!(states[3], Some(State::Fault));
+    assert_eq!(cy.last[3].error_code, 0x2310, "0x603F in the TxPDO");
+    assert!(states
+        .iter()
+        .enumerate()
+        .all(|(i, s)| i == 3 || *s == Some(State::OperationEnabled)));
+    let sd = group.subdevice(&md, 3).unwrap();
+    let code: u16 = link.run(sd.sdo_read(0x603F, 0)).expect("0x603F by SDO");
+    assert_eq!(code, 0x2310);
+    // The faulted axis does not move.
+    let held = link.emulator.plant().position(3);
+    for k in 80..90 {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+    }
+    assert_eq!(link.emulator.plant().position(3), held);
+    assert_eq!(
+        cy.states()[3],
+        Some(State::Fault),
+        "no reset without a request"
+    );
+    cy.seq[3].request_fault_reset();
+    for k in 90..120 {
+        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
+    }
+    assert_eq!(cy.states()[3], Some(State::OperationEnabled));
+    assert_eq!(cy.last[3].error_code, 0);
+    let code: u16 = link.run(sd.sdo_read(0x603F, 0)).expect("0x603F by SDO");
+    assert_eq!(code, 0);
+    assert!(!cy.seq[3].reset_pending());
 }
