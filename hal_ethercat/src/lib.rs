@@ -24,4 +24,5 @@ pub mod axis;
 pub mod bus_config;
 pub mod cia402;
 pub mod emulator;
+pub mod hardware;
 pub mod pdo;

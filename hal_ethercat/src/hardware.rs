@@ -1,0 +1,478 @@
+//! [`EtherCatHardware`]: etna's HAL [`Hardware`] over ethercrab's
+//! MainDevice (§2.1.3: the LRU's eight Elmo drives, EtherCAT at 1 kHz).
+//!
+//! - `configure`: bus scan (`MainDevice::init`), INIT → PRE-OP → SAFE-OP,
+//!   and the scan checked against the bus file before any drive goes to
+//!   OP ([`BusConfig::check_against`], errors name the slave);
+//! - `activate`: SAFE-OP → OP, then the CiA402 sequencers bring every drive
+//!   to Operation enabled (steering held where it stands, wheels at rest);
+//! - `write`: one PDO exchange (LRW) per tick: each drive's controlword
+//!   from its sequencer, the setpoint in drive units ([`crate::axis`]) —
+//!   steering in CSP, wheels in CSV or CST by the command's wheel mode;
+//!   a working counter other than 3 per drive is an error;
+//! - `read`: the feedback of that exchange in SI units; a drive in fault is
+//!   an error (naming its ring position), which the HAL answers with
+//!   `on_error`;
+//! - `on_error`: quick stop (CiA402 transition 11) on every drive;
+//!   [`EtherCatHardware::reset_faults`] requests the fault reset.
+//!
+//! The frames travel through a [`Transport`]: in process,
+//! [`EmulatedBus`] carries them through the SubDevice emulator; a raw
+//! socket is the next step. The cycle (`read`, `write`) does not allocate.
+
+use crate::bus_config::{AxisKind, BusConfig, DiscoveredSlave, DRIVES};
+use crate::cia402::{DriveSequencer, State, Target};
+use crate::emulator::{Emulator, IntegratingAxes, Plant};
+use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
+use ethercrab::subdevice_group::{Op, SafeOp};
+use ethercrab::{
+    DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
+    SubDeviceGroup, Timeouts,
+};
+use etna_hal::command::ActuatorCommand;
+use etna_hal::hardware::{
+    Cycle, Hardware, HardwareError, HardwareInfo, HardwareStage, HardwareState,
+};
+use etna_hal::WheelMode;
+use std::future::Future;
+use std::pin::pin;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::task::{Context, Poll, Waker};
+use std::time::Duration;
+
+/// SubDevices the MainDevice can hold (a power of 2 ≥ [`DRIVES`]).
+pub const MAX_SUBDEVICES: usize = 16;
+/// The whole process image: every drive's RxPDO and TxPDO.
+pub const MAX_PDI: usize = DRIVES * (RX_SIZE + TX_SIZE);
+/// Frames in flight.
+pub const MAX_FRAMES: usize = 16;
+/// Bytes of one frame's PDUs.
+pub const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
+/// ethercrab's PDU storage as the adapter sizes it.
+pub type Storage = PduStorage<MAX_FRAMES, MAX_PDU_DATA>;
+
+type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, S>;
+
+/// Process name in graphs and diagnostics.
+pub const NAME: &str = "hal_ethercat";
+
+/// How the MainDevice's frames reach the SubDevices and come back.
+pub trait Transport: Send {
+    /// Carries every frame the MainDevice has queued and hands the answers
+    /// back; whether any moved.
+    fn carry(&mut self) -> bool;
+    /// The MainDevice's clock, ns (EtherCAT DC time base).
+    fn now_ns(&self) -> u64;
+    /// The SubDevices are emulated (samples are then marked simulated).
+    fn simulated(&self) -> bool;
+}
+
+/// In process: ethercrab's PDU hooks wired to the SubDevice emulator.
+pub struct EmulatedBus<P: Plant = IntegratingAxes> {
+    tx: PduTx<'static>,
+    rx: PduRx<'static>,
+    emulator: Emulator<P>,
+    answer: Vec<u8>,
+    frames: u64,
+}
+
+impl<P: Plant> EmulatedBus<P> {
+    /// The emulator.
+    pub fn emulator(&self) -> &Emulator<P> {
+        &self.emulator
+    }
+
+    /// The emulator, mutable (fault injection).
+    pub fn emulator_mut(&mut self) -> &mut Emulator<P> {
+        &mut self.emulator
+    }
+
+    /// Frames carried so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+impl<P: Plant + Send> Transport for EmulatedBus<P> {
+    fn carry(&mut self) -> bool {
+        let mut any = false;
+        while let Some(frame) = self.tx.next_sendable_frame() {
+            let (emulator, answer) = (&mut self.emulator, &mut self.answer);
+            let mut len = 0;
+            let sent = frame.send_blocking(|bytes| {
+                len = emulator
+                    .process(bytes, answer)
+                    .map_err(|_| ethercrab::error::Error::SendFrame)?;
+                Ok(bytes.len())
+            });
+            if sent.is_ok() {
+                // A frame the MainDevice does not recognise is dropped, as
+                // a real NIC would; its PDU then times out.
+                let _ = self.rx.receive_frame(&self.answer[..len]);
+            }
+            self.frames += 1;
+            any = true;
+        }
+        any
+    }
+
+    fn now_ns(&self) -> u64 {
+        self.emulator.now_ns()
+    }
+
+    fn simulated(&self) -> bool {
+        true
+    }
+}
+
+/// Timeouts of the MainDevice (ethercrab's defaults but the wait-loop
+/// tick, which is 0: state and mailbox polls go out back to back).
+pub fn timeouts() -> Timeouts {
+    Timeouts {
+        state_transition: Duration::from_secs(10),
+        pdu: Duration::from_millis(100),
+        eeprom: Duration::from_secs(1),
+        wait_loop_delay: Duration::ZERO,
+        mailbox_echo: Duration::from_secs(1),
+        mailbox_response: Duration::from_secs(2),
+    }
+}
+
+enum Bus {
+    Unconfigured,
+    SafeOp(Group<SafeOp>),
+    Op(Group<Op>),
+}
+
+/// Fault messages per ring position (static: reporting does not allocate).
+const DRIVE_FAULT: [&str; DRIVES] = [
+    "drive fault at ring position 0",
+    "drive fault at ring position 1",
+    "drive fault at ring position 2",
+    "drive fault at ring position 3",
+    "drive fault at ring position 4",
+    "drive fault at ring position 5",
+    "drive fault at ring position 6",
+    "drive fault at ring position 7",
+];
+
+/// Cycles `activate` waits for every drive to be enabled.
+pub const ENABLE_CYCLES: usize = 100;
+
+/// The EtherCAT hardware adapter.
+pub struct EtherCatHardware<T: Transport> {
+    md: MainDevice<'static>,
+    transport: T,
+    clock: AtomicU64,
+    config: BusConfig,
+    /// Index into `config.slave` of each ring position.
+    entry: [usize; DRIVES],
+    bus: Bus,
+    seq: [DriveSequencer; DRIVES],
+    target: Target,
+    inputs: [TxPdo; DRIVES],
+    exchanges: u64,
+}
+
+/// Runs `fut` to completion, carrying frames whenever it waits.
+fn run<T: Transport, F: Future>(transport: &mut T, clock: &AtomicU64, fut: F) -> F::Output {
+    let mut fut = pin!(fut);
+    let mut cx = Context::from_waker(Waker::noop());
+    loop {
+        if let Poll::Ready(v) = fut.as_mut().poll(&mut cx) {
+            return v;
+        }
+        if !transport.carry() {
+            std::thread::yield_now();
+        }
+        clock.store(transport.now_ns(), Ordering::Relaxed);
+    }
+}
+
+impl<P: Plant + Send> EtherCatHardware<EmulatedBus<P>> {
+    /// The adapter for the bus of `config`, its frames answered in process
+    /// by `emulator`. The PDU storage is allocated once and lives as long
+    /// as the process (ethercrab's MainDevice borrows it for `'static`).
+    pub fn emulated(config: BusConfig, emulator: Emulator<P>) -> Self {
+        let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
+        let (tx, rx, pdu_loop) = storage.try_split().expect("a fresh storage splits");
+        let md = MainDevice::new(
+            pdu_loop,
+            timeouts(),
+            MainDeviceConfig {
+                dc_static_sync_iterations: 100,
+                retry_behaviour: RetryBehaviour::None,
+            },
+        );
+        let transport = EmulatedBus {
+            tx,
+            rx,
+            emulator,
+            answer: vec![0; 1600],
+            frames: 0,
+        };
+        Self::new(md, transport, config)
+    }
+}
+
+impl<T: Transport> EtherCatHardware<T> {
+    /// The adapter over `md`, whose frames `transport` carries.
+    pub fn new(md: MainDevice<'static>, transport: T, config: BusConfig) -> Self {
+        let mut entry = [0; DRIVES];
+        for (i, s) in config.slave.iter().enumerate() {
+            if let Some(e) = entry.get_mut(usize::from(s.position)) {
+                *e = i;
+            }
+        }
+        let clock = AtomicU64::new(transport.now_ns());
+        Self {
+            md,
+            transport,
+            clock,
+            config,
+            entry,
+            bus: Bus::Unconfigured,
+            seq: [DriveSequencer::new(); DRIVES],
+            target: Target::Disabled,
+            inputs: [TxPdo::default(); DRIVES],
+            exchanges: 0,
+        }
+    }
+
+    /// The transport.
+    pub fn transport(&self) -> &T {
+        &self.transport
+    }
+
+    /// The transport, mutable.
+    pub fn transport_mut(&mut self) -> &mut T {
+        &mut self.transport
+    }
+
+    /// The last TxPDO of ring position `p`.
+    pub fn inputs(&self, p: usize) -> TxPdo {
+        self.inputs[p]
+    }
+
+    /// PDO exchanges so far.
+    pub fn exchanges(&self) -> u64 {
+        self.exchanges
+    }
+
+    /// The name of the drive at ring position `p`.
+    pub fn drive_name(&self, p: usize) -> &str {
+        &self.config.slave[self.entry[p]].name
+    }
+
+    /// Requests a fault reset of every drive in fault and follows the
+    /// setpoints again once they are enabled (the operator's command
+    /// after a drive fault).
+    pub fn reset_faults(&mut self) {
+        for (p, s) in self.seq.iter_mut().enumerate() {
+            if State::from_statusword(self.inputs[p].statusword).is_none_or(State::faulted) {
+                s.request_fault_reset();
+            }
+        }
+        self.target = Target::OperationEnabled;
+    }
+
+    /// One exchange: controlwords from the sequencers towards `target`,
+    /// setpoints from `setpoint`, LRW, inputs back.
+    fn exchange(
+        &mut self,
+        stage: HardwareStage,
+        command: Option<&ActuatorCommand>,
+    ) -> Result<(), HardwareError> {
+        let Bus::Op(group) = &self.bus else {
+            return Err(HardwareError::new(stage, "the bus is not in OP"));
+        };
+        for (p, sd) in group.iter(&self.md).enumerate().take(DRIVES) {
+            let e = &self.config.slave[self.entry[p]];
+            let u = e.units();
+            let tx = self.inputs[p];
+            let out = self.seq[p].step(tx.statusword, self.target);
+            let mut rx = RxPdo {
+                controlword: out.controlword,
+                ..RxPdo::default()
+            };
+            match e.axis {
+                AxisKind::Steering => {
+                    rx.mode = mode::CSP;
+                    // Hold where the axis stands unless a command says otherwise.
+                    rx.target_position = match command {
+                        Some(c) if out.enabled => {
+                            u.position_to_counts(c.steering[e.index]).map_err(|_| {
+                                HardwareError::new(
+                                    stage,
+                                    "steering setpoint beyond the encoder range",
+                                )
+                            })?
+                        }
+                        _ => tx.position,
+                    };
+                }
+                AxisKind::Wheel => match command {
+                    Some(c) if c.wheel_mode == WheelMode::Torque => {
+                        rx.mode = mode::CST;
+                        rx.target_torque =
+                            u.torque_to_permille(c.wheel_torque[e.index]).map_err(|_| {
+                                HardwareError::new(stage, "wheel torque beyond the drive's range")
+                            })?;
+                    }
+                    Some(c) => {
+                        rx.mode = mode::CSV;
+                        rx.target_velocity =
+                            u.velocity_to_counts(c.wheel_speed[e.index]).map_err(|_| {
+                                HardwareError::new(stage, "wheel speed beyond the drive's range")
+                            })?;
+                    }
+                    None => rx.mode = mode::CSV,
+                },
+            }
+            rx.pack(&mut sd.outputs_raw_mut()).map_err(|_| {
+                HardwareError::new(stage, "a drive's output image has the wrong size")
+            })?;
+        }
+        let r = run(&mut self.transport, &self.clock, group.tx_rx(&self.md))
+            .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
+        if usize::from(r.working_counter) != 3 * DRIVES {
+            return Err(HardwareError::new(stage, "working counter error"));
+        }
+        for (p, sd) in group.iter(&self.md).enumerate().take(DRIVES) {
+            self.inputs[p] = TxPdo::unpack(&sd.inputs_raw()).map_err(|_| {
+                HardwareError::new(stage, "a drive's input image has the wrong size")
+            })?;
+        }
+        self.exchanges += 1;
+        Ok(())
+    }
+
+    fn all_in(&self, want: State) -> bool {
+        self.inputs
+            .iter()
+            .all(|t| State::from_statusword(t.statusword) == Some(want))
+    }
+}
+
+impl<T: Transport> Hardware for EtherCatHardware<T> {
+    fn configure(&mut self) -> Result<HardwareInfo, HardwareError> {
+        let err = |r: String| HardwareError::new(HardwareStage::Configure, r);
+        let clock = &self.clock;
+        let group = run(
+            &mut self.transport,
+            clock,
+            self.md
+                .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)),
+        )
+        .map_err(|e| err(format!("bus scan failed: {e}")))?;
+        let group = run(&mut self.transport, clock, group.into_safe_op(&self.md))
+            .map_err(|e| err(format!("INIT → SAFE-OP failed: {e}")))?;
+        let found: Vec<DiscoveredSlave> = group
+            .iter(&self.md)
+            .enumerate()
+            .map(|(i, sd)| DiscoveredSlave {
+                position: i as u16,
+                vendor_id: sd.identity().vendor_id,
+                product_code: sd.identity().product_id,
+                output_bytes: sd.outputs_raw().len(),
+                input_bytes: sd.inputs_raw().len(),
+            })
+            .collect();
+        self.config.check_against(&found).map_err(err)?;
+        self.bus = Bus::SafeOp(group);
+        Ok(HardwareInfo {
+            name: NAME,
+            simulated: self.transport.simulated(),
+            arm_joints: 0,
+        })
+    }
+
+    fn activate(&mut self) -> Result<(), HardwareError> {
+        let stage = HardwareStage::Activate;
+        let bus = std::mem::replace(&mut self.bus, Bus::Unconfigured);
+        let Bus::SafeOp(group) = bus else {
+            self.bus = bus;
+            return Err(HardwareError::new(stage, "activate before configure"));
+        };
+        let group = run(&mut self.transport, &self.clock, group.into_op(&self.md))
+            .map_err(|e| HardwareError::new(stage, format!("SAFE-OP → OP failed: {e}")))?;
+        self.bus = Bus::Op(group);
+        self.target = Target::OperationEnabled;
+        for _ in 0..ENABLE_CYCLES {
+            self.exchange(stage, None)?;
+            if self.all_in(State::OperationEnabled) {
+                return Ok(());
+            }
+        }
+        let p = (0..DRIVES)
+            .find(|&p| {
+                State::from_statusword(self.inputs[p].statusword) != Some(State::OperationEnabled)
+            })
+            .unwrap_or(0);
+        Err(HardwareError::new(
+            stage,
+            format!(
+                "drive `{}` not enabled after {ENABLE_CYCLES} cycles (statusword {:#06x})",
+                self.drive_name(p),
+                self.inputs[p].statusword
+            ),
+        ))
+    }
+
+    fn read(&mut self, _cycle: &Cycle, state: &mut HardwareState) -> Result<(), HardwareError> {
+        let m = &mut state.platform;
+        for p in 0..DRIVES {
+            let e = &self.config.slave[self.entry[p]];
+            let u = e.units();
+            let tx = &self.inputs[p];
+            match e.axis {
+                AxisKind::Steering => {
+                    m.steering_angle[e.index] = u.counts_to_position(tx.position);
+                    m.steering_rate[e.index] = u.counts_to_velocity(tx.velocity);
+                }
+                AxisKind::Wheel => {
+                    m.wheel_angle[e.index] = u.counts_to_position(tx.position);
+                    m.wheel_speed[e.index] = u.counts_to_velocity(tx.velocity);
+                    m.wheel_torque[e.index] = u.permille_to_torque(tx.torque);
+                    // The bus file has no rated current: per mille of it.
+                    m.wheel_current[e.index] = f64::from(tx.current) * 1e-3;
+                }
+            }
+        }
+        if self.target == Target::OperationEnabled {
+            if let Some(p) = (0..DRIVES).find(|&p| {
+                State::from_statusword(self.inputs[p].statusword).is_none_or(State::faulted)
+            }) {
+                return Err(HardwareError::new(HardwareStage::Read, DRIVE_FAULT[p]));
+            }
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, _cycle: &Cycle, command: &ActuatorCommand) -> Result<(), HardwareError> {
+        self.exchange(HardwareStage::Write, Some(command))
+    }
+
+    fn deactivate(&mut self) -> Result<(), HardwareError> {
+        self.target = Target::Disabled;
+        for _ in 0..ENABLE_CYCLES {
+            self.exchange(HardwareStage::Deactivate, None)?;
+            if self.all_in(State::SwitchOnDisabled) {
+                return Ok(());
+            }
+        }
+        Err(HardwareError::new(
+            HardwareStage::Deactivate,
+            "drives not disabled",
+        ))
+    }
+
+    fn on_error(&mut self, _error: &HardwareError) -> Result<(), HardwareError> {
+        // Quick stop every drive that is enabled; the others stay off.
+        self.target = Target::QuickStop;
+        for _ in 0..3 {
+            self.exchange(HardwareStage::OnError, None)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,221 @@
+//! `EtherCatHardware`, the HAL's `Hardware` over ethercrab, against the
+//! SubDevice emulator in process: configure (scan + bus check), activate
+//! (every drive to Operation enabled), one PDO exchange per tick with SI
+//! setpoints and measurements, a drive fault reported and reset, the
+//! cycle free of allocations.
+
+use etna_hal::command::ActuatorCommand;
+use etna_hal::hardware::{Cycle, Hardware, HardwareStage, HardwareState};
+use etna_hal::WheelMode;
+use etna_hal_ethercat::bus_config::BusConfig;
+use etna_hal_ethercat::cia402::State;
+use etna_hal_ethercat::emulator::{identities, Emulator, IntegratingAxes};
+use etna_hal_ethercat::hardware::{EmulatedBus, EtherCatHardware};
+use std::path::Path;
+
+#[global_allocator]
+static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
+
+fn config() -> BusConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/ethercat/lru2.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    BusConfig::parse(&path, &text).unwrap()
+}
+
+fn adapter() -> EtherCatHardware<EmulatedBus> {
+    let c = config();
+    let e = Emulator::new(&c);
+    EtherCatHardware::emulated(c, e)
+}
+
+fn cycle(tick: u64) -> Cycle {
+    Cycle {
+        tick,
+        period_s: 1e-3,
+    }
+}
+
+fn command() -> ActuatorCommand {
+    ActuatorCommand {
+        steering: [0.1, -0.2, 0.3, -0.4],
+        wheel_mode: WheelMode::Velocity,
+        wheel_speed: [1.0, 1.5, -1.0, 0.5],
+        ..ActuatorCommand::default()
+    }
+}
+
+/// One encoder count at the joint: 2π / (4096 · 100) rad.
+const COUNT: f64 = std::f64::consts::TAU / (4096.0 * 100.0);
+
+#[test]
+fn configured_and_activated_the_drives_follow_si_setpoints() {
+    let mut hw = adapter();
+    let info = hw.configure().expect("configure");
+    assert_eq!(info.name, "hal_ethercat");
+    assert!(info.simulated);
+    hw.activate().expect("activate");
+    for p in 0..8 {
+        assert_eq!(
+            State::from_statusword(hw.inputs(p).statusword),
+            Some(State::OperationEnabled),
+            "{}",
+            hw.drive_name(p)
+        );
+    }
+    let cmd = command();
+    let mut state = HardwareState::default();
+    for tick in 0..1000 {
+        hw.write(&cycle(tick), &cmd).expect("write");
+        hw.read(&cycle(tick), &mut state).expect("read");
+    }
+    let m = &state.platform;
+    for i in 0..4 {
+        assert!(
+            (m.steering_angle[i] - cmd.steering[i]).abs() <= COUNT,
+            "steering {i}: {}",
+            m.steering_angle[i]
+        );
+        assert!(
+            m.steering_rate[i].abs() <= 1e-9,
+            "at rest: {}",
+            m.steering_rate[i]
+        );
+        // Counts/s are integers: within one count per second.
+        assert!(
+            (m.wheel_speed[i] - cmd.wheel_speed[i]).abs() <= COUNT,
+            "wheel {i}: {}",
+            m.wheel_speed[i]
+        );
+    }
+    // The wheel angle integrates the speed: ≈ 1 s of it, less the
+    // cycles of enabling and bus delay.
+    assert!(
+        (m.wheel_angle[0] - 1.0).abs() < 0.01,
+        "{}",
+        m.wheel_angle[0]
+    );
+
+    // Torque mode at run time: the drives report the torque they realise.
+    let torque = ActuatorCommand {
+        wheel_mode: WheelMode::Torque,
+        wheel_torque: [0.9, -0.45, 0.0, 2.25],
+        ..cmd
+    };
+    for tick in 1000..1010 {
+        hw.write(&cycle(tick), &torque).expect("write");
+        hw.read(&cycle(tick), &mut state).expect("read");
+    }
+    // 1 ‰ of 0.05 N m · 100 · 0.9 = 4.5 mN m at the wheel.
+    for i in 0..4 {
+        assert!(
+            (state.platform.wheel_torque[i] - torque.wheel_torque[i]).abs() <= 0.0045,
+            "wheel {i}: {}",
+            state.platform.wheel_torque[i]
+        );
+    }
+    let emu = hw.transport().emulator();
+    assert_eq!(
+        emu.slave(0).drive().tx().mode,
+        etna_hal_ethercat::pdo::mode::CST
+    );
+    hw.deactivate().expect("deactivate");
+    assert!((0..8)
+        .all(|p| State::from_statusword(hw.inputs(p).statusword) == Some(State::SwitchOnDisabled)));
+    println!(
+        "{} PDO exchanges, {} frames, {} emulator cycles",
+        hw.exchanges(),
+        hw.transport().frames(),
+        hw.transport().emulator().stats().cycles
+    );
+}
+
+#[test]
+fn the_cycle_does_not_allocate() {
+    let mut hw = adapter();
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    let cmd = command();
+    let mut state = HardwareState::default();
+    for tick in 0..10 {
+        hw.write(&cycle(tick), &cmd).unwrap();
+        hw.read(&cycle(tick), &mut state).unwrap();
+    }
+    let (_, blocks) = etna_alloc_counter::allocations_during(|| {
+        for tick in 10..210 {
+            hw.write(&cycle(tick), &cmd).unwrap();
+            hw.read(&cycle(tick), &mut state).unwrap();
+        }
+    });
+    assert_eq!(blocks, 0, "allocations in 200 cycles");
+}
+
+#[test]
+fn a_drive_fault_is_an_error_naming_the_drive_and_a_reset_recovers_it() {
+    let mut hw = adapter();
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    let cmd = command();
+    let mut state = HardwareState::default();
+    for tick in 0..20 {
+        hw.write(&cycle(tick), &cmd).unwrap();
+        hw.read(&cycle(tick), &mut state).unwrap();
+    }
+    hw.transport_mut().emulator_mut().inject_fault(2, 0x2310);
+    let mut error = None;
+    for tick in 20..40 {
+        hw.write(&cycle(tick), &cmd).unwrap();
+        if let Err(e) = hw.read(&cycle(tick), &mut state) {
+            error = Some(e);
+            break;
+        }
+    }
+    let e = error.expect("the fault is reported");
+    assert_eq!(e.stage, HardwareStage::Read);
+    assert!(e.reason.contains("ring position 2"), "{e}");
+    assert_eq!(hw.drive_name(2), "wheel_fr");
+    assert_eq!(hw.inputs(2).error_code, 0x2310);
+    // The HAL's answer: every other drive quick-stops, the wheels halt.
+    hw.on_error(&e).unwrap();
+    for p in (0..8).filter(|&p| p != 2) {
+        assert_eq!(
+            State::from_statusword(hw.inputs(p).statusword),
+            Some(State::QuickStopActive),
+            "{p}"
+        );
+    }
+    let emu = hw.transport().emulator();
+    assert!((0..8).all(|p| emu.plant().velocity(p) == 0.0));
+    // Reset on command: the faulted drive is reset, all re-enable.
+    hw.reset_faults();
+    let mut recovered = None;
+    for tick in 40..80 {
+        hw.write(&cycle(tick), &cmd).unwrap();
+        if hw.read(&cycle(tick), &mut state).is_ok()
+            && (0..8).all(|p| {
+                State::from_statusword(hw.inputs(p).statusword) == Some(State::OperationEnabled)
+            })
+        {
+            recovered = Some(tick - 40);
+            break;
+        }
+    }
+    let n = recovered.expect("recovered");
+    assert!(n < 20, "after {n} cycles");
+    assert_eq!(hw.inputs(2).error_code, 0);
+}
+
+#[test]
+fn a_bus_that_does_not_match_the_file_is_refused_at_configure_naming_the_slave() {
+    let c = config();
+    let mut ids = identities(&c);
+    ids[5].vendor_id = 0x2;
+    let e = Emulator::with_plant(&ids, 1_000_000, IntegratingAxes::new(8));
+    let mut hw = EtherCatHardware::emulated(c, e);
+    let err = hw.configure().unwrap_err();
+    assert_eq!(err.stage, HardwareStage::Configure);
+    assert!(err.reason.contains("`steering_rl` at position 5"), "{err}");
+    assert!(
+        hw.activate().is_err(),
+        "no activation after a refused configure"
+    );
+}
