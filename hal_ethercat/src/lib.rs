@@ -1,24 +1,44 @@
-//! etna-hal-ethercat: the functional core of the EtherCAT hardware adapter
-//! for the LRU's Elmo drives (§2.1.3: EtherCAT at 1 kHz, steering in
-//! position mode, wheels in velocity or torque mode).
+//! etna-hal-ethercat: the EtherCAT hardware adapter for the LRU's Elmo
+//! drives (§2.1.3: EtherCAT at 1 kHz, steering in position mode, wheels in
+//! velocity or torque mode), and an EtherCAT SubDevice emulator to run it
+//! against.
 //!
-//! So far it holds:
+//! It holds:
 //! - [`pdo`]: the cyclic process data of one drive in CSP / CSV / CST,
 //!   packed as the process image carries it;
 //! - [`axis`]: SI at the joint ↔ encoder counts and per mille of the rated
 //!   torque at the motor;
 //! - [`bus_config`]: the bus file (`config/ethercat/*.toml`), refused at
-//!   load with file:line, and checked against the bus scan;
+//!   load with file:line, and checked against the bus scan (count,
+//!   identity, process-data sizes; errors name the slave);
 //! - the CiA402 (IEC 61800-7-201) power state machine in both roles
-//!   ([`cia402`]):
-//! - [`cia402::DriveSequencer`], the MainDevice side: from a drive's
-//!   statusword and the wanted target, the controlword of this cycle
-//!   (enable, quick stop, disable, fault reset on request);
-//! - [`cia402::DriveModel`], the SubDevice side: the state machine a drive
-//!   runs on the controlwords it receives, for the emulator.
+//!   ([`cia402`]): [`cia402::DriveSequencer`], the MainDevice side (the
+//!   controlword of each cycle: enable, quick stop, disable, fault reset
+//!   on request), and [`cia402::DriveModel`], the drive side;
+//! - [`emulator`]: a frame-level EtherCAT SubDevice emulator — Ethernet
+//!   frames of EtherType 0x88A4 in, the ring's answer out: every datagram
+//!   command (APxx, FPxx, Bxx, Lxx, ARMW, FRMW) with auto-increment
+//!   addressing and the working-counter rules (ETG.1000.4), per SubDevice
+//!   the ESC registers and process RAM, the AL state machine with its
+//!   status codes (ETG.1000.6), the SII EEPROM built from the bus file's
+//!   identities (ETG.2010), SyncManagers and FMMUs with logical
+//!   addressing, the DC registers ethercrab's setup and SYNC0 use, a CoE
+//!   SDO server (expedited and normal upload / download) and, behind each
+//!   SubDevice, a CiA402 drive whose axis a caller-provided
+//!   [`emulator::Plant`] moves (ideal integrating axes by default), with
+//!   fault injection;
+//! - [`hardware`]: [`hardware::EtherCatHardware`], etna's HAL `Hardware`
+//!   over the `ethercrab` MainDevice (configure = scan + bus check before
+//!   OP, activate = every drive to Operation enabled, one LRW per tick,
+//!   quick stop on error, fault reset on command), and the in-process
+//!   [`hardware::EmulatedBus`] transport that carries its frames through
+//!   the emulator by ethercrab's PDU hooks.
 //!
-//! Both are plain values with no IO and no allocation; the bus process
-//! (ethercrab, PDO exchange, distributed clocks) is not built yet.
+//! Not built yet: the raw-socket transport (a veth pair in a network
+//! namespace), DC-synchronised cyclic operation in the adapter
+//! (`tx_rx_dc`, the emulator and ethercrab already do SYNC0 at 1 kHz),
+//! the `hal_ethercat` process and its graph files, and the coupling of
+//! the emulator's plant to hal_sim's simulator.
 
 pub mod axis;
 pub mod bus_config;

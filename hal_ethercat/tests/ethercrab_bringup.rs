@@ -503,3 +503,73 @@ fn an_injected_fault_is_reported_with_its_error_code_and_a_reset_recovers_it() {
     assert_eq!(code, 0);
     assert!(!cy.seq[3].reset_pending());
 }
+
+#[test]
+fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
+    use ethercrab::subdevice_group::DcConfiguration;
+    use ethercrab::DcSync;
+    use etna_hal_ethercat::emulator::esc::reg;
+    let c = config();
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = Cell::new(0);
+    let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
+    let mut group = link
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
+        .expect("init");
+    // ethercrab's DC setup: propagation delays from the port receive
+    // times grow along the line, every clock got an offset.
+    let mems: Vec<_> = link
+        .emulator
+        .slaves()
+        .iter()
+        .map(|s| s.memory().clone())
+        .collect();
+    let delays: Vec<u32> = mems
+        .iter()
+        .map(|m| m.u32(reg::DC_SYSTEM_TIME_DELAY))
+        .collect();
+    assert_eq!(delays[0], 0, "the reference clock");
+    assert!(delays.windows(2).all(|w| w[1] > w[0]), "{delays:?}");
+    assert!(mems.iter().all(|m| m.u64(reg::DC_SYSTEM_TIME_OFFSET) != 0));
+    for mut sd in group.iter_mut(&md) {
+        sd.set_dc_sync(DcSync::Sync0);
+    }
+    let group = link.run(group.into_pre_op_pdi(&md)).expect("PDI");
+    let period = Duration::from_millis(1);
+    let group = link
+        .run(group.configure_dc_sync(
+            &md,
+            DcConfiguration {
+                start_delay: Duration::from_millis(10),
+                sync0_period: period,
+                sync0_shift: Duration::ZERO,
+            },
+        ))
+        .expect("DC sync");
+    let group = link.run(group.into_safe_op(&md)).expect("SAFE-OP");
+    let group = link.run(group.into_op(&md)).expect("OP");
+    for s in link.emulator.slaves() {
+        let m = s.memory();
+        assert_eq!(m.byte(reg::DC_ACTIVATION), 0x03, "cyclic operation, SYNC0");
+        assert_eq!(m.u32(reg::DC_SYNC0_CYCLE), 1_000_000);
+        assert_eq!(
+            m.u64(reg::DC_START_TIME) % 1_000_000,
+            0,
+            "start on a whole cycle"
+        );
+    }
+    let t0 = link.emulator.now_ns();
+    let mut waits = vec![];
+    for _ in 0..100 {
+        let r = link.run(group.tx_rx_dc(&md)).expect("tx/rx with DC");
+        assert_eq!(r.working_counter, 24);
+        waits.push(r.extra.next_cycle_wait);
+    }
+    // The emulated drives run one SYNC0 cycle per exchange: 100 ms.
+    let elapsed = link.emulator.now_ns() - t0;
+    assert!(
+        (100_000_000..101_000_000).contains(&elapsed),
+        "{elapsed} ns"
+    );
+    assert!(waits.iter().all(|w| *w <= period), "{:?}", &waits[..5]);
+}
