@@ -51,7 +51,8 @@ pub const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
 /// ethercrab's PDU storage as the adapter sizes it.
 pub type Storage = PduStorage<MAX_FRAMES, MAX_PDU_DATA>;
 
-type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, S>;
+/// A group of the adapter's sizes in ESM state `S`.
+pub type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, S>;
 
 /// Process name in graphs and diagnostics.
 pub const NAME: &str = "hal_ethercat";
@@ -68,15 +69,27 @@ pub trait Transport: Send {
 }
 
 /// In process: ethercrab's PDU hooks wired to the SubDevice emulator.
-pub struct EmulatedBus<P: Plant = IntegratingAxes> {
-    tx: PduTx<'static>,
-    rx: PduRx<'static>,
+pub struct EmulatedBus<'sto, P: Plant = IntegratingAxes> {
+    tx: PduTx<'sto>,
+    rx: PduRx<'sto>,
     emulator: Emulator<P>,
     answer: Vec<u8>,
     frames: u64,
 }
 
-impl<P: Plant> EmulatedBus<P> {
+impl<'sto, P: Plant> EmulatedBus<'sto, P> {
+    /// ethercrab's PDU hooks `tx`, `rx` (of `PduStorage::try_split`)
+    /// wired to `emulator`.
+    pub fn new(tx: PduTx<'sto>, rx: PduRx<'sto>, emulator: Emulator<P>) -> Self {
+        Self {
+            tx,
+            rx,
+            emulator,
+            answer: vec![0; 1600],
+            frames: 0,
+        }
+    }
+
     /// The emulator.
     pub fn emulator(&self) -> &Emulator<P> {
         &self.emulator
@@ -93,7 +106,7 @@ impl<P: Plant> EmulatedBus<P> {
     }
 }
 
-impl<P: Plant + Send> Transport for EmulatedBus<P> {
+impl<P: Plant + Send> Transport for EmulatedBus<'_, P> {
     fn carry(&mut self) -> bool {
         let mut any = false;
         while let Some(frame) = self.tx.next_sendable_frame() {
@@ -174,8 +187,14 @@ pub struct EtherCatHardware<T: Transport> {
     exchanges: u64,
 }
 
-/// Runs `fut` to completion, carrying frames whenever it waits.
-fn run<T: Transport, F: Future>(transport: &mut T, clock: &AtomicU64, fut: F) -> F::Output {
+/// Runs `fut` (a MainDevice operation) to completion in lockstep with
+/// `transport`: poll, carry every queued frame, poll again; `clock`
+/// follows the transport's time (the `now` of `MainDevice::init`).
+pub fn lockstep<T: Transport, F: Future>(
+    transport: &mut T,
+    clock: &AtomicU64,
+    fut: F,
+) -> F::Output {
     let mut fut = pin!(fut);
     let mut cx = Context::from_waker(Waker::noop());
     loop {
@@ -189,7 +208,24 @@ fn run<T: Transport, F: Future>(transport: &mut T, clock: &AtomicU64, fut: F) ->
     }
 }
 
-impl<P: Plant + Send> EtherCatHardware<EmulatedBus<P>> {
+/// What the bus scan found of a group in SAFE-OP (process data mapped),
+/// for [`BusConfig::check_against`]: ring position, identity and the
+/// process-data sizes.
+pub fn scan(group: &Group<SafeOp>, md: &MainDevice<'_>) -> Vec<DiscoveredSlave> {
+    group
+        .iter(md)
+        .enumerate()
+        .map(|(i, sd)| DiscoveredSlave {
+            position: i as u16,
+            vendor_id: sd.identity().vendor_id,
+            product_code: sd.identity().product_id,
+            output_bytes: sd.outputs_raw().len(),
+            input_bytes: sd.inputs_raw().len(),
+        })
+        .collect()
+}
+
+impl<P: Plant + Send> EtherCatHardware<EmulatedBus<'static, P>> {
     /// The adapter for the bus of `config`, its frames answered in process
     /// by `emulator`. The PDU storage is allocated once and lives as long
     /// as the process (ethercrab's MainDevice borrows it for `'static`).
@@ -204,14 +240,7 @@ impl<P: Plant + Send> EtherCatHardware<EmulatedBus<P>> {
                 retry_behaviour: RetryBehaviour::None,
             },
         );
-        let transport = EmulatedBus {
-            tx,
-            rx,
-            emulator,
-            answer: vec![0; 1600],
-            frames: 0,
-        };
-        Self::new(md, transport, config)
+        Self::new(md, EmulatedBus::new(tx, rx, emulator), config)
     }
 }
 
@@ -333,7 +362,7 @@ impl<T: Transport> EtherCatHardware<T> {
                 HardwareError::new(stage, "a drive's output image has the wrong size")
             })?;
         }
-        let r = run(&mut self.transport, &self.clock, group.tx_rx(&self.md))
+        let r = lockstep(&mut self.transport, &self.clock, group.tx_rx(&self.md))
             .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
         if usize::from(r.working_counter) != 3 * DRIVES {
             return Err(HardwareError::new(stage, "working counter error"));
@@ -358,27 +387,18 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
     fn configure(&mut self) -> Result<HardwareInfo, HardwareError> {
         let err = |r: String| HardwareError::new(HardwareStage::Configure, r);
         let clock = &self.clock;
-        let group = run(
+        let group = lockstep(
             &mut self.transport,
             clock,
             self.md
                 .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)),
         )
         .map_err(|e| err(format!("bus scan failed: {e}")))?;
-        let group = run(&mut self.transport, clock, group.into_safe_op(&self.md))
+        let group = lockstep(&mut self.transport, clock, group.into_safe_op(&self.md))
             .map_err(|e| err(format!("INIT → SAFE-OP failed: {e}")))?;
-        let found: Vec<DiscoveredSlave> = group
-            .iter(&self.md)
-            .enumerate()
-            .map(|(i, sd)| DiscoveredSlave {
-                position: i as u16,
-                vendor_id: sd.identity().vendor_id,
-                product_code: sd.identity().product_id,
-                output_bytes: sd.outputs_raw().len(),
-                input_bytes: sd.inputs_raw().len(),
-            })
-            .collect();
-        self.config.check_against(&found).map_err(err)?;
+        self.config
+            .check_against(&scan(&group, &self.md))
+            .map_err(err)?;
         self.bus = Bus::SafeOp(group);
         Ok(HardwareInfo {
             name: NAME,
@@ -394,7 +414,7 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
             self.bus = bus;
             return Err(HardwareError::new(stage, "activate before configure"));
         };
-        let group = run(&mut self.transport, &self.clock, group.into_op(&self.md))
+        let group = lockstep(&mut self.transport, &self.clock, group.into_op(&self.md))
             .map_err(|e| HardwareError::new(stage, format!("SAFE-OP → OP failed: {e}")))?;
         self.bus = Bus::Op(group);
         self.target = Target::OperationEnabled;

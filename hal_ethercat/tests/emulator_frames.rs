@@ -22,7 +22,12 @@ fn bus(n: usize) -> Emulator {
 
 /// Sends one datagram; returns (ADP, data, working counter) of the answer.
 fn send(e: &mut Emulator, cmd: Cmd, adp: u16, ado: u16, data: &[u8]) -> (u16, Vec<u8>, u16) {
-    let f = build_single(cmd, u32::from(adp) | (u32::from(ado) << 16), data, SRC);
+    send_to(e, cmd, u32::from(adp) | (u32::from(ado) << 16), data)
+}
+
+/// As [`send`], with the 32-bit address field (logical commands).
+fn send_to(e: &mut Emulator, cmd: Cmd, address: u32, data: &[u8]) -> (u16, Vec<u8>, u16) {
+    let f = build_single(cmd, address, data, SRC);
     let mut out = vec![0u8; f.len()];
     let n = e.process(&f, &mut out).unwrap();
     assert_eq!(n, f.len());
@@ -39,6 +44,15 @@ fn send(e: &mut Emulator, cmd: Cmd, adp: u16, ado: u16, data: &[u8]) -> (u16, Ve
     })
     .unwrap();
     got.unwrap()
+}
+
+/// Gives the SubDevice at ring position `i` station address 0x1000 + i.
+fn address(e: &mut Emulator, i: u16) {
+    let v = (0x1000 + i).to_le_bytes();
+    assert_eq!(
+        send(e, Cmd::Apwr, 0u16.wrapping_sub(i), reg::STATION_ADDRESS, &v).2,
+        1
+    );
 }
 
 fn fpwr16(e: &mut Emulator, station: u16, ado: u16, v: u16) -> u16 {
@@ -102,13 +116,7 @@ fn auto_increment_addresses_the_nth_subdevice_and_configured_addresses_stick() {
 fn armw_reads_at_the_addressed_subdevice_and_writes_the_others() {
     let mut e = bus(4);
     for i in 0..4u16 {
-        send(
-            &mut e,
-            Cmd::Apwr,
-            0u16.wrapping_sub(i),
-            reg::STATION_ADDRESS,
-            &(0x1000 + i).to_le_bytes(),
-        );
+        address(&mut e, i);
         // Distinct alias values to see who read and who was written.
         fpwr16(&mut e, 0x1000 + i, reg::STATION_ALIAS, 0x0A00 + i);
     }
@@ -127,13 +135,7 @@ fn armw_reads_at_the_addressed_subdevice_and_writes_the_others() {
 #[test]
 fn the_al_state_machine_refuses_what_a_real_esc_refuses() {
     let mut e = bus(2);
-    send(
-        &mut e,
-        Cmd::Apwr,
-        0,
-        reg::STATION_ADDRESS,
-        &0x1000u16.to_le_bytes(),
-    );
+    address(&mut e, 0);
     // INIT → OP is not a transition.
     fpwr16(&mut e, 0x1000, reg::AL_CONTROL, 0x0008);
     assert_eq!(fprd16(&mut e, 0x1000, reg::AL_STATUS).0, 0x0011);
@@ -163,13 +165,7 @@ fn the_al_state_machine_refuses_what_a_real_esc_refuses() {
 #[test]
 fn the_sii_is_read_through_the_eeprom_interface() {
     let mut e = bus(1);
-    send(
-        &mut e,
-        Cmd::Apwr,
-        0,
-        reg::STATION_ADDRESS,
-        &0x1000u16.to_le_bytes(),
-    );
+    address(&mut e, 0);
     // Read command (bit 8) at word 0x0A (product code): control + address.
     let mut req = [0u8; 6];
     req[0..2].copy_from_slice(&0x0100u16.to_le_bytes());
@@ -192,13 +188,7 @@ fn a_dc_latch_records_receive_times_on_both_ports() {
     send(&mut e, Cmd::Bwr, 0, reg::DC_PORT0_TIME, &[0; 4]);
     let mut t = vec![];
     for i in 0..3u16 {
-        send(
-            &mut e,
-            Cmd::Apwr,
-            0u16.wrapping_sub(i),
-            reg::STATION_ADDRESS,
-            &(0x1000 + i).to_le_bytes(),
-        );
+        address(&mut e, i);
         let (_, d, _) = send(&mut e, Cmd::Fprd, 0x1000 + i, reg::DC_PORT0_TIME, &[0; 8]);
         t.push((
             u32::from_le_bytes(d[0..4].try_into().unwrap()),
@@ -213,13 +203,7 @@ fn a_dc_latch_records_receive_times_on_both_ports() {
 fn logical_read_write_goes_through_the_fmmus_with_its_working_counter() {
     let mut e = bus(2);
     for i in 0..2u16 {
-        send(
-            &mut e,
-            Cmd::Apwr,
-            0u16.wrapping_sub(i),
-            reg::STATION_ADDRESS,
-            &(0x1000 + i).to_le_bytes(),
-        );
+        address(&mut e, i);
         // FMMU0: logical 0x100 + 4 i, 4 bytes → physical 0x1100, write.
         let mut f = [0u8; 16];
         f[0..4].copy_from_slice(&(0x100u32 + 4 * u32::from(i)).to_le_bytes());
@@ -239,28 +223,13 @@ fn logical_read_write_goes_through_the_fmmus_with_its_working_counter() {
     }
     let mut data = vec![0u8; 0x110];
     data[0x100..0x108].copy_from_slice(&[1, 2, 3, 4, 5, 6, 7, 8]);
-    let f = build_single(Cmd::Lrw, 0, &data, SRC);
-    let mut out = vec![0u8; f.len()];
-    e.process(&f, &mut out).unwrap();
-    let p = &out[frame::ETHERNET_HEADER + frame::ECAT_HEADER..];
-    frame::for_each_datagram(p, |d| {
-        // Two writers (+2 each); the reads lie outside this datagram.
-        assert_eq!(frame::wkc(p, &d), 4);
-        Ok(())
-    })
-    .unwrap();
+    // Two writers (+2 each); the reads lie outside this datagram.
+    assert_eq!(send_to(&mut e, Cmd::Lrw, 0, &data).2, 4);
     assert_eq!(e.slave(0).memory().slice(0x1100, 4), &[1, 2, 3, 4]);
     assert_eq!(e.slave(1).memory().slice(0x1100, 4), &[5, 6, 7, 8]);
-    let f = build_single(Cmd::Lrw, 0x200, &[0; 4], SRC);
-    let mut out = vec![0u8; f.len()];
-    e.process(&f, &mut out).unwrap();
-    let p = &out[frame::ETHERNET_HEADER + frame::ECAT_HEADER..];
-    frame::for_each_datagram(p, |d| {
-        assert_eq!(frame::wkc(p, &d), 2, "two readers, +1 each");
-        assert_eq!(&p[d.data()..d.wkc()], &[0x00, 0x0A, 0x01, 0x0A]);
-        Ok(())
-    })
-    .unwrap();
+    let (_, back, wkc) = send_to(&mut e, Cmd::Lrw, 0x200, &[0; 4]);
+    assert_eq!(wkc, 2, "two readers, +1 each");
+    assert_eq!(back, vec![0x00, 0x0A, 0x01, 0x0A]);
 }
 
 #[test]

@@ -5,18 +5,16 @@
 //! every frame it has queued through the emulator and back, poll again.
 
 use ethercrab::{
-    MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour, SubDeviceGroup,
-    Timeouts,
+    MainDevice, MainDeviceConfig, PduStorage, RetryBehaviour, SubDeviceGroup, Timeouts,
 };
 use etna_hal_ethercat::bus_config::{BusConfig, DiscoveredSlave};
 use etna_hal_ethercat::cia402::{DriveSequencer, State, Target};
 use etna_hal_ethercat::emulator::{identities, AlState, Emulator, Identity, IntegratingAxes};
+use etna_hal_ethercat::hardware::{lockstep, scan, EmulatedBus};
 use etna_hal_ethercat::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
-use std::cell::Cell;
 use std::future::Future;
 use std::path::Path;
-use std::pin::pin;
-use std::task::{Context, Poll, Waker};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 const MAX_SUBDEVICES: usize = 16;
@@ -38,57 +36,25 @@ fn config() -> BusConfig {
     BusConfig::parse(&path, &text).unwrap()
 }
 
-/// The wire between ethercrab and the emulator.
+/// The wire between ethercrab and the emulator, and the MainDevice's
+/// clock (the emulator's time).
 struct Link<'sto> {
-    tx: PduTx<'sto>,
-    rx: PduRx<'sto>,
-    emulator: Emulator,
-    answer: Vec<u8>,
-    /// The MainDevice's clock: the emulator's time.
-    clock: &'sto Cell<u64>,
-    frames: u64,
+    bus: EmulatedBus<'sto>,
+    clock: &'sto AtomicU64,
 }
 
 impl Link<'_> {
-    /// Carries every queued frame through the emulator and back; whether
-    /// there was one.
-    fn pump(&mut self) -> bool {
-        let mut any = false;
-        while let Some(frame) = self.tx.next_sendable_frame() {
-            let emulator = &mut self.emulator;
-            let answer = &mut self.answer;
-            let mut len = 0;
-            frame
-                .send_blocking(|bytes| {
-                    len = emulator
-                        .process(bytes, answer)
-                        .expect("the emulator answers");
-                    Ok(bytes.len())
-                })
-                .expect("sent");
-            self.rx
-                .receive_frame(&self.answer[..len])
-                .expect("received");
-            self.frames += 1;
-            self.clock.set(self.emulator.now_ns());
-            any = true;
-        }
-        any
-    }
-
     /// Runs `fut` to completion in lockstep with the emulator.
     fn run<F: Future>(&mut self, fut: F) -> F::Output {
-        let mut fut = pin!(fut);
-        let mut cx = Context::from_waker(Waker::noop());
-        loop {
-            if let Poll::Ready(v) = fut.as_mut().poll(&mut cx) {
-                return v;
-            }
-            if !self.pump() {
-                // Only a timer (a wait-loop tick) can be pending.
-                std::thread::yield_now();
-            }
-        }
+        lockstep(&mut self.bus, self.clock, fut)
+    }
+
+    fn emulator(&mut self) -> &mut Emulator {
+        self.bus.emulator_mut()
+    }
+
+    fn frames(&self) -> u64 {
+        self.bus.frames()
     }
 }
 
@@ -111,42 +77,20 @@ fn main_device_config() -> MainDeviceConfig {
     }
 }
 
-/// What the scan found, as `bus_config` checks it.
-fn scan(group: &SafeOpGroup, md: &MainDevice<'_>) -> Vec<DiscoveredSlave> {
-    group
-        .iter(md)
-        .enumerate()
-        .map(|(i, sd)| DiscoveredSlave {
-            position: i as u16,
-            vendor_id: sd.identity().vendor_id,
-            product_code: sd.identity().product_id,
-            output_bytes: sd.outputs_raw().len(),
-            input_bytes: sd.inputs_raw().len(),
-        })
-        .collect()
-}
-
 type OpGroup =
     SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, ethercrab::DefaultLock, ethercrab::subdevice_group::Op>;
 
 /// A MainDevice and its link to `emulator`, over `storage`.
 fn connect<'s>(
     storage: &'s PduStorage<MAX_FRAMES, MAX_PDU_DATA>,
-    clock: &'s Cell<u64>,
+    clock: &'s AtomicU64,
     emulator: Emulator,
 ) -> (MainDevice<'s>, Link<'s>) {
     let (tx, rx, pdu_loop) = storage.try_split().unwrap();
-    clock.set(emulator.now_ns());
+    clock.store(emulator.now_ns(), Ordering::Relaxed);
     let md = MainDevice::new(pdu_loop, timeouts(), main_device_config());
-    let link = Link {
-        tx,
-        rx,
-        emulator,
-        answer: vec![0; 1600],
-        clock,
-        frames: 0,
-    };
-    (md, link)
+    let bus = EmulatedBus::new(tx, rx, emulator);
+    (md, Link { bus, clock })
 }
 
 /// INIT → PRE-OP → SAFE-OP: the group and what the scan found.
@@ -156,7 +100,7 @@ fn to_safe_op<'s>(
 ) -> (SafeOpGroup, Vec<DiscoveredSlave>) {
     let clock = link.clock;
     let group = link
-        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)))
         .expect("init");
     let group = link.run(group.into_safe_op(md)).expect("SAFE-OP");
     let found = scan(&group, md);
@@ -167,12 +111,12 @@ fn to_safe_op<'s>(
 fn the_lru2_bus_is_discovered_and_its_identities_pass_the_bus_check() {
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
     let group = link
-        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)))
         .expect("init");
-    let init_frames = link.frames;
+    let init_frames = link.frames();
     assert_eq!(group.len(), 8);
     for (i, sd) in group.iter(&md).enumerate() {
         let e = c
@@ -187,13 +131,13 @@ fn the_lru2_bus_is_discovered_and_its_identities_pass_the_bus_check() {
         assert_eq!(sd.name(), "Elmo Gold Twitter (emulated)");
     }
     assert!(link
-        .emulator
+        .emulator()
         .slaves()
         .iter()
         .all(|s| s.al_state() == AlState::PreOp));
     let group = link.run(group.into_safe_op(&md)).expect("SAFE-OP");
     assert!(link
-        .emulator
+        .emulator()
         .slaves()
         .iter()
         .all(|s| s.al_state() == AlState::SafeOp));
@@ -205,14 +149,14 @@ fn the_lru2_bus_is_discovered_and_its_identities_pass_the_bus_check() {
         .expect("the emulated bus is the configured one");
     let group = link.run(group.into_op(&md)).expect("OP");
     assert!(link
-        .emulator
+        .emulator()
         .slaves()
         .iter()
         .all(|s| s.al_state() == AlState::Op));
     println!(
         "bring-up: {init_frames} frames to PRE-OP, {} to OP, {} datagrams",
-        link.frames,
-        link.emulator.stats().datagrams
+        link.frames(),
+        link.emulator().stats().datagrams
     );
     drop(group);
 }
@@ -229,7 +173,7 @@ fn a_bus_that_differs_from_the_file_is_refused_before_op_naming_the_slave() {
     let mut ids = identities(&c);
     ids[3].product_code = 0x0003_0925;
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, emulator_of(&ids));
     let (_group, found) = to_safe_op(&md, &mut link);
     let e = c.check_against(&found).unwrap_err();
@@ -238,7 +182,7 @@ fn a_bus_that_differs_from_the_file_is_refused_before_op_naming_the_slave() {
         "{e}"
     );
     assert!(link
-        .emulator
+        .emulator()
         .slaves()
         .iter()
         .all(|s| s.al_state() != AlState::Op));
@@ -246,7 +190,7 @@ fn a_bus_that_differs_from_the_file_is_refused_before_op_naming_the_slave() {
     // The last drive missing.
     let ids = identities(&c);
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, emulator_of(&ids[..7]));
     let (_group, found) = to_safe_op(&md, &mut link);
     assert_eq!(found.len(), 7);
@@ -342,11 +286,22 @@ fn lru_setpoint(cycle: u64) -> impl Fn(usize) -> Setpoint {
     }
 }
 
+/// The bus in OP and `cycles` cycles of [`lru_setpoint`] run.
+fn running<'s>(md: &'s MainDevice<'s>, link: &mut Link<'s>, cycles: u64) -> (OpGroup, Cyclic) {
+    let (group, _) = to_safe_op(md, link);
+    let group = link.run(group.into_op(md)).expect("OP");
+    let mut cy = Cyclic::new();
+    for k in 0..cycles {
+        cy.cycle(md, link, &group, lru_setpoint(k));
+    }
+    (group, cy)
+}
+
 #[test]
 fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
     let (group, found) = to_safe_op(&md, &mut link);
     c.check_against(&found).unwrap();
@@ -360,7 +315,7 @@ fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
     let product: u32 = link.run(sd.sdo_read(0x1018, 2)).expect("identity by SDO");
     assert_eq!(product, c.slave[1].product_code);
     let group = link.run(group.into_op(&md)).expect("OP");
-    let bring_up_frames = link.frames;
+    let bring_up_frames = link.frames();
 
     let mut cy = Cyclic::new();
     let mut enabled_at = None;
@@ -379,7 +334,7 @@ fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
     let enabled_at = enabled_at.expect("every drive reaches Operation enabled");
     // Power-up (2 cycles), three transitions, one cycle of delay each way.
     assert!(enabled_at <= 12, "enabled after {enabled_at} cycles");
-    let plant = link.emulator.plant();
+    let plant = link.emulator().plant();
     for (i, tx) in cy.last.iter().enumerate() {
         if i % 2 == 1 {
             // The inputs read before exchange k came back with exchange
@@ -397,12 +352,13 @@ fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
             assert_eq!(plant.velocity(i), f64::from(4096 * (1 + i as i32)));
         }
     }
-    let stats = link.emulator.stats();
+    let stats = link.emulator().stats();
     assert!(stats.cycles >= cycles);
     println!(
         "{cycles} cycles; enabled after {enabled_at}; bring-up {bring_up_frames} frames, \
          {} frames in all, {} process-data cycles in the emulator",
-        link.frames, stats.cycles
+        link.frames(),
+        stats.cycles
     );
 }
 
@@ -410,14 +366,9 @@ fn cyclic_exchange_enables_every_drive_and_the_axes_follow_csp_and_csv() {
 fn a_wheel_switches_from_csv_to_cst_at_run_time() {
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
-    let (group, _) = to_safe_op(&md, &mut link);
-    let group = link.run(group.into_op(&md)).expect("OP");
-    let mut cy = Cyclic::new();
-    for k in 0..100 {
-        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
-    }
+    let (group, mut cy) = running(&md, &mut link, 100);
     assert_eq!(cy.last[0].velocity, 4096);
     // wheel_fl to torque mode: 50 ‰, the default plant's 100 counts/s² per ‰.
     let torque_mode = |k: u64| {
@@ -459,16 +410,11 @@ fn a_wheel_switches_from_csv_to_cst_at_run_time() {
 fn an_injected_fault_is_reported_with_its_error_code_and_a_reset_recovers_it() {
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
-    let (group, _) = to_safe_op(&md, &mut link);
-    let group = link.run(group.into_op(&md)).expect("OP");
-    let mut cy = Cyclic::new();
-    for k in 0..50 {
-        cy.cycle(&md, &mut link, &group, lru_setpoint(k));
-    }
+    let (group, mut cy) = running(&md, &mut link, 50);
     // Overcurrent (CiA402 error code 0x2310) on steering_fr.
-    link.emulator.inject_fault(3, 0x2310);
+    link.emulator().inject_fault(3, 0x2310);
     for k in 50..80 {
         cy.cycle(&md, &mut link, &group, lru_setpoint(k));
     }
@@ -483,11 +429,11 @@ fn an_injected_fault_is_reported_with_its_error_code_and_a_reset_recovers_it() {
     let code: u16 = link.run(sd.sdo_read(0x603F, 0)).expect("0x603F by SDO");
     assert_eq!(code, 0x2310);
     // The faulted axis does not move.
-    let held = link.emulator.plant().position(3);
+    let held = link.emulator().plant().position(3);
     for k in 80..90 {
         cy.cycle(&md, &mut link, &group, lru_setpoint(k));
     }
-    assert_eq!(link.emulator.plant().position(3), held);
+    assert_eq!(link.emulator().plant().position(3), held);
     assert_eq!(
         cy.states()[3],
         Some(State::Fault),
@@ -511,15 +457,15 @@ fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
     use etna_hal_ethercat::emulator::esc::reg;
     let c = config();
     let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
-    let clock = Cell::new(0);
+    let clock = AtomicU64::new(0);
     let (md, mut link) = connect(&storage, &clock, Emulator::new(&c));
     let mut group = link
-        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.get()))
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)))
         .expect("init");
     // ethercrab's DC setup: propagation delays from the port receive
     // times grow along the line, every clock got an offset.
     let mems: Vec<_> = link
-        .emulator
+        .emulator()
         .slaves()
         .iter()
         .map(|s| s.memory().clone())
@@ -548,7 +494,7 @@ fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
         .expect("DC sync");
     let group = link.run(group.into_safe_op(&md)).expect("SAFE-OP");
     let group = link.run(group.into_op(&md)).expect("OP");
-    for s in link.emulator.slaves() {
+    for s in link.emulator().slaves() {
         let m = s.memory();
         assert_eq!(m.byte(reg::DC_ACTIVATION), 0x03, "cyclic operation, SYNC0");
         assert_eq!(m.u32(reg::DC_SYNC0_CYCLE), 1_000_000);
@@ -558,7 +504,7 @@ fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
             "start on a whole cycle"
         );
     }
-    let t0 = link.emulator.now_ns();
+    let t0 = link.emulator().now_ns();
     let mut waits = vec![];
     for _ in 0..100 {
         let r = link.run(group.tx_rx_dc(&md)).expect("tx/rx with DC");
@@ -566,7 +512,7 @@ fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
         waits.push(r.extra.next_cycle_wait);
     }
     // The emulated drives run one SYNC0 cycle per exchange: 100 ms.
-    let elapsed = link.emulator.now_ns() - t0;
+    let elapsed = link.emulator().now_ns() - t0;
     assert!(
         (100_000_000..101_000_000).contains(&elapsed),
         "{elapsed} ns"

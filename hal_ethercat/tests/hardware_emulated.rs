@@ -22,7 +22,7 @@ fn config() -> BusConfig {
     BusConfig::parse(&path, &text).unwrap()
 }
 
-fn adapter() -> EtherCatHardware<EmulatedBus> {
+fn adapter() -> EtherCatHardware<EmulatedBus<'static>> {
     let c = config();
     let e = Emulator::new(&c);
     EtherCatHardware::emulated(c, e)
