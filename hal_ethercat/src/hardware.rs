@@ -9,7 +9,9 @@
 //! - `write`: one PDO exchange (LRW) per tick: each drive's controlword
 //!   from its sequencer, the setpoint in drive units ([`crate::axis`]) —
 //!   steering in CSP, wheels in CSV or CST by the command's wheel mode;
-//!   a working counter other than 3 per drive is an error;
+//!   a working counter other than 3 per drive, or a SubDevice reporting
+//!   a state other than OP in the same frame, is an error (the HAL's safe
+//!   state follows);
 //! - `read`: the feedback of that exchange in SI units; a drive in fault is
 //!   an error (naming its ring position), which the HAL answers with
 //!   `on_error`;
@@ -364,15 +366,21 @@ impl<T: Transport> EtherCatHardware<T> {
         }
         let r = lockstep(&mut self.transport, &self.clock, group.tx_rx(&self.md))
             .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
+        self.exchanges += 1;
         if usize::from(r.working_counter) != 3 * DRIVES {
+            // Some drive did not see its outputs or answer its inputs:
+            // the inputs are not trusted.
             return Err(HardwareError::new(stage, "working counter error"));
+        }
+        if !r.all_op() {
+            // E.g. a process-data watchdog dropped one to SAFE-OP.
+            return Err(HardwareError::new(stage, "a SubDevice left OP"));
         }
         for (p, sd) in group.iter(&self.md).enumerate().take(DRIVES) {
             self.inputs[p] = TxPdo::unpack(&sd.inputs_raw()).map_err(|_| {
                 HardwareError::new(stage, "a drive's input image has the wrong size")
             })?;
         }
-        self.exchanges += 1;
         Ok(())
     }
 
@@ -489,10 +497,13 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
 
     fn on_error(&mut self, _error: &HardwareError) -> Result<(), HardwareError> {
         // Quick stop every drive that is enabled; the others stay off.
+        // A working-counter error does not stop the quick stop: the
+        // drives still reachable get it (and the last error is returned).
         self.target = Target::QuickStop;
+        let mut last = Ok(());
         for _ in 0..3 {
-            self.exchange(HardwareStage::OnError, None)?;
+            last = self.exchange(HardwareStage::OnError, None);
         }
-        Ok(())
+        last
     }
 }

@@ -9,7 +9,7 @@ use etna_hal::hardware::{Cycle, Hardware, HardwareStage, HardwareState};
 use etna_hal::WheelMode;
 use etna_hal_ethercat::bus_config::BusConfig;
 use etna_hal_ethercat::cia402::State;
-use etna_hal_ethercat::emulator::{identities, Emulator, IntegratingAxes};
+use etna_hal_ethercat::emulator::{identities, AlState, Emulator, IntegratingAxes};
 use etna_hal_ethercat::hardware::{EmulatedBus, EtherCatHardware};
 use std::path::Path;
 
@@ -218,4 +218,43 @@ fn a_bus_that_does_not_match_the_file_is_refused_at_configure_naming_the_slave()
         hw.activate().is_err(),
         "no activation after a refused configure"
     );
+}
+
+#[test]
+fn a_pulled_cable_is_a_working_counter_error_and_the_reachable_drives_quick_stop() {
+    let mut hw = adapter();
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    let cmd = command();
+    let mut state = HardwareState::default();
+    for tick in 0..20 {
+        hw.write(&cycle(tick), &cmd).unwrap();
+        hw.read(&cycle(tick), &mut state).unwrap();
+    }
+    // The cable after wheel_rl (ring position 4) is pulled.
+    hw.transport_mut().emulator_mut().cut_after(5);
+    let e = hw.write(&cycle(20), &cmd).unwrap_err();
+    assert_eq!(e.stage, HardwareStage::Write);
+    assert!(e.reason.contains("working counter"), "{e}");
+    // The HAL's answer reaches the drives still on the bus at once.
+    assert!(hw.on_error(&e).is_err(), "the bus is still cut");
+    let emu = hw.transport().emulator();
+    for p in 0..5 {
+        assert_eq!(emu.slave(p).drive_state(), State::QuickStopActive, "{p}");
+        assert_eq!(emu.plant().velocity(p), 0.0);
+    }
+    // Cut off, drives 5–7 lost their outputs: SAFE-OP with the watchdog
+    // code, and their axes stop.
+    for p in 5..8 {
+        assert_eq!(emu.slave(p).al_state(), AlState::SafeOp, "{p}");
+        assert_eq!(emu.slave(p).al_status_code(), 0x001B);
+        assert_eq!(emu.plant().velocity(p), 0.0);
+    }
+    // Cable back: the exchange is whole again, but the cut SubDevices
+    // report SAFE-OP — still an error until the MainDevice acknowledges
+    // and requests OP again, which the adapter does not do by itself yet.
+    hw.transport_mut().emulator_mut().cut_after(8);
+    hw.reset_faults();
+    let e = hw.write(&cycle(21), &cmd).unwrap_err();
+    assert!(e.reason.contains("left OP"), "{e}");
 }

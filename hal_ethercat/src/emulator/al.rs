@@ -45,6 +45,8 @@ pub mod status_code {
     pub const INVALID_OUTPUT_CONFIG: u16 = 0x001D;
     /// Invalid input configuration.
     pub const INVALID_INPUT_CONFIG: u16 = 0x001E;
+    /// Sync manager watchdog: the process data stopped coming.
+    pub const SM_WATCHDOG: u16 = 0x001B;
 }
 
 /// What a state change needs from the configuration the MainDevice wrote:

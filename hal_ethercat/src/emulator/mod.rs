@@ -87,6 +87,8 @@ pub struct Emulator<P: Plant = IntegratingAxes> {
     feedback: Vec<AxisFeedback>,
     active: Vec<bool>,
     stats: Stats,
+    /// SubDevices the frames reach (a cable pulled after the last).
+    reachable: usize,
 }
 
 impl Emulator<IntegratingAxes> {
@@ -124,6 +126,7 @@ impl<P: Plant> Emulator<P> {
             feedback: vec![AxisFeedback::default(); n],
             active: vec![false; n],
             stats: Stats::default(),
+            reachable: n,
         }
     }
 
@@ -184,6 +187,16 @@ impl<P: Plant> Emulator<P> {
         self.slaves[slave].drive_mut().clear_fault();
     }
 
+    /// Pulls the cable after the first `n` SubDevices: frames turn back
+    /// at SubDevice n − 1 (its port 1 closes, as an ESC's loop-back does),
+    /// the rest see nothing and their process-data watchdog drops them to
+    /// SAFE-OP with an error (their drives disable). `n` ≥ the ring
+    /// restores the cable; the MainDevice must acknowledge and request OP
+    /// again.
+    pub fn cut_after(&mut self, n: usize) {
+        self.reachable = n.min(self.slaves.len());
+    }
+
     /// Answers `frame` into `out` (at least as long); returns the answer's
     /// length. Allocation-free once warm.
     pub fn process(&mut self, frame: &[u8], out: &mut [u8]) -> Result<usize, FrameError> {
@@ -204,7 +217,7 @@ impl<P: Plant> Emulator<P> {
         })?;
         let payload = &mut out[range];
         let n = self.slaves.len();
-        for i in 0..n {
+        for i in 0..self.reachable {
             let ctx = Ctx {
                 now_ns: self.now_ns + 2 * dc::HOP_NS * i as u64,
                 index: i,
@@ -308,6 +321,10 @@ impl<P: Plant> Emulator<P> {
             .find_map(|s| dc::sync0_cycle_ns(s.memory()))
             .unwrap_or(self.cycle_ns);
         for (i, s) in self.slaves.iter_mut().enumerate() {
+            if i >= self.reachable {
+                // Cut off: its SyncManager watchdog expires.
+                s.watchdog_expired();
+            }
             match s.cycle_command() {
                 Some(c) => {
                     self.commands[i] = c;

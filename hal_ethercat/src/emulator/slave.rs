@@ -295,6 +295,17 @@ impl Slave {
         u16::from(read) + 2 * u16::from(written)
     }
 
+    /// The process-data watchdog expired (no frame reaches the
+    /// SubDevice): OP drops to SAFE-OP with AL status code 0x001B
+    /// (ETG.1000.6 §6.4.1.5), the drive's outputs are no longer valid.
+    pub fn watchdog_expired(&mut self) {
+        if self.esm.state() == AlState::Op {
+            self.esm.local_error(super::al::status_code::SM_WATCHDOG);
+            self.mem.set_u16(reg::AL_STATUS, self.esm.status());
+            self.mem.set_u16(reg::AL_STATUS_CODE, self.esm.code());
+        }
+    }
+
     /// Whether the outputs were written since the last cycle.
     pub fn outputs_written(&self) -> bool {
         self.outputs_written
