@@ -108,21 +108,22 @@ fn pdo_category(index: u16, sm: u8, entries: &[(u16, u8, u8)]) -> Vec<u8> {
         d.extend_from_slice(&i.to_le_bytes());
         d.push(s);
         d.push(0); // name
-        d.push(if i == 0 { 0 } else { data_type(bits) });
+        d.push(if i == 0 { 0 } else { data_type(i) });
         d.push(bits);
         d.extend_from_slice(&0u16.to_le_bytes());
     }
     d
 }
 
-/// CoE data type of an entry of `bits` (ETG.1000.6 Table 64: 0x03 INT16,
-/// 0x04 INT32, 0x02 INT8, 0x06 UNSIGNED16 for control/status words is
-/// close enough for sizing; the SII carries it for tools only).
-fn data_type(bits: u8) -> u8 {
-    match bits {
-        8 => 0x02,
-        16 => 0x06,
-        _ => 0x04,
+/// CoE data type of a mapped object (ETG.1000.6 Table 64: 0x0002
+/// INTEGER8, 0x0003 INTEGER16, 0x0004 INTEGER32, 0x0006 UNSIGNED16), as
+/// CiA402 defines the objects of the PDOs.
+fn data_type(index: u16) -> u8 {
+    match index {
+        0x6060 | 0x6061 => 0x02,
+        0x6071 | 0x6077 | 0x6078 => 0x03,
+        0x607A | 0x60FF | 0x6064 | 0x606C => 0x04,
+        _ => 0x06, // 0x6040, 0x6041, 0x603F
     }
 }
 
