@@ -13,6 +13,8 @@ pub struct AxisUnits {
     pub gear_ratio: f64,
     /// The motor's rated torque (0x6076), N m.
     pub rated_torque_nm: f64,
+    /// The motor's rated current (0x6075), A: 0x6078 is per mille of it.
+    pub rated_current_a: f64,
     /// Gear efficiency in (0, 1]: output torque = η · ratio · motor torque.
     pub efficiency: f64,
     /// +1, or −1 where the drive counts against the axis' positive sense.
@@ -34,6 +36,7 @@ impl AxisUnits {
             ("counts_per_revolution", self.counts_per_revolution),
             ("gear_ratio", self.gear_ratio),
             ("rated_torque_nm", self.rated_torque_nm),
+            ("rated_current_a", self.rated_current_a),
             ("efficiency", self.efficiency),
         ] {
             if !(v.is_finite() && v > 0.0) {
@@ -59,6 +62,11 @@ impl AxisUnits {
     /// Output torque of the rated motor torque, N m (1000 ‰).
     fn rated_output_torque(&self) -> f64 {
         self.efficiency * self.gear_ratio * self.rated_torque_nm
+    }
+
+    /// 0x6078 (per mille of the rated current) → motor current, A.
+    pub fn current_from_per_mille(&self, per_mille: i16) -> f64 {
+        f64::from(per_mille) * 1e-3 * self.rated_current_a
     }
 
     /// Output angle, rad → 0x607A / 0x6064 counts.
@@ -117,6 +125,7 @@ mod tests {
             counts_per_revolution: 4096.0,
             gear_ratio: 100.0,
             rated_torque_nm: 0.05,
+            rated_current_a: 2.0,
             efficiency: 1.0,
             direction: 1.0,
         }

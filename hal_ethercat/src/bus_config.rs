@@ -19,6 +19,7 @@
 //! counts_per_revolution = 4096
 //! gear_ratio = 100.0
 //! rated_torque_nm = 0.05
+//! rated_current_a = 2.0
 //! efficiency = 0.9
 //! direction = 1.0
 //! ```
@@ -74,6 +75,8 @@ pub struct SlaveEntry {
     pub gear_ratio: f64,
     /// Rated motor torque (0x6076), N m.
     pub rated_torque_nm: f64,
+    /// Rated motor current (0x6075), A.
+    pub rated_current_a: f64,
     /// Gear efficiency.
     pub efficiency: f64,
     /// ±1.
@@ -87,6 +90,7 @@ impl SlaveEntry {
             counts_per_revolution: self.counts_per_revolution,
             gear_ratio: self.gear_ratio,
             rated_torque_nm: self.rated_torque_nm,
+            rated_current_a: self.rated_current_a,
             efficiency: self.efficiency,
             direction: self.direction,
         }
@@ -221,11 +225,32 @@ impl BusConfig {
     /// the slave.
     pub fn check_against(&self, found: &[DiscoveredSlave]) -> Result<(), String> {
         if found.len() != self.slave.len() {
-            return Err(format!(
+            let count = format!(
                 "the bus has {} SubDevices, the configuration {}",
                 found.len(),
                 self.slave.len()
-            ));
+            );
+            if let Some(s) = self
+                .slave
+                .iter()
+                .find(|s| !found.iter().any(|d| d.position == s.position))
+            {
+                return Err(format!(
+                    "slave `{}`: nothing at ring position {} ({count})",
+                    s.name, s.position
+                ));
+            }
+            if let Some(d) = found
+                .iter()
+                .find(|d| !self.slave.iter().any(|s| s.position == d.position))
+            {
+                return Err(format!(
+                    "the SubDevice at ring position {} (vendor {:#x} product {:#x}) \
+                     is not configured ({count})",
+                    d.position, d.vendor_id, d.product_code
+                ));
+            }
+            return Err(count);
         }
         for s in &self.slave {
             let Some(d) = found.iter().find(|d| d.position == s.position) else {
