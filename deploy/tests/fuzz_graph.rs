@@ -7,27 +7,12 @@ use proptest::prelude::*;
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
-/// The shipped graph files, as text.
-fn shipped_graphs() -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("graphs");
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    files
-        .iter()
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect()
-}
-
 proptest! {
     #![proptest_config(etna_fuzz_support::config())]
 
     #[test]
     fn a_mutated_graph_file_loads_or_is_refused_naming_where(
-        (text, dir) in proptest::sample::select(shipped_graphs())
+        (text, dir) in proptest::sample::select(etna_fuzz_support::shipped_files(&Path::new(env!("CARGO_MANIFEST_DIR")).join("graphs"), "toml", u64::MAX))
             .prop_flat_map(|g| etna_fuzz_support::mutated_text(&g))
             .prop_map(|t| (t, tempfile::tempdir().unwrap()))
     ) {

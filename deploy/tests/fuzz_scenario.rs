@@ -13,26 +13,12 @@ fn scenario_dir() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
 }
 
-/// The shipped scenarios, as text.
-fn shipped_scenarios() -> Vec<String> {
-    let mut files: Vec<_> = std::fs::read_dir(scenario_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    files
-        .iter()
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect()
-}
-
 proptest! {
     #![proptest_config(etna_fuzz_support::config())]
 
     #[test]
     fn a_mutated_scenario_configures_every_node_or_is_refused_naming_where(
-        text in proptest::sample::select(shipped_scenarios())
+        text in proptest::sample::select(etna_fuzz_support::shipped_files(&scenario_dir(), "toml", u64::MAX))
             .prop_flat_map(|s| etna_fuzz_support::mutated_text(&s))
     ) {
         // Next to the shipped ones: relative terrain and trajectory paths resolve.

@@ -8,26 +8,12 @@ use etna_hal_sim::physics::terrain_file::parse_terrain;
 use proptest::prelude::*;
 use std::path::Path;
 
-fn shipped_terrains() -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/terrain");
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    files
-        .iter()
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect()
-}
-
 proptest! {
     #![proptest_config(etna_fuzz_support::config())]
 
     #[test]
     fn a_mutated_terrain_is_refused_naming_where_or_is_finite(
-        text in proptest::sample::select(shipped_terrains())
+        text in proptest::sample::select(etna_fuzz_support::shipped_files(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/terrain"), "toml", u64::MAX))
             .prop_flat_map(|t| etna_fuzz_support::mutated_text(&t))
     ) {
         match parse_terrain(Path::new("fuzzed.toml"), &text) {

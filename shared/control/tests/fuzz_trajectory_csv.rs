@@ -8,29 +8,12 @@ use etna_control::trajectory::{CsvLimits, CsvTrajectory, PlatformTrajectory};
 use proptest::prelude::*;
 use std::path::Path;
 
-/// The shipped CSV trajectories small enough to mutate quickly.
-fn shipped_trajectories() -> Vec<String> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/trajectories");
-    let mut files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "csv"))
-        .filter(|p| std::fs::metadata(p).unwrap().len() < 20_000)
-        .collect();
-    files.sort();
-    assert!(files.len() >= 4, "{files:?}");
-    files
-        .iter()
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect()
-}
-
 proptest! {
     #![proptest_config(etna_fuzz_support::config())]
 
     #[test]
     fn a_mutated_trajectory_is_refused_naming_where_or_is_finite(
-        text in proptest::sample::select(shipped_trajectories())
+        text in proptest::sample::select(etna_fuzz_support::shipped_files(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/trajectories"), "csv", 20_000))
             .prop_flat_map(|t| etna_fuzz_support::mutated_text(&t))
     ) {
         match CsvTrajectory::parse(Path::new("fuzzed.csv"), &text, &CsvLimits::default()) {

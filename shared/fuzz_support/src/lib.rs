@@ -18,6 +18,24 @@
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 
+/// The text of every file in `dir` whose name ends in `.{extension}` and
+/// that is shorter than `max_bytes` (the seeds: files etna ships), in name
+/// order. Panics if there is none, so that a moved folder fails loudly.
+pub fn shipped_files(dir: &std::path::Path, extension: &str, max_bytes: u64) -> Vec<String> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == extension))
+        .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.len() < max_bytes))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "no *.{extension} in {}", dir.display());
+    files
+        .iter()
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect()
+}
+
 /// Cases per property in the test suite (bounded: CI runs every parser).
 pub const CI_CASES: u32 = 64;
 
