@@ -36,3 +36,27 @@ proptest! {
         }
     }
 }
+
+/// The seeds themselves: every shipped scenario configures every node
+/// (a check that refused everything would pass the property above).
+#[test]
+fn every_shipped_scenario_configures_every_node() {
+    let dir = scenario_dir();
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        // The calibration campaign lives beside the scenarios.
+        .filter(|p| std::fs::read_to_string(p).unwrap().contains("\n[scenario]"))
+        .collect();
+    files.sort();
+    for path in &files {
+        let scenario = Scenario::load(path).unwrap_or_else(|e| panic!("{e}"));
+        for name in sim::NODE_NAMES.iter().chain(["hal_sim"].iter()) {
+            if let Err(e) = sim::build_node(name, &scenario).expect("a node of etna") {
+                panic!("{}: node `{name}`: {e}", path.display());
+            }
+        }
+    }
+    assert!(files.len() >= 30, "{} scenarios", files.len());
+}

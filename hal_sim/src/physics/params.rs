@@ -291,7 +291,16 @@ impl PhysicsParams {
         }
         let scenario: Scenario = etna_config::parse_toml(file, text)?;
         match scenario.simulator.physics {
-            Some(params) => {
+            Some(mut params) => {
+                // A terrain file is relative to the scenario, as
+                // `SimConfig::from_scenario` resolves it.
+                if !crate::config::BUILT_IN_TERRAINS.contains(&params.terrain.as_str()) {
+                    let path = Path::new(&params.terrain);
+                    if path.is_relative() {
+                        let dir = file.parent().unwrap_or(Path::new("."));
+                        params.terrain = dir.join(path).display().to_string();
+                    }
+                }
                 params.validate(file, text)?;
                 Ok(Some(params))
             }
