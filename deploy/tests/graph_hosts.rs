@@ -3,52 +3,8 @@
 //! host that publishes it. Refusals name file:line; `part_on` is what
 //! `etna-deploy run --host NAME` starts.
 
-use etna_deploy::graph::{self, GraphError, LoadOptions};
-use std::os::unix::fs::PermissionsExt;
-
-struct Fixture {
-    dir: tempfile::TempDir,
-}
-
-impl Fixture {
-    fn new() -> Self {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("svc");
-        std::fs::write(&p, "#!/bin/sh\n").unwrap();
-        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
-        Self { dir }
-    }
-
-    fn load(&self, text: &str) -> Result<graph::Graph, GraphError> {
-        let path = self.dir.path().join("graph.toml");
-        std::fs::write(&path, text).unwrap();
-        graph::load(
-            &path,
-            &LoadOptions {
-                bin_dir: self.dir.path().to_path_buf(),
-                cpu_count: 2,
-            },
-        )
-    }
-
-    fn refuse(&self, text: &str) -> String {
-        match self.load(text) {
-            Ok(g) => panic!("graph accepted: {g:?}"),
-            Err(e) => e.to_string(),
-        }
-    }
-}
-
-/// Asserts one error line names graph.toml, `line` and contains `reason`.
-fn assert_error(errors: &str, line: usize, reason: &str) {
-    let prefix = format!("graph.toml:{line}:");
-    assert!(
-        errors
-            .lines()
-            .any(|l| l.contains(&prefix) && l.contains(reason)),
-        "expected an error at line {line} containing {reason:?}, got:\n{errors}"
-    );
-}
+mod support;
+use support::{assert_error, Fixture};
 
 /// What the HAL publishes that the estimator reads.
 const HAL_TO_EKF: &str =

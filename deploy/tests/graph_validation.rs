@@ -1,63 +1,15 @@
 //! Graph files are refused before anything starts, each problem with
 //! file:line and reason.
 
-use etna_deploy::graph::{self, ClockName, GraphError, LoadOptions, RestartPolicy, Side};
+use etna_deploy::graph::{self, ClockName, RestartPolicy, Side};
 use std::os::unix::fs::PermissionsExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
-struct Fixture {
-    dir: tempfile::TempDir,
-}
-
-impl Fixture {
-    fn new() -> Self {
-        let dir = tempfile::tempdir().unwrap();
-        let f = Self { dir };
-        f.executable("svc");
-        f
-    }
-
-    fn executable(&self, name: &str) -> PathBuf {
-        let p = self.dir.path().join(name);
-        std::fs::write(&p, "#!/bin/sh\n").unwrap();
-        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
-        p
-    }
-
-    fn options(&self) -> LoadOptions {
-        LoadOptions {
-            bin_dir: self.dir.path().to_path_buf(),
-            cpu_count: 2,
-        }
-    }
-
-    fn load(&self, text: &str) -> Result<graph::Graph, GraphError> {
-        let path = self.dir.path().join("graph.toml");
-        std::fs::write(&path, text).unwrap();
-        graph::load(&path, &self.options())
-    }
-
-    fn refuse(&self, text: &str) -> String {
-        match self.load(text) {
-            Ok(g) => panic!("graph accepted: {g:?}"),
-            Err(e) => e.to_string(),
-        }
-    }
-}
+mod support;
+use support::{assert_error, Fixture};
 
 const HEADER: &str = "[graph]\nname = \"t\"\nclock = \"realtime\"\nduration_s = 1.0\n";
-
-/// Asserts one error line names graph.toml, `line` and contains `reason`.
-fn assert_error(errors: &str, line: usize, reason: &str) {
-    let prefix = format!("graph.toml:{line}:");
-    assert!(
-        errors
-            .lines()
-            .any(|l| l.contains(&prefix) && l.contains(reason)),
-        "expected an error at line {line} containing {reason:?}, got:\n{errors}"
-    );
-}
 
 #[test]
 fn valid_graph_starts_dependencies_first_with_defaults() {

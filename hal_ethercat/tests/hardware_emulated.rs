@@ -44,6 +44,30 @@ fn command() -> ActuatorCommand {
     }
 }
 
+/// The adapter configured and activated, then run for `ticks` error-free
+/// ticks of [`command`].
+fn running_adapter(ticks: u64) -> (EtherCatHardware<EmulatedBus<'static>>, HardwareState) {
+    let mut hw = adapter();
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    let mut state = HardwareState::default();
+    run(&mut hw, &command(), &mut state, 0..ticks);
+    (hw, state)
+}
+
+/// One write and one read per tick of `ticks`, none failing.
+fn run(
+    hw: &mut EtherCatHardware<EmulatedBus<'static>>,
+    cmd: &ActuatorCommand,
+    state: &mut HardwareState,
+    ticks: std::ops::Range<u64>,
+) {
+    for tick in ticks {
+        hw.write(&cycle(tick), cmd).unwrap();
+        hw.read(&cycle(tick), state).unwrap();
+    }
+}
+
 /// One encoder count at the joint: 2π / (4096 · 100) rad.
 const COUNT: f64 = std::f64::consts::TAU / (4096.0 * 100.0);
 
@@ -140,35 +164,18 @@ fn configured_and_activated_the_drives_follow_si_setpoints() {
 
 #[test]
 fn the_cycle_does_not_allocate() {
-    let mut hw = adapter();
-    hw.configure().unwrap();
-    hw.activate().unwrap();
+    let (mut hw, mut state) = running_adapter(10);
     let cmd = command();
-    let mut state = HardwareState::default();
-    for tick in 0..10 {
-        hw.write(&cycle(tick), &cmd).unwrap();
-        hw.read(&cycle(tick), &mut state).unwrap();
-    }
     let (_, blocks) = etna_alloc_counter::allocations_during(|| {
-        for tick in 10..210 {
-            hw.write(&cycle(tick), &cmd).unwrap();
-            hw.read(&cycle(tick), &mut state).unwrap();
-        }
+        run(&mut hw, &cmd, &mut state, 10..210);
     });
     assert_eq!(blocks, 0, "allocations in 200 cycles");
 }
 
 #[test]
 fn a_drive_fault_is_an_error_naming_the_drive_and_a_reset_recovers_it() {
-    let mut hw = adapter();
-    hw.configure().unwrap();
-    hw.activate().unwrap();
+    let (mut hw, mut state) = running_adapter(20);
     let cmd = command();
-    let mut state = HardwareState::default();
-    for tick in 0..20 {
-        hw.write(&cycle(tick), &cmd).unwrap();
-        hw.read(&cycle(tick), &mut state).unwrap();
-    }
     hw.transport_mut().emulator_mut().inject_fault(2, 0x2310);
     let mut error = None;
     for tick in 20..40 {
@@ -231,15 +238,8 @@ fn a_bus_that_does_not_match_the_file_is_refused_at_configure_naming_the_slave()
 
 #[test]
 fn a_pulled_cable_is_a_working_counter_error_and_the_reachable_drives_quick_stop() {
-    let mut hw = adapter();
-    hw.configure().unwrap();
-    hw.activate().unwrap();
+    let (mut hw, _) = running_adapter(20);
     let cmd = command();
-    let mut state = HardwareState::default();
-    for tick in 0..20 {
-        hw.write(&cycle(tick), &cmd).unwrap();
-        hw.read(&cycle(tick), &mut state).unwrap();
-    }
     // The cable after wheel_rl (ring position 4) is pulled.
     hw.transport_mut().emulator_mut().cut_after(5);
     let e = hw.write(&cycle(20), &cmd).unwrap_err();
