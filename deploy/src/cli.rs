@@ -366,6 +366,7 @@ fn run(args: RunArgs) -> ExitCode {
         &scenario,
         diags,
         &outcome.cyclictest,
+        &outcome.incidents,
     ) {
         Ok(Some(r)) => {
             crate::sim::print_results(&r, &graph.out_dir);

@@ -3,6 +3,7 @@
 //! report with the machine floor beside it.
 
 use crate::cyclictest::MachineFloor;
+use crate::supervisor::Incident;
 use etna_contracts::{Diag, TICK_NS};
 use etna_evaluation::{evaluate, ScenarioResults};
 use etna_scenario::Scenario;
@@ -72,9 +73,21 @@ pub fn write_run_results(
     scenario: &Scenario,
     diags: Vec<Diag>,
     machine_floor: &MachineFloor,
+    incidents: &[Incident],
 ) -> Result<Option<ScenarioResults>, String> {
     let recording = out_dir.join("recording.mcap");
     let mut extra = Vec::new();
+    extra.push((
+        "incidents (deaths, restarts)".into(),
+        if incidents.is_empty() {
+            "none".into()
+        } else {
+            incidents.len().to_string()
+        },
+    ));
+    for (n, i) in incidents.iter().enumerate() {
+        extra.push((format!("incident {}", n + 1), i.to_string()));
+    }
     let results = if recording.exists() {
         let r = evaluate(
             &recording,

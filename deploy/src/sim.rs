@@ -81,6 +81,15 @@ pub fn run_lockstep(
 ) -> Result<(), String> {
     let mut hal = build_hal(scenario, ticks)?;
     let mut nodes = build_nodes(scenario)?;
+    let composed: Vec<&dyn Node> = nodes.iter().map(|n| &**n as &dyn Node).collect();
+    let refusals = etna_runtime::watchdog::check_nodes(&composed);
+    if !refusals.is_empty() {
+        return Err(refusals
+            .iter()
+            .map(|r| scenario.locate(r))
+            .collect::<Vec<_>>()
+            .join("\n"));
+    }
     let nodes: Vec<&mut dyn Node> = nodes
         .iter_mut()
         .map(|n| &mut **n as &mut dyn Node)

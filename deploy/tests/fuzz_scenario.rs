@@ -57,6 +57,11 @@ fn every_shipped_scenario_configures_every_node() {
                 panic!("{}: node `{name}`: {e}", path.display());
             }
         }
+        // Its watchdogs fit the rates of its producers (issue 16).
+        let nodes = sim::build_nodes(&scenario).unwrap();
+        let composed: Vec<&dyn etna_runtime::Node> = nodes.iter().map(|n| &**n).collect();
+        let refusals = etna_runtime::watchdog::check_nodes(&composed);
+        assert!(refusals.is_empty(), "{}: {refusals:?}", path.display());
     }
     assert!(files.len() >= 30, "{} scenarios", files.len());
 }

@@ -51,7 +51,13 @@ stop_timeout_s = 0.5
         ("etna/diag/hal", Duration::from_secs(3))
     );
     let ekf = g.process("ekf").unwrap();
-    assert_eq!(ekf.restart, RestartPolicy::OnFailure { max_restarts: 3 });
+    assert_eq!(
+        ekf.restart,
+        RestartPolicy::OnFailure {
+            max_restarts: graph::DEFAULT_MAX_RESTARTS,
+            backoff: graph::DEFAULT_RESTART_BACKOFF,
+        }
+    );
     assert_eq!(ekf.stop_timeout, Duration::from_secs(2));
     assert_eq!(ekf.readiness, None);
 }

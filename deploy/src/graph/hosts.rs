@@ -212,7 +212,7 @@ pub(super) fn check_forwarding(errors: &mut Errors, file: &GraphFile, ports: &[O
         ports
             .iter()
             .enumerate()
-            .filter(move |(_, p)| p.is_some_and(|p| p.outputs.contains(t)))
+            .filter(move |(_, p)| p.as_ref().is_some_and(|p| p.outputs.contains(t)))
             .map(move |(i, _)| (i, host_of(i)))
     };
 

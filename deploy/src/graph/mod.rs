@@ -3,10 +3,12 @@
 //! fully validated before anything starts (including its data flow, see
 //! `wiring`); every refusal names the file, the line and the reason.
 
+mod failure_policy;
 mod hosts;
 mod schema;
 mod topology;
 mod validate;
+mod watchdogs;
 mod wiring;
 
 pub use hosts::HostSpec;
@@ -93,7 +95,9 @@ pub struct Readiness {
     pub timeout: Duration,
 }
 
-/// `restart = "never" | "on-failure"` with `max_restarts` (default 3).
+/// What the supervisor does when a process dies: `restart = "never" |
+/// "on-failure"` with `max_restarts` and `restart_backoff_s`
+/// ([`failure_policy`] has the defaults per side and what is refused).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RestartPolicy {
     /// An unexpected exit stops the graph.
@@ -103,11 +107,30 @@ pub enum RestartPolicy {
     OnFailure {
         /// Restarts allowed over the whole run.
         max_restarts: u32,
+        /// Wait before the first restart; it doubles with every further
+        /// restart, up to [`MAX_RESTART_BACKOFF`].
+        backoff: Duration,
     },
 }
 
+impl RestartPolicy {
+    /// The wait before restart number `restart` (1 = the first).
+    pub fn backoff_before(&self, restart: u32) -> Duration {
+        match self {
+            RestartPolicy::Never => Duration::ZERO,
+            RestartPolicy::OnFailure { backoff, .. } => backoff
+                .saturating_mul(1 << restart.saturating_sub(1).min(16))
+                .min(MAX_RESTART_BACKOFF.max(*backoff)),
+        }
+    }
+}
+
 /// Restarts allowed by `restart = "on-failure"` when `max_restarts` is omitted.
-pub const DEFAULT_MAX_RESTARTS: u32 = 3;
+pub const DEFAULT_MAX_RESTARTS: u32 = 5;
+/// `restart_backoff_s` when omitted.
+pub const DEFAULT_RESTART_BACKOFF: Duration = Duration::from_millis(500);
+/// The longest wait between restarts.
+pub const MAX_RESTART_BACKOFF: Duration = Duration::from_secs(8);
 /// `stop_timeout_s` when omitted.
 pub const DEFAULT_STOP_TIMEOUT_S: f64 = 2.0;
 /// `readiness.timeout_s` when omitted.

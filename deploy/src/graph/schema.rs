@@ -130,6 +130,7 @@ pub(crate) struct ProcessEntry {
     pub readiness: Option<ReadinessEntry>,
     pub restart: Option<Spanned<RestartName>>,
     pub max_restarts: Option<Spanned<i64>>,
+    pub restart_backoff_s: Option<Spanned<f64>>,
     pub stop_timeout_s: Option<Spanned<f64>>,
     /// The nodes this process hosts (several RTC loops in one process).
     pub hosts: Option<Spanned<Vec<String>>>,

@@ -1,11 +1,11 @@
 //! Semantic checks of a parsed graph file. Each refusal is placed at the line
 //! of the offending value, found through its TOML span.
 
-use super::schema::{GraphFile, ProcessEntry, RestartName, Side};
+use super::schema::{ClockName, GraphFile, ProcessEntry, Side};
 use super::topology::start_order;
 use super::{
-    Graph, GraphError, LoadOptions, ProcessSpec, Readiness, RestartPolicy, DEFAULT_MAX_RESTARTS,
-    DEFAULT_READINESS_TIMEOUT_S, DEFAULT_STOP_TIMEOUT_S,
+    Graph, GraphError, LoadOptions, ProcessSpec, Readiness, DEFAULT_READINESS_TIMEOUT_S,
+    DEFAULT_STOP_TIMEOUT_S,
 };
 use etna_config::ConfigError;
 use std::collections::HashMap;
@@ -23,6 +23,11 @@ pub(super) struct Errors<'a> {
 }
 
 impl Errors<'_> {
+    /// An error located in another file (the scenario).
+    pub(super) fn push(&mut self, error: ConfigError) {
+        self.list.push(error);
+    }
+
     pub(super) fn at(&mut self, span: Range<usize>, reason: impl Into<String>) {
         let (line, column) = line_column(self.text, span.start);
         self.list.push(ConfigError {
@@ -51,7 +56,11 @@ pub(super) fn is_safe_name(name: &str) -> bool {
 }
 
 /// A positive, finite number of seconds, else an error at its line.
-fn positive_seconds(errors: &mut Errors, value: &Spanned<f64>, key: &str) -> Option<f64> {
+pub(super) fn positive_seconds(
+    errors: &mut Errors,
+    value: &Spanned<f64>,
+    key: &str,
+) -> Option<f64> {
     let v = *value.get_ref();
     if v.is_finite() && v > 0.0 {
         Some(v)
@@ -166,7 +175,7 @@ pub(super) fn validate(
                 hal_seen = Some(line);
             }
         }
-        let mut spec = validate_process(&mut errors, entry, path, options);
+        let mut spec = validate_process(&mut errors, entry, path, options, g.clock);
         spec.host = super::hosts::process_host(&mut errors, &file, i);
         specs.push(spec);
     }
@@ -261,6 +270,7 @@ pub(super) fn validate(
                 let nodes: Vec<Vec<&str>> = specs.iter().map(ProcessSpec::nodes).collect();
                 let ports = super::wiring::check(&mut errors, &file, &nodes, &index_of, &scenario);
                 super::hosts::check_forwarding(&mut errors, &file, &ports);
+                super::watchdogs::check(&mut errors, &file, &ports, &scenario);
             }
             Err(e) => errors.list.push(e),
         }
@@ -294,6 +304,7 @@ fn validate_process(
     entry: &ProcessEntry,
     path: &Path,
     options: &LoadOptions,
+    clock: ClockName,
 ) -> ProcessSpec {
     let pname = entry.name.get_ref();
 
@@ -349,37 +360,7 @@ fn validate_process(
         }
     });
 
-    let restart_name = entry
-        .restart
-        .as_ref()
-        .map_or(RestartName::Never, |r| *r.get_ref());
-    let restart = match (restart_name, &entry.max_restarts) {
-        (RestartName::Never, None) => RestartPolicy::Never,
-        (RestartName::Never, Some(m)) => {
-            errors.at(
-                m.span(),
-                format!("process `{pname}`: `max_restarts` needs restart = \"on-failure\""),
-            );
-            RestartPolicy::Never
-        }
-        (RestartName::OnFailure, None) => RestartPolicy::OnFailure {
-            max_restarts: DEFAULT_MAX_RESTARTS,
-        },
-        (RestartName::OnFailure, Some(m)) => {
-            let v = *m.get_ref();
-            if (0..=i64::from(u16::MAX)).contains(&v) {
-                RestartPolicy::OnFailure {
-                    max_restarts: v as u32,
-                }
-            } else {
-                errors.at(
-                    m.span(),
-                    format!("process `{pname}`: max_restarts = {v} must be between 0 and 65535"),
-                );
-                RestartPolicy::Never
-            }
-        }
-    };
+    let restart = super::failure_policy::restart_policy(errors, entry, clock);
 
     let stop_timeout_s = entry
         .stop_timeout_s

@@ -19,18 +19,23 @@
 
 use super::schema::{GraphFile, ProcessEntry, Side};
 use super::validate::Errors;
-use etna_runtime::{Topic, TopicSet};
+use etna_runtime::{Topic, TopicSet, Watchdog};
 use etna_scenario::Scenario;
 use std::collections::HashMap;
 use toml::Spanned;
 
 /// What a process reads and publishes.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(super) struct Ports {
     pub inputs: TopicSet,
     /// Inputs it runs without (never refused for lack of a producer).
     pub optional: TopicSet,
     pub outputs: TopicSet,
+    /// The input watchdogs of its nodes, with the node's name.
+    pub watchdogs: Vec<(&'static str, Watchdog)>,
+    /// The period, ticks, at which it publishes each of its outputs (the
+    /// shortest over its nodes); unknown for a binary etna does not know.
+    pub publish_periods: Vec<(Topic, u64)>,
 }
 
 fn union(a: TopicSet, b: TopicSet) -> TopicSet {
@@ -96,6 +101,8 @@ fn ports_of(
             inputs,
             optional,
             outputs,
+            watchdogs: Vec::new(),
+            publish_periods: Vec::new(),
         });
     }
     if side == Side::Tool {
@@ -103,6 +110,8 @@ fn ports_of(
             inputs: TopicSet::all(),
             optional: TopicSet::all(),
             outputs: TopicSet::EMPTY,
+            watchdogs: Vec::new(),
+            publish_periods: Vec::new(),
         });
     }
     let node_name = |n: &str| {
@@ -116,6 +125,8 @@ fn ports_of(
         inputs: TopicSet::EMPTY,
         optional,
         outputs: TopicSet::EMPTY,
+        watchdogs: Vec::new(),
+        publish_periods: Vec::new(),
     };
     for n in nodes {
         let built = crate::sim::build_node(&node_name(n), scenario)?;
@@ -123,6 +134,17 @@ fn ports_of(
             Ok(node) => {
                 ports.inputs = union(ports.inputs, node.inputs());
                 ports.outputs = union(ports.outputs, node.outputs());
+                let name = node.name();
+                ports
+                    .watchdogs
+                    .extend(node.watchdogs().into_iter().map(|w| (name, w)));
+                for t in node.outputs().iter() {
+                    let period = node.publish_period_ticks(t);
+                    match ports.publish_periods.iter_mut().find(|(p, _)| *p == t) {
+                        Some((_, known)) => *known = (*known).min(period),
+                        None => ports.publish_periods.push((t, period)),
+                    }
+                }
             }
             Err(e) => {
                 errors.at(

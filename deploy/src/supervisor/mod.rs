@@ -9,7 +9,10 @@ mod report;
 mod stop_signal;
 
 pub use command_line::command_line;
-pub use report::{EndReason, ExitCause, ExitKind, ExitReport, IpcReport, RunOutcome, StartRecord};
+pub use report::{
+    EndReason, ExitCause, ExitKind, ExitReport, Incident, IpcReport, RunOutcome, StartRecord,
+    Transition,
+};
 pub use stop_signal::StopSignal;
 
 use crate::cyclictest::{self, CyclictestRun, CyclictestSettings, MachineFloor};
@@ -28,6 +31,12 @@ pub trait Hooks {
     fn on_progress(&mut self, elapsed: Duration) -> Option<String> {
         let _ = elapsed;
         None
+    }
+
+    /// Called at every death and restart while the graph runs (publish it
+    /// on diagnostics, so that the recording has it too).
+    fn on_transition(&mut self, incident: &Incident) {
+        let _ = incident;
     }
 
     /// Called once every process has stopped, before the iceoryx2 check of
@@ -114,6 +123,8 @@ pub fn log_path(graph: &Graph, name: &str) -> PathBuf {
 struct Slot {
     current: Option<Supervised>,
     runs: u32,
+    /// It died and is restarted at this time (the backoff of its policy).
+    restart_at: Option<Instant>,
 }
 
 struct Supervisor<'a> {
@@ -124,6 +135,9 @@ struct Supervisor<'a> {
     started: Vec<StartRecord>,
     pids: Vec<i32>,
     progress: Progress,
+    /// When the HAL started (incident times count from it).
+    hal_started: Option<Instant>,
+    incidents: Vec<Incident>,
 }
 
 impl<'a> Supervisor<'a> {
@@ -137,12 +151,15 @@ impl<'a> Supervisor<'a> {
                 .map(|_| Slot {
                     current: None,
                     runs: 0,
+                    restart_at: None,
                 })
                 .collect(),
             statuses: Vec::new(),
             started: Vec::new(),
             pids: Vec::new(),
             progress: Progress::new(options.progress, graph.duration_s),
+            hal_started: None,
+            incidents: Vec::new(),
         }
     }
 
@@ -187,6 +204,7 @@ impl<'a> Supervisor<'a> {
                         .position(|p| p.side == Side::Hal)
                         .and_then(|i| self.slots[i].current.as_ref())
                         .map_or_else(Instant::now, |s| s.started);
+                    self.hal_started = Some(started_at);
                     match self.start_cyclictest() {
                         Ok(run) => cyclictest_run = run,
                         Err(floor) => cyclictest_floor = floor,
@@ -226,6 +244,7 @@ impl<'a> Supervisor<'a> {
             cyclictest: cyclictest_floor,
             ipc,
             run_time,
+            incidents: std::mem::take(&mut self.incidents),
         }
     }
 
@@ -381,23 +400,75 @@ impl<'a> Supervisor<'a> {
             ));
             let restarts_used = self.slots[i].runs - 1;
             let restart = match spec.restart {
-                RestartPolicy::OnFailure { max_restarts } => {
+                RestartPolicy::OnFailure { max_restarts, .. } => {
                     !exit.is_success() && restarts_used < max_restarts
                 }
                 RestartPolicy::Never => false,
             };
-            if !restart {
+            let restart_in = restart.then(|| spec.restart.backoff_before(restarts_used + 1));
+            self.incident(
+                i,
+                Transition::Died {
+                    pid,
+                    exit,
+                    restart_in,
+                },
+            );
+            let Some(wait) = restart_in else {
                 return Some(EndReason::ProcessFailed {
                     name: spec.name.clone(),
                     exit,
                     log,
                 });
+            };
+            self.say(&format!(
+                "{}: restart {} in {:.2} s",
+                spec.name,
+                restarts_used + 1,
+                wait.as_secs_f64()
+            ));
+            self.slots[i].restart_at = Some(Instant::now() + wait);
+        }
+        self.restart_due()
+    }
+
+    /// Restarts every process whose backoff has passed. Before the start,
+    /// the stale iceoryx2 resources of dead nodes (the dead run's ports)
+    /// are removed, so that the new run finds its services' port slots free.
+    fn restart_due(&mut self) -> Option<EndReason> {
+        let now = Instant::now();
+        for i in 0..self.slots.len() {
+            if self.slots[i].restart_at.is_none_or(|t| t > now) {
+                continue;
+            }
+            self.slots[i].restart_at = None;
+            match iceoryx::remove_dead_nodes(|_| false) {
+                Ok(sweep) => {
+                    for (n, e) in &sweep.failed {
+                        self.say(&format!("iceoryx2: cannot clean dead node {n}: {e}"));
+                    }
+                }
+                Err(e) => self.say(&format!("iceoryx2: {e}")),
             }
             if let Err(end) = self.spawn(i) {
                 return Some(end);
             }
+            let (pid, run) = match &self.slots[i].current {
+                Some(c) => (c.pid, self.slots[i].runs - 1),
+                None => continue,
+            };
+            self.incident(i, Transition::Restarted { pid, run });
         }
         None
+    }
+
+    fn incident(&mut self, i: usize, what: Transition) {
+        let at = self.hal_started.map_or(Duration::ZERO, |t| t.elapsed());
+        self.incidents.push(Incident {
+            at,
+            name: self.graph.processes[i].name.clone(),
+            what,
+        });
     }
 
     fn start_cyclictest(&self) -> Result<Option<CyclictestRun>, MachineFloor> {
@@ -453,11 +524,17 @@ impl<'a> Supervisor<'a> {
         let wall_timeout = self.graph.wall_timeout();
         let mut last_hook: Option<Instant> = None;
         let mut extra: Option<String> = None;
+        let mut delivered = self.incidents.len();
         loop {
             if let Some(signal) = self.options.stop.take() {
                 return EndReason::Interrupted { signal };
             }
-            if let Some(end) = self.reap_exits() {
+            let end = self.reap_exits();
+            for incident in &self.incidents[delivered..] {
+                hooks.on_transition(incident);
+            }
+            delivered = self.incidents.len();
+            if let Some(end) = end {
                 return end;
             }
             let elapsed = started_at.elapsed();

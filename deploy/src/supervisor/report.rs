@@ -228,6 +228,75 @@ pub struct RunOutcome {
     pub ipc: IpcReport,
     /// Wall time from the HAL start (or the last start) to the stop request.
     pub run_time: Duration,
+    /// What happened to the graph while it ran (deaths, restarts), in order.
+    pub incidents: Vec<Incident>,
+}
+
+/// One event of the failure policy while the graph ran.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Incident {
+    /// Wall time since the HAL started.
+    pub at: Duration,
+    /// The process concerned.
+    pub name: String,
+    /// What happened.
+    pub what: Transition,
+}
+
+/// A change of a process' state that the failure policy made or saw.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Transition {
+    /// It died on its own; `restart_in`: when it will be restarted, or
+    /// `None` when the graph stops for it.
+    Died {
+        /// Its pid.
+        pid: i32,
+        /// How it ended.
+        exit: ExitKind,
+        /// The backoff before its restart (`None`: no restart).
+        restart_in: Option<Duration>,
+    },
+    /// It was started again after a death.
+    Restarted {
+        /// The new pid.
+        pid: i32,
+        /// The restart number (1 = first).
+        run: u32,
+    },
+}
+
+impl fmt::Display for Incident {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let at = self.at.as_secs_f64();
+        match &self.what {
+            Transition::Died {
+                pid,
+                exit,
+                restart_in: Some(wait),
+            } => write!(
+                f,
+                "{at:.2} s: {} (pid {pid}) died ({exit}); restart in {:.2} s",
+                self.name,
+                wait.as_secs_f64()
+            ),
+            Transition::Died {
+                pid,
+                exit,
+                restart_in: None,
+            } => write!(
+                f,
+                "{at:.2} s: {} (pid {pid}) died ({exit}); no restart: the graph stops",
+                self.name
+            ),
+            Transition::Restarted { pid, run } => {
+                write!(
+                    f,
+                    "{at:.2} s: {} restarted (pid {pid}, restart {run})",
+                    self.name
+                )
+            }
+        }
+    }
 }
 
 impl RunOutcome {
@@ -252,6 +321,9 @@ impl fmt::Display for RunOutcome {
         writeln!(f, "run {}", self.end)?;
         for s in &self.statuses {
             writeln!(f, "  {s}")?;
+        }
+        for i in &self.incidents {
+            writeln!(f, "incident: {i}")?;
         }
         let after = &self.ipc.after;
         if self.ipc.graph_clean() {

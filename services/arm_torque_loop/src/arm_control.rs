@@ -236,6 +236,12 @@ impl ArmController {
     }
 
     /// Counters so far.
+    /// The age bound of the streamed joint reference, ticks (`[arm] reference_timeout_s`).
+    pub fn reference_timeout_ticks(&self) -> u64 {
+        self.reference_timeout_ticks
+    }
+
+    /// The counters so far.
     pub fn counters(&self) -> ArmControlCounters {
         self.counters
     }

@@ -35,7 +35,9 @@ use etna_control::arm_pd::JACO2_JOINTS;
 use etna_control::arm_section::ArmSection;
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
 use etna_estimation::PoseBetweenFixes;
-use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{
+    Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet, Watchdog,
+};
 use etna_scenario::Scenario;
 use platform_tracking::PlatformTrackingStage;
 use whole_body_mode::PlatformFeedback;
@@ -280,6 +282,39 @@ impl Node for ArmNode {
     }
     fn period_ticks(&self) -> u64 {
         1
+    }
+    fn watchdogs(&self) -> Vec<Watchdog> {
+        let pose_topic = |source| match source {
+            PoseSource::GroundTruth => Topic::ground_truth,
+            PoseSource::Estimator => Topic::pose,
+        };
+        let mut w = Vec::new();
+        if self.arm_inputs {
+            w.push(Watchdog {
+                topic: Topic::arm_reference,
+                timeout_ticks: self.arm.reference_timeout_ticks(),
+                key: "[arm] `reference_timeout_s`",
+            });
+        }
+        if let Some(p) = &self.whole_body {
+            w.push(Watchdog {
+                topic: pose_topic(p.pose_source),
+                timeout_ticks: p.timeout_ticks,
+                key: if self.tracking {
+                    "[arm.whole_body_tracking] `pose_timeout_s`"
+                } else {
+                    "[arm.whole_body] `pose_timeout_s`"
+                },
+            });
+        }
+        if let Some(p) = &self.platform {
+            w.push(Watchdog {
+                topic: pose_topic(self.pose_source),
+                timeout_ticks: p.pose_timeout_ticks(),
+                key: "[controller] `pose_timeout_s`",
+            });
+        }
+        w
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {

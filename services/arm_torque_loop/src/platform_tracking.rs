@@ -94,6 +94,12 @@ impl PlatformTrackingStage {
     }
 
     /// Counters so far.
+    /// The age bound of the pose feedback, ticks (`[controller] pose_timeout_s`).
+    pub fn pose_timeout_ticks(&self) -> u64 {
+        self.timeout_ticks
+    }
+
+    /// The counters so far.
     pub fn counters(&self) -> PlatformTrackingCounters {
         self.counters
     }

@@ -358,6 +358,10 @@ impl Node for EkfNode {
     fn period_ticks(&self) -> u64 {
         1
     }
+    fn publish_period_ticks(&self, _topic: Topic) -> u64 {
+        // It filters every tick but publishes at `[estimator] rate_hz`.
+        self.publish_period
+    }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         let Some(state) = bus.platform_state else {

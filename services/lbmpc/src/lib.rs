@@ -87,6 +87,10 @@ pub struct LbmpcNode {
     slip_config: SlipCompensationConfig,
     /// The MPC loop of the MPC kinds.
     mpc: Option<MpcLoop>,
+    /// The planner's window follows this node's reference time.
+    follows_reference_clock: bool,
+    /// A trajectory window has been seen: the join-mid-run rule is done.
+    joined: bool,
 }
 
 impl LbmpcNode {
@@ -161,6 +165,8 @@ impl LbmpcNode {
             slip_mode: controller.slip_compensation,
             slip_config: controller.slip,
             mpc: MpcLoop::new(&controller, residual)?,
+            follows_reference_clock: controller.follows_reference_clock(),
+            joined: false,
         })
     }
 
@@ -330,6 +336,15 @@ impl Node for LbmpcNode {
         let mut cmd = VelocityCmd::zeroed();
         cmd.header.flags = flags::VALID;
         let window = bus.trajectory;
+        if let (false, Some(w)) = (self.joined, window.as_ref()) {
+            self.joined = true;
+            // The planner starts its window at the reference time it last
+            // saw: past 0, this node was restarted mid-run (issue 16) and
+            // resumes there rather than at the start of the trajectory.
+            if self.follows_reference_clock && w.header.is_valid() && w.t0 > 0.0 {
+                self.reference_clock.resume(ctx.tick, w.t0);
+            }
+        }
         let sample = |t: f64| window.as_ref().and_then(|w| window_reference(w, t));
         let feedback = self.feedback(ctx.tick, bus);
         // The clock holds without a command; whether there is one is asked at the τ so far.

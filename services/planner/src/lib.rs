@@ -146,6 +146,14 @@ impl Node for PlannerNode {
             self.period
         }
     }
+    fn publish_period_ticks(&self, topic: Topic) -> u64 {
+        // With an arm it steps every tick for the arm reference; the
+        // trajectory window keeps its own rate.
+        match topic {
+            Topic::trajectory => self.period,
+            _ => self.period_ticks(),
+        }
+    }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         if self.arm.is_some() {

@@ -5,15 +5,19 @@
 use etna_contracts::{flags, Sample, SourceId, SteeringCmd, SteeringStatus};
 use etna_control::steering::{SteeringCommand, SteeringLoopConfig, SteeringPositionLoop};
 use etna_model::platform::velocity_kinematics::SteeringParameters;
-use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{
+    Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet, Watchdog,
+};
 use etna_scenario::Scenario;
 
-/// Commands older than this many ticks are ignored (the wheels stop, the steering holds).
-pub const COMMAND_TIMEOUT_TICKS: u64 = 100;
+/// Where the command watchdog is configured.
+const COMMAND_TIMEOUT_KEY: &str = "[steering] `command_timeout_s`";
 
 /// The steering loop node.
 pub struct SteeringNode {
     core: SteeringPositionLoop,
+    /// Commands older than this many ticks are ignored: the steering holds.
+    command_timeout_ticks: u64,
     stale_commands: u64,
 }
 
@@ -27,6 +31,7 @@ impl SteeringNode {
         let core = SteeringPositionLoop::new(&s.platform, &config).map_err(|e| e.to_string())?;
         Ok(Self {
             core,
+            command_timeout_ticks: etna_contracts::ticks_from_seconds(config.command_timeout_s),
             stale_commands: 0,
         })
     }
@@ -47,10 +52,6 @@ impl SteeringNode {
             stale_command: self.stale_commands,
         }
     }
-}
-
-fn fresh(tick: u64, h: &etna_contracts::Header) -> bool {
-    h.is_fresh_at(tick, COMMAND_TIMEOUT_TICKS)
 }
 
 impl Node for SteeringNode {
@@ -76,11 +77,22 @@ impl Node for SteeringNode {
     fn period_ticks(&self) -> u64 {
         1
     }
+    fn watchdogs(&self) -> Vec<Watchdog> {
+        [Topic::velocity_cmd, Topic::steering_ref]
+            .map(|topic| Watchdog {
+                topic,
+                timeout_ticks: self.command_timeout_ticks,
+                key: COMMAND_TIMEOUT_KEY,
+            })
+            .to_vec()
+    }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
         let Some(state) = bus.platform_state else {
             return;
         };
+        let timeout = self.command_timeout_ticks;
+        let fresh = |tick: u64, h: &etna_contracts::Header| h.is_fresh_at(tick, timeout);
         // A whole-body controller's steering reference wins over a velocity command.
         let command = if let Some(r) = bus.steering_ref.filter(|r| fresh(ctx.tick, &r.header)) {
             SteeringCommand::Parameters(SteeringParameters {

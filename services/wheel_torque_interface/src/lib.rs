@@ -33,7 +33,9 @@ use etna_control::steering::SteeringLoopConfig;
 use etna_control::steering::SteeringOutput;
 use etna_control::wheel_velocity::WheelVelocityInterface;
 use etna_model::platform::velocity_kinematics::{body_velocity, BodyVelocity, SteeringParameters};
-use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
+use etna_runtime::{
+    Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet, Watchdog,
+};
 use etna_scenario::Scenario;
 
 mod wheel_section;
@@ -279,6 +281,19 @@ impl Node for WheelNode {
     }
     fn period_ticks(&self) -> u64 {
         1
+    }
+    fn watchdogs(&self) -> Vec<Watchdog> {
+        [
+            Topic::velocity_cmd,
+            Topic::platform_wrench,
+            Topic::steering_ref,
+        ]
+        .map(|topic| Watchdog {
+            topic,
+            timeout_ticks: self.command_timeout_ticks,
+            key: "[wheels] `command_timeout_s`",
+        })
+        .to_vec()
     }
 
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {

@@ -10,7 +10,9 @@ use serde::Deserialize;
 #[serde(deny_unknown_fields, default, try_from = "WheelSectionFile")]
 pub struct WheelSection {
     /// A velocity command or platform wrench older than this stops the
-    /// wheels (zero speed / zero torque), s. Default 0.1 s.
+    /// wheels (zero speed / zero torque), s. Default 0.04 s: two periods of
+    /// the 50 Hz tracking controller, the watchdog bound of issue 16 (the
+    /// graph checks it against the producer's rate).
     pub command_timeout_s: f64,
     /// Platform state (measured steering) or steering status older than
     /// this gives zero wheel torque / speed and a counted fault, s.
@@ -35,7 +37,7 @@ pub struct WheelSection {
 impl Default for WheelSection {
     fn default() -> Self {
         Self {
-            command_timeout_s: 0.1,
+            command_timeout_s: 0.04,
             state_timeout_s: 0.02,
             mode: DriveMode::default(),
             switching: ModeSwitching::default(),
@@ -148,7 +150,7 @@ mod tests {
         assert_eq!(w.allocation.weighting, ForceWeighting::Force);
         assert_eq!(w.allocation.body_form, BodyForm::Full);
         assert_eq!(w.allocation.q_e, [1000.0; 3]);
-        assert_eq!(w.command_timeout_s, 0.1);
+        assert_eq!(w.command_timeout_s, 0.04);
     }
 
     #[test]

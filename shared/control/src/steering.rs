@@ -35,6 +35,12 @@ pub struct SteeringLoopConfig {
     /// ICR and holds its setpoint (dimensionless). Default 0.01. The test is
     /// per unit ν so that the steering can be positioned while ν = 0.
     pub hold_speed_per_nu: f64,
+    /// A velocity command or steering reference older than this is stale:
+    /// the steering holds its setpoints, s. Default 0.04 s, two periods of
+    /// the 50 Hz tracking controller (the watchdog bound of issue 16; the
+    /// graph checks it against the producer's rate). Applied by the
+    /// steering loop's node; the core only sees the command it chose.
+    pub command_timeout_s: f64,
 }
 
 impl Default for SteeringLoopConfig {
@@ -43,6 +49,7 @@ impl Default for SteeringLoopConfig {
             consistency_tolerance_deg: 2.0,
             hold_speed: 0.005,
             hold_speed_per_nu: 0.01,
+            command_timeout_s: 0.04,
         }
     }
 }
@@ -53,6 +60,17 @@ impl SteeringLoopConfig {
         positive("consistency_tolerance_deg", self.consistency_tolerance_deg)?;
         non_negative("hold_speed", self.hold_speed)?;
         non_negative("hold_speed_per_nu", self.hold_speed_per_nu)?;
+        // One 1 kHz cycle: a shorter timeout makes every command stale.
+        const ONE_CYCLE_S: f64 = 1e-3;
+        if !(self.command_timeout_s.is_finite() && self.command_timeout_s >= ONE_CYCLE_S) {
+            return Err(InvalidParameter::new(
+                "command_timeout_s",
+                format!(
+                    "must be ≥ {ONE_CYCLE_S} s (one cycle), got {}",
+                    self.command_timeout_s
+                ),
+            ));
+        }
         Ok(())
     }
 }

@@ -20,6 +20,7 @@ pub mod process;
 pub mod realtime_setup;
 pub mod service;
 pub mod shutdown;
+pub mod watchdog;
 
 pub use bus::{Bus, Outbox, Producer, SampleVisitor, Sequences, Stamp, Topic, TopicSet};
 pub use cli::CommonArgs;
@@ -31,3 +32,4 @@ pub use lockstep::is_due;
 pub use node::{Node, Side, StepContext};
 pub use node_host::{run_node, run_nodes};
 pub use process::{exit_code, Exit};
+pub use watchdog::Watchdog;

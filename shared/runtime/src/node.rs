@@ -3,9 +3,10 @@
 //! [`crate::hal_host`]) or composed with others in one process
 //! ([`crate::in_process`]); both deliver it only the inputs it declares.
 
-use crate::bus::{Bus, Outbox, TopicSet};
+use crate::bus::{Bus, Outbox, Topic, TopicSet};
 use crate::clock::ClockMode;
 use crate::counters::NamedCounters;
+use crate::watchdog::Watchdog;
 use etna_contracts::SourceId;
 
 /// Which side of the RTC/OBC split a node lives on (§2.1.2).
@@ -47,6 +48,16 @@ pub trait Node: Send {
     fn outputs(&self) -> TopicSet;
     /// Step period in HAL ticks (1 = 1 kHz).
     fn period_ticks(&self) -> u64;
+    /// Period in ticks at which it publishes `topic` (one of its outputs);
+    /// the step period unless the node publishes that output less often.
+    fn publish_period_ticks(&self, _topic: Topic) -> u64 {
+        self.period_ticks()
+    }
+    /// The age bounds it applies to its inputs (checked against the
+    /// producers' periods when a graph is loaded, [`crate::watchdog::check`]).
+    fn watchdogs(&self) -> Vec<Watchdog> {
+        Vec::new()
+    }
     /// One step at `ctx.tick`.
     fn step(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox);
     /// Outputs to send once when the process stops (zero torque, hold).

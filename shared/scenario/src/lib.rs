@@ -218,6 +218,12 @@ impl Scenario {
         if refusal.contains(&file) {
             return refusal.to_string();
         }
+        self.locate_error(refusal).to_string()
+    }
+
+    /// [`Scenario::locate`] as a [`ConfigError`] (file, line and reason
+    /// apart), for a caller that collects errors of several files.
+    pub fn locate_error(&self, refusal: &str) -> ConfigError {
         let table = refusal
             .strip_prefix('[')
             .and_then(|r| r.split_once(']'))
@@ -253,7 +259,7 @@ impl Scenario {
             (None, Some(k)) => ConfigError::at_key(&self.file, &self.text, k, refusal),
             (None, None) => ConfigError::new(&self.file, refusal),
         };
-        located.to_string()
+        located
     }
 
     /// The scenario text as read (a recording stores it for replays).

@@ -83,6 +83,16 @@ impl ReferenceClock {
         self.started
     }
 
+    /// Resumes at τ = `tau_s` at `tick`, pre-steering over: a controller
+    /// restarted mid-run takes the reference time its predecessor reached
+    /// (the planner's window starts at it) instead of going back to the
+    /// start of the trajectory.
+    pub fn resume(&mut self, tick: u64, tau_s: f64) {
+        self.started = true;
+        self.last_tick = Some(tick);
+        self.tau_ticks = (tau_s.max(0.0) * self.ticks_per_s).round() as u64;
+    }
+
     /// Advances to `tick`. `tracking` says whether the controller computes a
     /// command this step (reference and feedback present): without one the
     /// wheels stand still, so a scaled clock holds. With both options off τ
@@ -132,6 +142,19 @@ mod tests {
         consistent: true,
         after_first_command: false,
     };
+
+    #[test]
+    fn a_resumed_clock_continues_from_the_given_time_without_pre_steering() {
+        let mut c = clock(true, true);
+        c.resume(5000, 3.2);
+        assert!(c.started());
+        // No jump for the ticks before the resume; it runs on from 3.2 s.
+        assert_eq!(c.step(5000, true, TURNING).tau, 3.2);
+        let t = c.step(5010, true, CONSISTENT).tau;
+        assert!((t - 3.21).abs() < 1e-12, "{t}");
+        // Held while the steering is not consistent (time scaling).
+        assert!((c.step(5020, true, TURNING).tau - 3.21).abs() < 1e-12);
+    }
 
     fn clock(pre_steering: bool, time_scaling: bool) -> ReferenceClock {
         ReferenceClock::new(
