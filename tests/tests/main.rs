@@ -12,6 +12,7 @@ mod graph_lockstep;
 mod lbmpc_graph_lockstep;
 mod long_range;
 mod nlc_tracking;
+mod obc_faults;
 mod physics_slope_drive;
 mod platform_experiments;
 mod replay;

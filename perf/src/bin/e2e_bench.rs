@@ -190,6 +190,7 @@ fn run(args: &Args) -> Result<Value, String> {
         &scenario,
         diags.clone(),
         &outcome.cyclictest,
+        &outcome.incidents,
     );
     if !outcome.success() {
         return Err(format!("the graph did not run to its end: {outcome}"));

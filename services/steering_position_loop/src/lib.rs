@@ -92,6 +92,7 @@ impl Node for SteeringNode {
             return;
         };
         let timeout = self.command_timeout_ticks;
+        let mut stale = false;
         let fresh = |tick: u64, h: &etna_contracts::Header| h.is_fresh_at(tick, timeout);
         // A whole-body controller's steering reference wins over a velocity command.
         let command = if let Some(r) = bus.steering_ref.filter(|r| fresh(ctx.tick, &r.header)) {
@@ -104,13 +105,21 @@ impl Node for SteeringNode {
             SteeringCommand::BodyVelocity(etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity))
         } else {
             self.stale_commands += 1;
+            stale = true;
             // Zero velocity: every wheel holds its setpoint.
             SteeringCommand::BodyVelocity([0.0; 3])
         };
         let result = self.core.step(&command, &state.steering_angle);
 
         let mut cmd = SteeringCmd::zeroed();
-        cmd.header.flags = flags::VALID;
+        // Holding on a stale command is the steering's safe state; the
+        // flags put that in the recording, tick by tick.
+        cmd.header.flags = flags::VALID
+            | if stale {
+                flags::SAFE_STATE | flags::STALE_INPUT
+            } else {
+                0
+            };
         cmd.angle = result.setpoint;
         out.steering_cmd = Some(cmd);
 
