@@ -34,9 +34,9 @@ impl Drop for Signalled {
 fn newest_pid(log: &str, name: &str) -> Option<i32> {
     let marker = format!("started {name} (pid ");
     log.lines()
+        .rev()
         .filter_map(|l| l.split_once(&marker).map(|(_, rest)| rest))
-        .filter_map(|rest| rest.split(')').next()?.parse().ok())
-        .last()
+        .find_map(|rest| rest.split(')').next()?.parse().ok())
 }
 
 /// Waits (bounded) until `cond` holds on the log; panics with it if not.
@@ -154,7 +154,7 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
     }
     assert!(!report.contains("no restart"), "{report}");
 
-    let rec = etna_telemetry::read_recording(&out.join("recording.mcap")).unwrap();
+    let rec = etna_telemetry::read_recording(out.join("recording.mcap")).unwrap();
     assert!(rec.complete, "recording lacks its footer");
 
     // The velocity commands stop when lbmpc dies: the longest gap between
