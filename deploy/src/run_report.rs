@@ -132,6 +132,19 @@ pub fn write_run_results(
             "recording complete (footer written)".into(),
             r.complete.to_string(),
         ));
+        let segments = (1..)
+            .take_while(|&n| etna_telemetry::segment_path(&recording, n).exists())
+            .count();
+        if segments > 0 {
+            extra.push((
+                "recording segments (the recorder was restarted)".into(),
+                format!(
+                    "{}: recording.mcap (cut at its last chunk), then {segments} more, \
+                     joined in this report",
+                    segments + 1
+                ),
+            ));
+        }
         Some(r)
     } else {
         extra.push(("recording".into(), "none was written".into()));

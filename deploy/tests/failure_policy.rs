@@ -70,13 +70,13 @@ fn line_after(text: &str, needle: &str, after: usize) -> usize {
 }
 
 #[test]
-fn obc_processes_restart_with_backoff_by_default_and_the_others_never() {
+fn obc_processes_and_tools_restart_with_backoff_by_default_and_the_others_never() {
     let f = Fixture::new();
     write_scenario(&f, "");
     let g = f.load(&default_graph("realtime", [""; 6])).unwrap();
     for p in &g.processes {
         let expected = match p.name.as_str() {
-            "ekf" | "planner" | "lbmpc" => RestartPolicy::OnFailure {
+            "ekf" | "planner" | "lbmpc" | "recorder" => RestartPolicy::OnFailure {
                 max_restarts: DEFAULT_MAX_RESTARTS,
                 backoff: DEFAULT_RESTART_BACKOFF,
             },

@@ -1,9 +1,11 @@
 //! Faults of the OBC side in a realtime run of the default graph (issue 16,
-//! items 1, 2 and 5): `kill -9` of each OBC process type in turn, and
-//! `SIGSTOP` of the planner for 2 s. The RTC side holds its safe state
-//! within two command periods of the last command, every killed process is
-//! restarted and rejoins without restarting the graph, tracking resumes,
-//! and the run ends with exit 0 and the incidents in `report.md`.
+//! items 1, 2, 4 and 5): `kill -9` of each OBC process type in turn,
+//! `SIGSTOP` of the planner for 2 s, then `kill -9` of the recorder. The
+//! RTC side holds its safe state within two command periods of the last
+//! command, every killed process is restarted and rejoins without
+//! restarting the graph, tracking resumes, the recording continues in a
+//! second segment that the report joins, and the run ends with exit 0 and
+//! the incidents in `report.md`.
 
 use etna_tests::{bin, iceoryx_leftovers, unique_prefix, workspace, Guarded};
 use nix::sys::signal::{kill, Signal};
@@ -131,6 +133,19 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
     kill(Pid::from_raw(planner), Signal::SIGSTOP).unwrap();
     std::thread::sleep(Duration::from_secs(2));
     kill(Pid::from_raw(planner), Signal::SIGCONT).unwrap();
+    // The recorder, mid-run.
+    sleep_until(t0, Duration::from_secs(24));
+    let log = std::fs::read_to_string(&log_path).unwrap();
+    let recorder = newest_pid(&log, "recorder").unwrap();
+    let starts = started_before(&log, "recorder");
+    signalled.0.push(recorder);
+    kill(Pid::from_raw(recorder), Signal::SIGKILL).unwrap();
+    wait_for_log(
+        &log_path,
+        "restart of the recorder",
+        Duration::from_secs(10),
+        |l| started_before(l, "recorder") > starts,
+    );
 
     let status = deploy
         .wait_timeout(Duration::from_secs(60))
@@ -141,7 +156,7 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
 
     // Three deaths, three restarts, in report.md as well.
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for name in ["lbmpc", "planner", "ekf"] {
+    for name in ["lbmpc", "planner", "ekf", "recorder"] {
         assert!(
             report.contains(&format!("{name} (pid "))
                 && report.contains("died (killed by SIGKILL)"),
@@ -154,16 +169,39 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
     }
     assert!(!report.contains("no restart"), "{report}");
 
+    // The recording: the killed recorder's file readable up to its last
+    // chunk, the restarted one's finished, read as one.
     let rec = etna_telemetry::read_recording(out.join("recording.mcap")).unwrap();
-    assert!(rec.complete, "recording lacks its footer");
+    let segments: Vec<(bool, usize)> = rec
+        .segments
+        .iter()
+        .map(|s| (s.complete, s.messages))
+        .collect();
+    assert_eq!(segments.len(), 2, "{segments:?}");
+    assert!(!segments[0].0 && segments[0].1 > 100_000, "{segments:?}");
+    assert!(
+        segments[1].0,
+        "the second segment lacks its footer: {segments:?}"
+    );
+    assert!(rec.complete);
+    assert!(report.contains("recording segments"), "{report}");
+    // What the recorder missed while it was down: the crash loses at most
+    // the open chunk (1 s), the restart its backoff and start-up.
+    let states = samples(&rec, "etna/hal/platform_state");
+    let recorder_gap = states.windows(2).map(|w| w[1].0 - w[0].0).max().unwrap();
+    assert!(
+        recorder_gap > 100 && recorder_gap < 3000,
+        "platform states missing over {recorder_gap} ticks around the recorder's crash"
+    );
 
     // The velocity commands stop when lbmpc dies: the longest gap between
     // two of them is its death and restart.
     let commands = samples(&rec, "etna/obc/velocity_cmd");
+    // The first long gap (the recorder's own comes later).
     let (last, next) = commands
         .windows(2)
         .map(|w| (w[0].0, w[1].0))
-        .max_by_key(|(a, b)| b - a)
+        .find(|(a, b)| b - a > 10 * COMMAND_PERIOD_TICKS)
         .unwrap();
     assert!(
         next - last > 10 * COMMAND_PERIOD_TICKS,
@@ -247,7 +285,8 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
     eprintln!(
         "obc_faults: last command at tick {last}, wheels safe after {delay} ticks, steering held \
          after {} ticks, {} ticks held until the restarted lbmpc's first command (tick {next}); \
-         tracking RMSE after the settling time {rmse:.4} m",
+         tracking RMSE after the settling time {rmse:.4} m; recorder crash: segments {segments:?}, \
+         {recorder_gap} ticks of platform state not recorded",
         steer_first - last,
         held.len()
     );

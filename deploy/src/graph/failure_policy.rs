@@ -11,7 +11,9 @@
 //!   are the watchdogs that keep the robot safe while the OBC is away:
 //!   when one of them dies the graph stops in order (the HAL's stale-command
 //!   rule holds the actuators meanwhile).
-//! - **tool**: `never` unless set.
+//! - **tool** in a realtime graph: `on-failure` too. The recorder is one:
+//!   restarted after a crash, it records into a new segment
+//!   (`recording.1.mcap`, …) and the report joins the segments.
 //! - In a **lockstep** graph every restart is refused: the HAL waits for
 //!   every participant at every tick, and a process restarted from its
 //!   initial state mid-run makes the run depend on when it died, which
@@ -36,7 +38,7 @@ pub(super) fn restart_policy(
     let pname = entry.name.get_ref();
     let side = *entry.side.get_ref();
     let default = match (side, clock) {
-        (Side::Obc, ClockName::Realtime) => RestartName::OnFailure,
+        (Side::Obc | Side::Tool, ClockName::Realtime) => RestartName::OnFailure,
         _ => RestartName::Never,
     };
     let name = entry.restart.as_ref().map_or(default, |r| *r.get_ref());

@@ -23,6 +23,10 @@ use child::{Launch, StopResult, Supervised};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+/// Environment variable telling a process which start it is: `0`, then
+/// `n` for its n-th restart.
+pub const RESTART_ENV: &str = "ETNA_RESTART";
+
 /// Callbacks into the caller while the graph runs.
 pub trait Hooks {
     /// Called about every 200 ms with the wall time since the HAL started;
@@ -275,6 +279,9 @@ impl<'a> Supervisor<'a> {
             ("ETNA_GRAPH", self.graph.name.clone()),
             ("ETNA_PROCESS", spec.name.clone()),
             ("ETNA_OUT_DIR", self.graph.out_dir.display().to_string()),
+            // 0 at the first start, n at the n-th restart (the recorder
+            // writes a restart into a new segment).
+            (RESTART_ENV, run.to_string()),
         ];
         let header = format!(
             "== etna-deploy: {} run {run}: {} {}",

@@ -19,6 +19,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// Set by etna-deploy: 0 at the first start, n at the n-th restart.
+const RESTART_ENV: &str = "ETNA_RESTART";
+
 /// Command line of the recorder.
 #[derive(Debug, Parser)]
 #[command(
@@ -105,9 +108,28 @@ fn run(args: &Args) -> Result<(), String> {
     let mut ack = Acknowledger::new(&node, SourceId::Recorder, 1)?;
     let mut diag = DiagPublisher::new(&node, "recorder", SourceId::Recorder, granted)?;
     let mut stats = LoopStats::default();
-    let mut sink = RecordingSink::create(&args.out).map_err(|e| e.to_string())?;
+    // A restart (after a crash) records into the next segment: the file of
+    // the crashed run stays readable up to its last chunk.
+    let out = match std::env::var(RESTART_ENV)
+        .ok()
+        .and_then(|r| r.parse::<u32>().ok())
+    {
+        Some(n) if n > 0 => etna_telemetry::segment_path(&args.out, n),
+        _ => {
+            // Segments of an earlier run into the same folder would be read
+            // as the continuation of this one.
+            for n in 1.. {
+                let stale = etna_telemetry::segment_path(&args.out, n);
+                if std::fs::remove_file(&stale).is_err() {
+                    break;
+                }
+            }
+            args.out.clone()
+        }
+    };
+    let mut sink = RecordingSink::create(&out).map_err(|e| e.to_string())?;
     let mut diag_subs: BTreeMap<String, Sub<Diag>> = BTreeMap::new();
-    eprintln!("recorder: writing {}", args.out.display());
+    eprintln!("recorder: writing {}", out.display());
 
     let mut last_discovery = 0u64;
     let mut last_sample = monotonic_ns();
@@ -179,7 +201,7 @@ fn run(args: &Args) -> Result<(), String> {
     let lost: u64 = stats.values().map(|s| s.lost).sum();
     eprintln!(
         "recorder: {} written: {total} messages on {} channels, {lost} lost",
-        args.out.display(),
+        out.display(),
         stats.len()
     );
     for (name, s) in &stats {

@@ -17,5 +17,8 @@ pub mod mcap_writer;
 pub mod plots;
 pub mod report;
 
-pub use mcap_reader::{list_channels, read_recording, ChannelSummary, RecordedMessage, Recording};
+pub use mcap_reader::{
+    list_channels, read_recording, segment_path, ChannelSummary, RecordedMessage, Recording,
+    SegmentSummary,
+};
 pub use mcap_writer::{ChannelId, McapRecorder, RecorderOptions};

@@ -4,6 +4,11 @@
 //! records are collected as they appear, chunks are decompressed one by one.
 //! A file without summary or footer is read up to its first incomplete record;
 //! everything in the chunks completed before it is returned.
+//!
+//! A recording may continue in segments: a recorder restarted after a crash
+//! writes `<stem>.1.mcap`, `<stem>.2.mcap`, … beside the first file
+//! ([`segment_path`]). Reading the first file reads its segments after it,
+//! as one recording.
 
 use mcap::read::{ChunkReader, LinearReader, Options};
 use mcap::records::Record;
@@ -78,6 +83,29 @@ pub struct Recording {
     pub stopped_at: Option<String>,
     /// Metadata records (name, entries) in file order.
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// The files read, in order: the first and its segments. `complete`
+    /// above is the last one's.
+    pub segments: Vec<SegmentSummary>,
+}
+
+/// One file of a recording.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SegmentSummary {
+    /// The file.
+    pub path: PathBuf,
+    /// Messages read from it.
+    pub messages: usize,
+    /// It was finished (footer); `false`: cut at its last complete chunk.
+    pub complete: bool,
+}
+
+/// Segment `n` (≥ 1) of the recording whose first file is `first`:
+/// `out/recording.mcap` → `out/recording.<n>.mcap`.
+pub fn segment_path(first: &Path, n: u32) -> PathBuf {
+    let stem = first
+        .file_stem()
+        .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    first.with_file_name(format!("{stem}.{n}.mcap"))
 }
 
 impl Recording {
@@ -264,14 +292,44 @@ pub fn read_recording_topics(
 }
 
 fn read(path: &Path, topics: Option<&[&str]>) -> Result<Recording, ReadError> {
+    let mut recording = read_one(path, topics)?;
+    for n in 1.. {
+        let next = segment_path(path, n);
+        if !next.exists() {
+            break;
+        }
+        let segment = read_one(&next, topics)?;
+        recording.messages.extend(segment.messages);
+        recording.metadata.extend(segment.metadata);
+        recording.segments.extend(segment.segments);
+        for c in segment.channels {
+            // Channel ids are per file: channels are joined by topic.
+            match recording.channels.iter_mut().find(|k| k.topic == c.topic) {
+                Some(known) => known.message_count += c.message_count,
+                None => recording.channels.push(c),
+            }
+        }
+        recording.complete = segment.complete;
+        recording.stopped_at = segment.stopped_at;
+    }
+    Ok(recording)
+}
+
+fn read_one(path: &Path, topics: Option<&[&str]>) -> Result<Recording, ReadError> {
     let bytes = read_file(path)?;
     let (state, stopped_at) = scan(path, &bytes, true, topics)?;
+    let segment = SegmentSummary {
+        path: path.to_path_buf(),
+        messages: state.messages.len(),
+        complete: stopped_at.is_none(),
+    };
     Ok(Recording {
         channels: state.channel_summaries(),
         messages: state.messages,
         metadata: state.metadata,
-        complete: stopped_at.is_none(),
+        complete: segment.complete,
         stopped_at,
+        segments: vec![segment],
     })
 }
 

@@ -543,6 +543,62 @@ mod tests {
     }
 
     #[test]
+    fn a_recording_cut_by_a_crash_and_its_segment_read_as_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = dir.path().join("recording.mcap");
+        // The first recorder dies: a closed chunk of 10 messages, then 5
+        // messages in an open chunk that never reaches the file.
+        let mut rec = McapRecorder::create(&first).unwrap();
+        let a = rec
+            .add_channel("etna/a", "etna.Test", CUSTOM_SCHEMA)
+            .unwrap();
+        for i in 0..10u32 {
+            let t = u64::from(i) * 1_000_000;
+            rec.write(a, t, t, b"{\"k\":0}", i).unwrap();
+        }
+        rec.poll(2_000_000_000).unwrap();
+        for i in 10..15u32 {
+            let t = 2_000_000_000 + u64::from(i);
+            rec.write(a, t, t, b"{\"k\":0}", i).unwrap();
+        }
+        std::mem::forget(rec);
+        // The restarted recorder writes segment 1, with one more channel.
+        let second = crate::mcap_reader::segment_path(&first, 1);
+        assert_eq!(second, dir.path().join("recording.1.mcap"));
+        let mut rec = McapRecorder::create(&second).unwrap();
+        let b = rec
+            .add_channel("etna/b", "etna.Test", CUSTOM_SCHEMA)
+            .unwrap();
+        let a2 = rec
+            .add_channel("etna/a", "etna.Test", CUSTOM_SCHEMA)
+            .unwrap();
+        for i in 0..4u32 {
+            let t = 3_000_000_000 + u64::from(i);
+            rec.write(b, t, t, b"{\"k\":1}", i).unwrap();
+            rec.write(a2, t, t, b"{\"k\":1}", 20 + i).unwrap();
+        }
+        rec.finish().unwrap();
+
+        let r = read_recording(&first).unwrap();
+        assert_eq!(r.messages.len(), 10 + 8);
+        let counts: Vec<(&str, u64)> = r
+            .channels
+            .iter()
+            .map(|c| (c.topic.as_str(), c.message_count))
+            .collect();
+        assert_eq!(counts, [("etna/a", 14), ("etna/b", 4)]);
+        let segments: Vec<(usize, bool)> = r
+            .segments
+            .iter()
+            .map(|s| (s.messages, s.complete))
+            .collect();
+        assert_eq!(segments, [(10, false), (8, true)]);
+        assert!(r.complete, "the last segment was finished");
+        // The segment alone reads as itself.
+        assert_eq!(read_recording(&second).unwrap().messages.len(), 8);
+    }
+
+    #[test]
     fn metadata_is_read_back_beside_the_messages() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("meta.mcap");
