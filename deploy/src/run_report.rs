@@ -77,6 +77,20 @@ pub fn write_run_results(
 ) -> Result<Option<ScenarioResults>, String> {
     let recording = out_dir.join("recording.mcap");
     let mut extra = Vec::new();
+    // Samples the recorder received but could not write (disk full, a
+    // file-size limit): a loss the recording itself cannot show.
+    let unwritten = diags
+        .iter()
+        .filter(|d| d.process.as_str() == "recorder")
+        .flat_map(|d| etna_runtime::NamedCounters::of_diag(d).collect::<Vec<_>>())
+        .find(|(name, _)| *name == "unwritten")
+        .map(|(_, v)| v);
+    if let Some(n) = unwritten {
+        extra.push((
+            "recorder: samples not written (disk full, file-size limit)".into(),
+            n.to_string(),
+        ));
+    }
     extra.push((
         "incidents (deaths, restarts)".into(),
         if incidents.is_empty() {

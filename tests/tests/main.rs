@@ -15,6 +15,7 @@ mod nlc_tracking;
 mod obc_faults;
 mod physics_slope_drive;
 mod platform_experiments;
+mod recorder_full_disk;
 mod replay;
 mod sigint;
 mod whole_body_experiments;

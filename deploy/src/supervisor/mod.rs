@@ -337,8 +337,9 @@ impl<'a> Supervisor<'a> {
             if let Some(end) = self.reap_exits() {
                 return Some(end);
             }
-            if self.slots[i].current.is_none() {
-                // It exited cleanly on its own (a tool) before its service appeared.
+            if self.slots[i].current.is_none() && self.slots[i].restart_at.is_none() {
+                // It exited cleanly on its own (a tool) before its service
+                // appeared (a crash with a restart left waits for the restart).
                 return Some(EndReason::NotReady {
                     name: spec.name.clone(),
                     service: readiness.service.clone(),

@@ -56,6 +56,8 @@ etna_runtime::named_counters! {
         messages,
         /// Samples lost (sequence gaps per channel).
         lost,
+        /// Samples received but not written (write errors: disk full, file-size limit).
+        unwritten,
     }
 }
 
@@ -93,7 +95,42 @@ fn discover_diag(node: &ipc::IpcNode, subs: &mut BTreeMap<String, Sub<Diag>>) {
     }
 }
 
+/// Write failures as the log shows them: the first clearly, once (the
+/// graph runs on, and every sample not written is counted), then a count
+/// each time it has doubled.
+struct WriteFailures {
+    reported: u64,
+}
+
+impl WriteFailures {
+    fn report(&mut self, out: &std::path::Path, errors: u64, e: Option<&dyn std::fmt::Display>) {
+        match e {
+            Some(e) if self.reported == 0 => {
+                eprintln!(
+                    "recorder: error: cannot write {}: {e} (disk full or file-size limit?); \
+                     the control loops run on, every sample not written is counted as \
+                     `unwritten`, and the file stays readable up to its last complete chunk",
+                    out.display()
+                );
+                self.reported = errors.max(1);
+            }
+            _ if self.reported > 0 && errors >= 2 * self.reported => {
+                eprintln!("recorder: {errors} samples not written so far");
+                self.reported = errors;
+            }
+            _ => {}
+        }
+    }
+}
+
 fn run(args: &Args) -> Result<(), String> {
+    // Beyond a file-size limit the kernel sends SIGXFSZ, whose default
+    // action kills the process: blocked, the write fails with EFBIG
+    // instead and is counted like a full disk.
+    let mut xfsz = nix::sys::signal::SigSet::empty();
+    xfsz.add(nix::sys::signal::Signal::SIGXFSZ);
+    xfsz.thread_block()
+        .map_err(|e| format!("cannot block SIGXFSZ: {e}"))?;
     let shutdown = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
     let rt = etna_runtime::realtime_setup::RtRequest {
         priority: args.priority,
@@ -131,6 +168,7 @@ fn run(args: &Args) -> Result<(), String> {
     let mut diag_subs: BTreeMap<String, Sub<Diag>> = BTreeMap::new();
     eprintln!("recorder: writing {}", out.display());
 
+    let mut failures = WriteFailures { reported: 0 };
     let mut last_discovery = 0u64;
     let mut last_sample = monotonic_ns();
     let mut last_tick = 0u64;
@@ -143,6 +181,7 @@ fn run(args: &Args) -> Result<(), String> {
             let counters = RecorderCounters {
                 messages: sink.stats().values().map(|s| s.messages).sum(),
                 lost: sink.total_lost(),
+                unwritten: sink.write_errors(),
             };
             diag.maybe_publish(&stats, 0, &counters.named(), last_tick, true);
         }
@@ -174,10 +213,14 @@ fn run(args: &Args) -> Result<(), String> {
             }
         }
         let (errors, err) = sink.take_write_error();
-        if let Some(e) = err {
-            eprintln!("recorder: {errors} write errors, last: {e}");
+        failures.report(
+            &out,
+            errors,
+            err.as_ref().map(|e| e as &dyn std::fmt::Display),
+        );
+        if let Err(e) = sink.poll(monotonic_ns()) {
+            failures.report(&out, errors, Some(&e));
         }
-        sink.poll(monotonic_ns()).map_err(|e| e.to_string())?;
         if n > 0 {
             // One cycle per wake-up with work: draining, writing, acknowledging.
             stats.record_cycle(None, monotonic_ns() - now, u64::MAX);
@@ -196,7 +239,20 @@ fn run(args: &Args) -> Result<(), String> {
         }
         let _ = tick_listener.timed_wait(|_| {}, Duration::from_millis(20));
     }
-    let stats = sink.finish().map_err(|e| e.to_string())?;
+    let unwritten = sink.write_errors();
+    let stats = sink.finish().map_err(|e| {
+        format!(
+            "{} could not be finished: {e}; it is readable up to its last complete chunk \
+             ({unwritten} samples not written)",
+            out.display()
+        )
+    })?;
+    if unwritten > 0 {
+        return Err(format!(
+            "{unwritten} samples could not be written to {}",
+            out.display()
+        ));
+    }
     let total: u64 = stats.values().map(|s| s.messages).sum();
     let lost: u64 = stats.values().map(|s| s.lost).sum();
     eprintln!(

@@ -233,7 +233,12 @@ impl RecordingSink {
 }
 
 impl RecordingSink {
-    /// Write failures so far and the most recent one.
+    /// Samples whose write failed so far.
+    pub fn write_errors(&self) -> u64 {
+        self.write_errors
+    }
+
+    /// Write failures so far and the first one since the last call.
     pub fn take_write_error(&mut self) -> (u64, Option<RecorderError>) {
         (self.write_errors, self.last_error.take())
     }
@@ -254,7 +259,9 @@ impl SampleVisitor for RecordingSink {
     fn visit<T: Sample>(&mut self, topic: Topic, sample: &T) {
         if let Err(e) = self.record_any(topic, sample) {
             self.write_errors += 1;
-            self.last_error = Some(e);
+            // The first failure since the last take is the cause; later
+            // ones (the writer refuses to go on after a failed write) are not.
+            self.last_error.get_or_insert(e);
         }
     }
 }

@@ -65,6 +65,16 @@ impl Default for RecorderOptions {
     }
 }
 
+/// An MCAP error with its cause: the crate's I/O error says only "I/O
+/// error from writing", the operating system's reason ("No space left on
+/// device") is its source.
+fn mcap_error_text(e: &mcap::McapError) -> String {
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
+    }
+}
+
 /// Writes one MCAP file: zstd-compressed chunks of JSON messages.
 pub struct McapRecorder {
     path: PathBuf,
@@ -166,10 +176,10 @@ impl McapRecorder {
                 SCHEMA_ENCODING,
                 schema_jsonschema_text.as_bytes(),
             )
-            .map_err(|e| e.to_string());
+            .map_err(|e| mcap_error_text(&e));
         let channel = schema.and_then(|schema_id| {
             w.add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())
-                .map_err(|e| e.to_string())
+                .map_err(|e| mcap_error_text(&e))
         });
         channel
             .map(ChannelId)
@@ -199,7 +209,7 @@ impl McapRecorder {
         let result = self
             .writer()?
             .write_to_known_channel(&header, payload_json)
-            .map_err(|e| e.to_string());
+            .map_err(|e| mcap_error_text(&e));
         result.map_err(|e| self.error(format!("cannot write on channel {}: {e}", channel.0)))?;
         self.chunk_start_ns.get_or_insert(log_time_ns);
         self.messages_written += 1;
@@ -220,7 +230,7 @@ impl McapRecorder {
         let result = self
             .writer()?
             .write_metadata(&metadata)
-            .map_err(|e| e.to_string());
+            .map_err(|e| mcap_error_text(&e));
         result.map_err(|e| self.error(format!("cannot write metadata {name}: {e}")))?;
         self.chunk_start_ns = None;
         Ok(())
@@ -239,7 +249,7 @@ impl McapRecorder {
 
     /// Closes the open chunk (if any) and flushes the file.
     pub fn close_chunk(&mut self) -> Result<(), RecorderError> {
-        let result = self.writer()?.flush().map_err(|e| e.to_string());
+        let result = self.writer()?.flush().map_err(|e| mcap_error_text(&e));
         result.map_err(|e| self.error(format!("cannot close chunk: {e}")))?;
         self.chunk_start_ns = None;
         Ok(())
