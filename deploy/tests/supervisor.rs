@@ -7,6 +7,7 @@ use etna_deploy::graph::{self, Graph, LoadOptions};
 use etna_deploy::progress::ProgressMode;
 use etna_deploy::supervisor::{
     self, CyclictestMode, EndReason, ExitCause, ExitKind, NoHooks, RunOptions, RunOutcome,
+    Transition,
 };
 use nix::errno::Errno;
 use nix::sys::signal::{kill, Signal};
@@ -298,6 +299,26 @@ fn on_failure_restarts_up_to_the_limit_then_stops_the_graph() {
         .all(|r| r.exit == ExitKind::Code(1)));
     let starts = outcome.started.iter().filter(|r| r.name == "svc").count();
     assert_eq!(starts, 3);
+    // Every death and restart is an incident; the waits double (0.5 s, 1 s)
+    // and the third death, with no restart left, stops the graph.
+    let incidents: Vec<String> = outcome
+        .incidents
+        .iter()
+        .map(|i| match &i.what {
+            Transition::Died { restart_in, .. } => format!("died, restart in {restart_in:?}"),
+            Transition::Restarted { run, .. } => format!("restart {run}"),
+        })
+        .collect();
+    assert_eq!(
+        incidents,
+        [
+            "died, restart in Some(500ms)",
+            "restart 1",
+            "died, restart in Some(1s)",
+            "restart 2",
+            "died, restart in None",
+        ]
+    );
     assert_eq!(recorded_pids(s.path()).len(), 4);
     assert!(recorded_pids(s.path()).into_iter().all(is_gone));
 }
