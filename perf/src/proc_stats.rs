@@ -43,6 +43,20 @@ pub fn parse_peak_rss_kib(status: &str) -> Option<u64> {
         .and_then(|v| v.parse().ok())
 }
 
+/// `VmRSS` (resident now) of a `/proc/<pid>/status` text, KiB.
+pub fn parse_rss_kib(status: &str) -> Option<u64> {
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+}
+
+/// The resident memory of `pid` now, KiB; `None` if it is gone.
+pub fn rss_kib(pid: i32) -> Option<u64> {
+    parse_rss_kib(&std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?)
+}
+
 /// Reads one process; `None` if it is gone.
 pub fn snapshot(pid: i32) -> Option<ProcSnapshot> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
@@ -121,6 +135,14 @@ impl ProcTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resident_and_peak_memory_are_read_from_their_own_lines() {
+        let status = "Name:\tlbmpc\nVmHWM:\t   20480 kB\nVmRSS:\t   18432 kB\n";
+        assert_eq!(parse_rss_kib(status), Some(18432));
+        assert_eq!(parse_peak_rss_kib(status), Some(20480));
+        assert_eq!(parse_rss_kib("Name:\tx\n"), None);
+    }
 
     #[test]
     fn stat_line_with_a_parenthesised_comm() {
