@@ -43,6 +43,18 @@ pub fn bin(name: &str) -> PathBuf {
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Held while a test runs a graph on the realtime clock: one at a time, so
+/// that two graphs' SCHED_FIFO processes never share CPU 1 (the lockstep
+/// tests, which do not depend on timing, run beside it). A test that
+/// failed while holding it does not block the others.
+pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    REALTIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// A unique iceoryx2 file prefix for one graph of this test process.
 pub fn unique_prefix(tag: &str) -> String {
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);

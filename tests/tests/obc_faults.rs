@@ -85,6 +85,7 @@ const STALE_INPUT: u64 = 1 << 3;
 
 #[test]
 fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile() {
+    let _realtime = etna_tests::realtime_slot();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let log_path = dir.path().join("deploy.log");

@@ -51,6 +51,7 @@ impl Drop for SmallTmpfs {
 
 #[test]
 fn a_full_disk_is_a_clear_error_and_a_counted_loss_and_the_loops_run_on() {
+    let _realtime = etna_tests::realtime_slot();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let disk = match SmallTmpfs::mount(&dir.path().join("small_disk")) {

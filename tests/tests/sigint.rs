@@ -43,6 +43,7 @@ fn sigint_at_random_moments_of_a_realtime_run_stops_everything_cleanly() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(2);
+    let _realtime = etna_tests::realtime_slot();
     let mut stops = Vec::new();
     for i in 0..trials {
         let dir = tempfile::tempdir().unwrap();
