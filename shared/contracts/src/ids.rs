@@ -61,6 +61,11 @@ impl SourceId {
         }
     }
 
+    /// The id whose [`SourceId::process_name`] is `name`.
+    pub fn from_process_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|s| s.process_name() == name)
+    }
+
     /// The id with numeric value `v`.
     pub fn from_u32(v: u32) -> Option<Self> {
         Self::ALL.iter().copied().find(|s| *s as u32 == v)

@@ -1,5 +1,7 @@
 //! Service names and quality of service: the one place processes agree on them.
 
+use crate::SourceId;
+
 /// Every pub-sub topic that is part of the data-flow "bus", invoking
 /// `$m! { field: Type = "service/name", Producer; ... }`.
 ///
@@ -38,6 +40,43 @@ macro_rules! for_each_topic {
         }
     };
 }
+
+/// The producers whose samples the consumers of command service `service`
+/// accept (empty: `service` is not a command service, every publisher is
+/// accepted). A command service has one producer in a graph: the HAL's
+/// actuator inputs and the RTC loops' command inputs are each published by
+/// one node; the operator's run-time commands (`etna-deploy set`,
+/// [`SourceId::Deploy`]) are the one second source, on the mode services.
+/// Consumers drop a sample whose header names another source, and one from
+/// a second iceoryx2 publisher of an accepted source while the first one
+/// is connected (docs/architecture.md, "One producer per command service").
+pub fn command_producers(service: &str) -> &'static [SourceId] {
+    match service {
+        "etna/hal/steering_cmd" => &[SourceId::SteeringPositionLoop],
+        "etna/hal/wheel_cmd" => &[SourceId::WheelTorqueInterface],
+        "etna/hal/arm_cmd" | "etna/rtc/platform_wrench" | "etna/rtc/steering_ref" => {
+            &[SourceId::ArmTorqueLoop]
+        }
+        "etna/obc/velocity_cmd" => &[SourceId::Lbmpc],
+        "etna/obc/arm_reference" => &[SourceId::Planner],
+        "etna/obc/arm_mode" => &[SourceId::Planner, SourceId::Deploy],
+        "etna/obc/lbmpc_mode" => &[SourceId::Deploy],
+        _ => &[],
+    }
+}
+
+/// The command services ([`command_producers`] is not empty), HAL inputs first.
+pub const COMMAND_SERVICES: [&str; 9] = [
+    "etna/hal/steering_cmd",
+    "etna/hal/wheel_cmd",
+    "etna/hal/arm_cmd",
+    "etna/obc/velocity_cmd",
+    "etna/rtc/platform_wrench",
+    "etna/rtc/steering_ref",
+    "etna/obc/arm_reference",
+    "etna/obc/arm_mode",
+    "etna/obc/lbmpc_mode",
+];
 
 /// Event service the HAL notifies after publishing the state of each tick.
 pub const HAL_TICK_EVENT: &str = "etna/hal/tick";
@@ -79,4 +118,30 @@ pub mod qos {
     pub const MAX_BORROWED: usize = 2;
     /// Event listeners / notifiers per event service.
     pub const MAX_EVENT_PORTS: usize = 16;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    macro_rules! services {
+        ($( $field:ident : $ty:ty = $service:literal, $producer:ident; )*) => {
+            [$( $service ),*]
+        };
+    }
+
+    #[test]
+    fn the_command_services_are_bus_topics_and_exactly_those_with_producers() {
+        let topics = for_each_topic!(services);
+        for s in COMMAND_SERVICES {
+            assert!(topics.contains(&s), "{s} is not a bus topic");
+        }
+        for s in topics {
+            assert_eq!(
+                !command_producers(s).is_empty(),
+                COMMAND_SERVICES.contains(&s),
+                "{s}"
+            );
+        }
+    }
 }

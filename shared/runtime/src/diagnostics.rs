@@ -21,6 +21,7 @@ pub struct DiagPublisher {
     publisher: Pub<Diag>,
     seq: u64,
     last_ns: u64,
+    foreign: u64,
 }
 
 impl DiagPublisher {
@@ -38,7 +39,14 @@ impl DiagPublisher {
             publisher: ipc::publisher::<Diag>(node, &diag_service(name))?,
             seq: 0,
             last_ns: monotonic_ns(),
+            foreign: 0,
         })
+    }
+
+    /// Sets the command samples dropped as foreign so far
+    /// (`Diag::foreign_samples` of the following publications).
+    pub fn set_foreign_samples(&mut self, total: u64) {
+        self.foreign = total;
     }
 
     /// Publishes if a [`DIAG_PERIOD_NS`] passed since the last one, or if `force`.
@@ -58,6 +66,7 @@ impl DiagPublisher {
         self.last_ns = now;
         self.seq += 1;
         let mut d = stats.to_diag(self.name, &self.rt, faults, counters);
+        d.foreign_samples = self.foreign;
         d.header.seq = self.seq;
         d.header.tick = tick;
         d.header.stamp_ns = now;

@@ -4,14 +4,19 @@
 
 use crate::bus::{Bus, Outbox, Producer, SampleVisitor, Topic, TopicSet};
 use crate::clock::ClockMode;
-use etna_contracts::services::qos;
-use etna_contracts::{for_each_topic, Sample};
+use etna_contracts::services::{command_producers, qos};
+use etna_contracts::{for_each_topic, Sample, SourceId};
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use std::fmt::Debug;
+
+/// The marker of types iceoryx2 may place in shared memory (every sample type).
+pub use iceoryx2::prelude::ZeroCopySend;
 
 /// The iceoryx2 node type used by every etna process.
 pub type IpcNode = iceoryx2::node::Node<ipc::Service>;
@@ -52,12 +57,23 @@ pub fn ipc_config() -> Result<Config, String> {
 
 /// Creates the iceoryx2 node of a process (signal handling is ours, not iceoryx2's).
 pub fn create_node(process: &str) -> Result<IpcNode, String> {
+    create_node_with(process, ipc_config()?)
+}
+
+/// [`create_node`] on the iceoryx2 prefix `prefix` rather than the one of
+/// [`PREFIX_ENV`]: a test's thread joining the graph it started.
+pub fn create_node_with_prefix(process: &str, prefix: &str) -> Result<IpcNode, String> {
+    let mut config = Config::global_config().clone();
+    set_semantic(&mut config.global.prefix, prefix)?;
+    create_node_with(process, config)
+}
+
+fn create_node_with(process: &str, config: Config) -> Result<IpcNode, String> {
     let name: NodeName = process
         .try_into()
         .map_err(|e| format!("invalid node name `{process}`: {e:?}"))?;
     // iceoryx2 warns when no config file exists; defaults are what we want.
     set_log_level_from_env_or(LogLevel::Error);
-    let config = ipc_config()?;
     NodeBuilder::new()
         .name(&name)
         .config(&config)
@@ -221,6 +237,7 @@ const PENDING: usize = 8;
 /// sample type outside the bus takes the same path (the IPC benchmark).
 pub struct InputPort<T: Sample + ZeroCopySend> {
     sub: Sub<T>,
+    producer: ProducerFilter<T>,
     queue: InputQueue,
     pending: [Option<T>; PENDING],
     /// Occupied entries of `pending`: the scan is skipped while it is 0,
@@ -230,16 +247,221 @@ pub struct InputPort<T: Sample + ZeroCopySend> {
     last_error: Option<String>,
 }
 
+/// Most sources a command service accepts (its producer and the operator).
+const MAX_SOURCES: usize = 2;
+
+/// Environment variable with the producers of the command services in the
+/// running graph, which etna-deploy derives from the graph's wiring:
+/// `service=source+source;…` with sources by process name
+/// ([`SourceId::process_name`]), e.g.
+/// `etna/hal/wheel_cmd=wheel_torque_interface;etna/rtc/steering_ref=`.
+/// A listed service accepts only the sources listed (none: every sample is
+/// dropped, nobody in the graph produces it); an unlisted one, and every
+/// service when the variable is unset (a process started by hand or by a
+/// test), accepts the contract's producers ([`command_producers`]).
+pub const PRODUCERS_ENV: &str = "ETNA_COMMAND_PRODUCERS";
+
+/// The sources the consumers of one service accept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sources {
+    /// `false`: not a command service, every sample passes.
+    command: bool,
+    ids: [SourceId; MAX_SOURCES],
+    len: usize,
+}
+
+impl Sources {
+    /// Every sample passes (not a command service).
+    pub const ANY: Sources = Sources {
+        command: false,
+        ids: [SourceId::Hal; MAX_SOURCES],
+        len: 0,
+    };
+
+    /// The accepted sources (empty for [`Sources::ANY`] and for a command
+    /// service without a producer).
+    pub fn ids(&self) -> &[SourceId] {
+        &self.ids[..self.len]
+    }
+
+    /// `true` if a sample whose header names `source` may pass.
+    pub fn accepts(&self, source: u32) -> bool {
+        !self.command || self.ids().iter().any(|s| *s as u32 == source)
+    }
+
+    fn of(ids: &[SourceId]) -> Self {
+        let mut s = Sources {
+            command: true,
+            ..Sources::ANY
+        };
+        for id in ids.iter().take(MAX_SOURCES) {
+            s.ids[s.len] = *id;
+            s.len += 1;
+        }
+        s
+    }
+
+    /// The sources accepted on `service`: from `spec` (the value of
+    /// [`PRODUCERS_ENV`]) if it lists the service, else the contract's.
+    /// A source the contract does not accept on the service is an error.
+    pub fn for_service(service: &str, spec: Option<&str>) -> Result<Self, String> {
+        let contract = command_producers(service);
+        if contract.is_empty() {
+            return Ok(Sources::ANY);
+        }
+        let listed = spec.and_then(|spec| {
+            spec.split(';')
+                .filter_map(|e| e.split_once('='))
+                .find(|(s, _)| s.trim() == service)
+                .map(|(_, sources)| sources)
+        });
+        let Some(listed) = listed else {
+            return Ok(Self::of(contract));
+        };
+        let mut ids = Vec::new();
+        for name in listed.split('+').map(str::trim).filter(|n| !n.is_empty()) {
+            match SourceId::from_process_name(name) {
+                Some(id) if contract.contains(&id) => ids.push(id),
+                _ => return Err(format!(
+                    "{PRODUCERS_ENV}: `{name}` for `{service}` is not one of its producers ({})",
+                    contract
+                        .iter()
+                        .map(|s| s.process_name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )),
+            }
+        }
+        Ok(Self::of(&ids))
+    }
+
+    /// The sources accepted on `service` under this process' [`PRODUCERS_ENV`].
+    pub fn from_env(service: &str) -> Result<Self, String> {
+        Self::for_service(service, std::env::var(PRODUCERS_ENV).ok().as_deref())
+    }
+}
+
+/// The value of [`PRODUCERS_ENV`] for `producers` (per command service,
+/// the sources a graph's consumers accept).
+pub fn producers_env_value(producers: &[(&str, Vec<SourceId>)]) -> String {
+    producers
+        .iter()
+        .map(|(service, ids)| {
+            let names: Vec<&str> = ids.iter().map(|s| s.process_name()).collect();
+            format!("{service}={}", names.join("+"))
+        })
+        .collect::<Vec<_>>()
+        .join(";")
+}
+
+/// Why a command sample was dropped as foreign (kept without allocating; the
+/// text is made when the diagnostics print it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Foreign {
+    /// Its header names a source that is not a producer of the service.
+    Source(u32),
+    /// Its header names an accepted source, but another iceoryx2 publisher
+    /// of that source is connected and was accepted first.
+    Publisher(u32),
+}
+
+impl std::fmt::Display for Foreign {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let name = |id: u32| SourceId::from_u32(id).map_or("unknown", SourceId::process_name);
+        match *self {
+            Foreign::Source(id) => write!(
+                f,
+                "sample from source {id} ({}), which does not produce this service",
+                name(id)
+            ),
+            Foreign::Publisher(id) => write!(
+                f,
+                "sample with source {id} ({}) from a second publisher while the first is connected",
+                name(id)
+            ),
+        }
+    }
+}
+
+/// One producer per command service: the sources whose samples a consumer
+/// accepts ([`Sources`]) and, per source, the iceoryx2 publisher accepted. A sample of another source, or of another publisher while the
+/// accepted one is connected, is dropped and counted; once the accepted
+/// publisher is gone (its process stopped, or was restarted), the first
+/// publisher that sends with that source is accepted in its place.
+struct ProducerFilter<T: Sample + ZeroCopySend> {
+    sources: Sources,
+    accepted: [Option<UniquePublisherId>; MAX_SOURCES],
+    factory: PubSubFactory<ipc::Service, T, ()>,
+    dropped: u64,
+    last: Option<Foreign>,
+}
+
+impl<T: Sample + ZeroCopySend> ProducerFilter<T> {
+    fn new(sources: Sources, factory: PubSubFactory<ipc::Service, T, ()>) -> Self {
+        Self {
+            sources,
+            accepted: [None; MAX_SOURCES],
+            factory,
+            dropped: 0,
+            last: None,
+        }
+    }
+
+    /// `true` if `publisher` is still connected to the service.
+    fn connected(&self, publisher: UniquePublisherId) -> bool {
+        let mut found = false;
+        self.factory.dynamic_config().list_publishers(|p| {
+            found = p.publisher_id == publisher;
+            if found {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
+        });
+        found
+    }
+
+    /// `true` if a sample with header source `source` from `publisher` is
+    /// the producer's; otherwise counts it.
+    fn admits(&mut self, source: u32, publisher: UniquePublisherId) -> bool {
+        if !self.sources.command {
+            return true;
+        }
+        let Some(i) = self.sources.ids().iter().position(|s| *s as u32 == source) else {
+            return self.drop_foreign(Foreign::Source(source));
+        };
+        match self.accepted[i] {
+            Some(p) if p == publisher => true,
+            Some(p) if self.connected(p) => self.drop_foreign(Foreign::Publisher(source)),
+            _ => {
+                self.accepted[i] = Some(publisher);
+                true
+            }
+        }
+    }
+
+    fn drop_foreign(&mut self, why: Foreign) -> bool {
+        self.dropped += 1;
+        self.last = Some(why);
+        false
+    }
+}
+
 impl<T: Sample + ZeroCopySend> InputPort<T> {
     /// Subscribes to `service` with a queue of kind `queue`.
+    /// On a command service ([`command_producers`]) only the producer's
+    /// samples pass (see [`InputPort::foreign`], [`PRODUCERS_ENV`]).
     pub fn new(node: &IpcNode, service: &str, queue: InputQueue) -> Result<Self, String> {
-        let sub = open_pubsub::<T>(node, service)?
+        let sources = Sources::from_env(service)?;
+        let factory = open_pubsub::<T>(node, service)?;
+        let sub = factory
             .subscriber_builder()
             .buffer_size(queue.buffer_size())
             .create()
             .map_err(|e| format!("cannot create subscriber on `{service}`: {e:?}"))?;
         Ok(Self {
             sub,
+            producer: ProducerFilter::new(sources, factory),
             queue,
             pending: [None; PENDING],
             held: 0,
@@ -251,6 +473,19 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
     /// Samples refused (invalid, or queue errors) so far.
     pub fn faults(&self) -> u64 {
         self.faults
+    }
+
+    /// Command samples dropped so far because they were not the producer's:
+    /// another source in the header, or a second publisher of the producer's
+    /// source while the first is connected. They are not validated and not
+    /// counted in [`InputPort::faults`].
+    pub fn foreign(&self) -> u64 {
+        self.producer.dropped
+    }
+
+    /// Why the most recent foreign sample was dropped, if any since the last call.
+    pub fn take_last_foreign(&mut self) -> Option<Foreign> {
+        self.producer.last.take()
     }
 
     /// The most recent refusal reason, if any (for logs).
@@ -319,6 +554,13 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
         // Validated where it lies: the sample is borrowed (no publisher may
         // reuse it meanwhile), and only a good one is copied, once.
         let sample: &T = received.payload();
+        if !self
+            .producer
+            .admits(sample.header().source_id, received.header().publisher_id())
+        {
+            // Not the producer's: dropped before it is even validated.
+            return true;
+        }
         if let Err(e) = sample.validate() {
             // A bad sample never reaches the core; the newest good one stays.
             self.refuse(e.to_string());
@@ -478,6 +720,24 @@ macro_rules! define_ports {
                 0 $( + self.$field.as_ref().map(|p| p.faults()).unwrap_or(0) )*
             }
 
+            /// Command samples dropped as foreign so far ([`InputPort::foreign`]).
+            pub fn foreign(&self) -> u64 {
+                0 $( + self.$field.as_ref().map(|p| p.foreign()).unwrap_or(0) )*
+            }
+
+            /// Why the most recent foreign sample was dropped, by topic (for logs).
+            pub fn take_last_foreign(&mut self) -> Option<(Topic, Foreign)> {
+                let mut last = None;
+                $(
+                    if let Some(p) = self.$field.as_mut() {
+                        if let Some(f) = p.take_last_foreign() {
+                            last = Some((Topic::$field, f));
+                        }
+                    }
+                )*
+                last
+            }
+
             /// The most recent refusal reason, if any (for logs).
             pub fn take_last_error(&mut self) -> Option<(Topic, String)> {
                 $(
@@ -528,7 +788,7 @@ for_each_topic!(define_ports);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use etna_contracts::{PlatformState, VelocityCmd};
+    use etna_contracts::{flags, PlatformState, VelocityCmd, WheelCmd};
 
     /// An iceoryx2 node on a prefix of its own: the test's services vanish
     /// with it (also when an assertion unwinds) and meet nobody else's.
@@ -629,5 +889,121 @@ mod tests {
         input.drain(Producer::Node, Visibility::Lockstep(1), &mut slot);
         assert_eq!(input.faults(), 1);
         assert!(input.take_last_error().unwrap().contains("lockstep"));
+    }
+    fn wheel_cmd(tick: u64, source: SourceId, speed: f64) -> WheelCmd {
+        let mut c = WheelCmd::zeroed();
+        c.header.tick = tick;
+        c.header.seq = tick;
+        c.header.flags = flags::VALID;
+        c.header.source_id = source as u32;
+        c.speed = [speed; etna_contracts::N_WHEELS];
+        c
+    }
+
+    #[test]
+    fn a_command_with_another_source_is_dropped_and_counted_unvalidated() {
+        let node = test_node("source");
+        let service = "etna/hal/wheel_cmd";
+        let mut input = InputPort::<WheelCmd>::new(&node, service, InputQueue::Deep).unwrap();
+        let producer = raw_publisher::<WheelCmd>(&node, service);
+        let mut slot = None;
+        send(&producer, wheel_cmd(1, SourceId::WheelTorqueInterface, 0.5)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        // The same publisher, other sources: the planner, and a NaN from the
+        // ekf (dropped as foreign before validation, so not a fault).
+        send(&producer, wheel_cmd(2, SourceId::Planner, 0.7)).unwrap();
+        send(&producer, wheel_cmd(3, SourceId::Ekf, f64::NAN)).unwrap();
+        assert!(!input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|c| c.speed[0]), Some(0.5));
+        assert_eq!((input.foreign(), input.faults()), (2, 0));
+        let why = input.take_last_foreign().unwrap();
+        assert_eq!(why, Foreign::Source(SourceId::Ekf as u32));
+        assert!(why.to_string().contains("ekf"), "{why}");
+    }
+
+    #[test]
+    fn a_second_publisher_with_the_producers_source_is_accepted_only_once_the_first_is_gone() {
+        let node = test_node("replace");
+        let service = "etna/hal/steering_cmd";
+        let mut input =
+            InputPort::<etna_contracts::SteeringCmd>::new(&node, service, InputQueue::Deep)
+                .unwrap();
+        let cmd = |tick: u64, angle: f64| {
+            let mut c = etna_contracts::SteeringCmd::zeroed();
+            c.header.tick = tick;
+            c.header.seq = tick;
+            c.header.flags = flags::VALID;
+            c.header.source_id = SourceId::SteeringPositionLoop as u32;
+            c.angle = [angle; etna_contracts::N_WHEELS];
+            c
+        };
+        let first = raw_publisher::<etna_contracts::SteeringCmd>(&node, service);
+        let second = raw_publisher::<etna_contracts::SteeringCmd>(&node, service);
+        let mut slot = None;
+        send(&first, cmd(1, 0.1)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        // A forger with the producer's source, even with a newer tick.
+        send(&second, cmd(5, 0.3)).unwrap();
+        assert!(!input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|c| c.angle[0]), Some(0.1));
+        assert_eq!(
+            input.take_last_foreign(),
+            Some(Foreign::Publisher(SourceId::SteeringPositionLoop as u32))
+        );
+        send(&first, cmd(2, 0.2)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|c| c.angle[0]), Some(0.2));
+        // The producer goes (its process stopped): the replacement is accepted.
+        drop(first);
+        send(&second, cmd(6, 0.4)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|c| c.angle[0]), Some(0.4));
+        assert_eq!((input.foreign(), input.faults()), (1, 0));
+    }
+
+    #[test]
+    fn the_operator_and_the_producer_each_have_their_publisher_on_a_mode_service() {
+        let node = test_node("mode");
+        let service = "etna/obc/arm_mode";
+        let mut input =
+            InputPort::<etna_contracts::ArmModeCmd>::new(&node, service, InputQueue::Deep).unwrap();
+        let cmd = |seq: u64, source: SourceId| {
+            let mut c = etna_contracts::ArmModeCmd::zeroed();
+            c.header.seq = seq;
+            c.request_id = seq as u32;
+            c.header.flags = flags::VALID;
+            c.header.source_id = source as u32;
+            c
+        };
+        let planner = raw_publisher::<etna_contracts::ArmModeCmd>(&node, service);
+        let operator = raw_publisher::<etna_contracts::ArmModeCmd>(&node, service);
+        let mut slot = None;
+        send(&planner, cmd(1, SourceId::Planner)).unwrap();
+        send(&operator, cmd(2, SourceId::Deploy)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(slot.map(|c| c.header.seq), Some(2));
+        // The operator's publisher claiming to be the planner is not.
+        send(&operator, cmd(3, SourceId::Planner)).unwrap();
+        assert!(!input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        assert_eq!(input.foreign(), 1);
+    }
+
+    #[test]
+    fn a_non_command_service_takes_every_publisher() {
+        let node = test_node("open");
+        let service = "etna/obc/pose";
+        let mut input =
+            InputPort::<etna_contracts::Pose>::new(&node, service, InputQueue::Deep).unwrap();
+        let a = raw_publisher::<etna_contracts::Pose>(&node, service);
+        let b = raw_publisher::<etna_contracts::Pose>(&node, service);
+        let mut slot = None;
+        for (tick, p) in [(1, &a), (2, &b)] {
+            let mut pose = etna_contracts::Pose::zeroed();
+            pose.header.tick = tick;
+            pose.header.source_id = SourceId::Planner as u32;
+            send(p, pose).unwrap();
+            assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        }
+        assert_eq!(input.foreign(), 0);
     }
 }

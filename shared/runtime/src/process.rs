@@ -107,11 +107,20 @@ impl HostedPorts {
     /// is reported along with them.
     pub fn maybe_publish_diag(&mut self, node: &dyn Node, tick: u64, force: bool) {
         let faults = node.faults() + self.inputs.faults();
+        self.diag.set_foreign_samples(self.inputs.foreign());
         if !self
             .diag
             .maybe_publish(&self.stats, faults, &node.counters(), tick, force)
         {
             return;
+        }
+        if let Some((topic, why)) = self.inputs.take_last_foreign() {
+            eprintln!(
+                "{}: dropped {} foreign samples on command services so far; last on {}: {why}",
+                self.name,
+                self.inputs.foreign(),
+                topic.service_name()
+            );
         }
         if let Some((topic, err)) = self.inputs.take_last_error() {
             eprintln!(

@@ -5,7 +5,7 @@
 //! and the reader node logs the same thing in both — the declared topic from
 //! the previous tick, the undeclared one never.
 
-use etna_contracts::{flags, PlatformState, Sample, SourceId, SteeringRef, VelocityCmd};
+use etna_contracts::{flags, PlatformState, Pose, Sample, SourceId, VelocityCmd};
 use etna_runtime::ipc::PREFIX_ENV;
 use etna_runtime::{
     run_hal, run_node, Bus, ClockMode, CommonArgs, Exit, HalOptions, InProcessGraph, Node, Outbox,
@@ -52,7 +52,9 @@ impl Node for ToyHal {
     }
 }
 
-/// Publishes a velocity command and a steering reference carrying the tick.
+/// Publishes a velocity command and a pose carrying the tick (with the
+/// source of the velocity command's producer, so that only the declaration
+/// decides what the reader sees).
 struct Writer {
     last_tick: u64,
 }
@@ -62,7 +64,7 @@ impl Node for Writer {
         "toy_writer"
     }
     fn source(&self) -> SourceId {
-        SourceId::SteeringPositionLoop
+        SourceId::Lbmpc
     }
     fn side(&self) -> Side {
         Side::Rtc
@@ -71,7 +73,7 @@ impl Node for Writer {
         TopicSet::EMPTY
     }
     fn outputs(&self) -> TopicSet {
-        TopicSet::of(&[Topic::velocity_cmd, Topic::steering_ref])
+        TopicSet::of(&[Topic::velocity_cmd, Topic::pose])
     }
     fn period_ticks(&self) -> u64 {
         1
@@ -81,10 +83,10 @@ impl Node for Writer {
         v.header.flags = flags::VALID;
         v.velocity = [ctx.tick as f64, 0.0, 0.0];
         out.velocity_cmd = Some(v);
-        let mut r = SteeringRef::zeroed();
-        r.header.flags = flags::VALID;
-        r.nu = ctx.tick as f64;
-        out.steering_ref = Some(r);
+        let mut p = Pose::zeroed();
+        p.header.flags = flags::VALID;
+        p.pose = [ctx.tick as f64, 0.0, 0.0];
+        out.pose = Some(p);
         self.last_tick = ctx.tick;
     }
     fn finished(&self) -> bool {
@@ -100,11 +102,11 @@ struct Seen {
     platform_state: Option<u64>,
     /// The declared input: the writer's tick in the velocity command.
     declared: Option<f64>,
-    /// The undeclared input: the writer's tick in the steering reference.
+    /// The undeclared input: the writer's tick in the pose.
     undeclared: Option<f64>,
 }
 
-/// Declares `velocity_cmd` only, and also reads `steering_ref`.
+/// Declares `velocity_cmd` only, and also reads `pose`.
 struct Reader {
     log: Arc<Mutex<Vec<Seen>>>,
     last_tick: u64,
@@ -134,7 +136,7 @@ impl Node for Reader {
             tick: ctx.tick,
             platform_state: bus.platform_state.map(|s| s.header.tick),
             declared: bus.velocity_cmd.map(|v| v.velocity[0]),
-            undeclared: bus.steering_ref.map(|r| r.nu),
+            undeclared: bus.pose.map(|p| p.pose[0]),
         });
         self.last_tick = ctx.tick;
     }

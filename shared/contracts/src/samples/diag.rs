@@ -33,7 +33,7 @@ pub fn hist_bin_lower_ns(i: usize) -> f64 {
 
 sample! {
     /// Timing summary of one cyclic process since its start, published every second.
-    pub struct Diag = "etna.Diag", size 1688 {
+    pub struct Diag = "etna.Diag", size 1696 {
         /// Process name.
         process: FixedName => "",
         /// Cycles executed.
@@ -42,6 +42,9 @@ sample! {
         overruns: u64 => "",
         /// Faults counted (bad inputs, stale inputs, solver fallbacks).
         faults: u64 => "",
+        /// Command samples dropped because another publisher than the
+        /// service's producer sent them (`services::command_producers`).
+        foreign_samples: u64 => "",
         /// Wake-up lateness p50, p99, p99.9, max.
         lateness_ns: [u64; 4] => "ns",
         /// Compute time p50, p99, p99.9, max.
