@@ -316,6 +316,22 @@ fn run(args: RunArgs) -> ExitCode {
         print_plan(&graph, trajectory.as_deref(), true);
         return ExitCode::SUCCESS;
     }
+    // Every process learns from its environment who produces each command
+    // service in this graph (a graph part of `--host` keeps the contract's
+    // producers: the other host's processes are not known here).
+    if args.host.is_none() {
+        match crate::graph::command_producers_of(&graph, &scenario) {
+            Ok(p) => std::env::set_var(
+                etna_runtime::ipc::PRODUCERS_ENV,
+                etna_runtime::ipc::producers_env_value(&p),
+            ),
+            Err(e) => {
+                eprintln!("etna-deploy: {e}");
+                eprintln!("etna-deploy: refused before starting anything");
+                return ExitCode::from(2);
+            }
+        }
+    }
 
     let stop = StopSignal::new();
     if let Err(e) = stop.install_handlers() {
@@ -350,6 +366,14 @@ fn run(args: RunArgs) -> ExitCode {
     );
     let mut watch = crate::diag_watch::DiagWatch::new(&graph);
     let outcome = supervisor::run(&graph, &options, &mut watch);
+    if outcome.started.is_empty() {
+        // Nothing ran (e.g. another graph runs on this prefix): no results,
+        // and nothing in the output directory or on the bus is touched.
+        watch.close();
+        println!("{outcome}");
+        eprintln!("etna-deploy: {}", outcome.end);
+        return ExitCode::from(outcome.exit_code().clamp(0, 255) as u8);
+    }
     watch.poll();
     let diags = watch.summaries();
     watch.close();

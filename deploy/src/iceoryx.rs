@@ -1,6 +1,6 @@
 //! What etna-deploy needs from iceoryx2 directly: removing the stale shared
-//! memory of dead nodes (a crashed process leaves its segments behind) and
-//! probing whether a service exists (readiness).
+//! memory of dead nodes (a crashed process leaves its segments behind),
+//! listing live nodes and probing whether a service exists (readiness).
 
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
@@ -78,6 +78,23 @@ pub fn remove_dead_nodes(of_interest: impl Fn(i32) -> bool) -> Result<NodeSweep,
     })
     .map_err(|e| format!("cannot list iceoryx2 nodes: {e:?}"))?;
     Ok(sweep)
+}
+
+/// The live iceoryx2 nodes under the graph's prefix owned by a process for
+/// which `of_interest(pid)` holds (nothing is cleaned).
+pub fn live_nodes(of_interest: impl Fn(i32) -> bool) -> Result<Vec<NodeInfo>, String> {
+    let mut live = Vec::new();
+    Node::<ipc::Service>::list(&graph_config(), |state| {
+        if let NodeState::Alive(view) = state {
+            let info = info_of(view.details());
+            if of_interest(info.pid) {
+                live.push(info);
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| format!("cannot list iceoryx2 nodes: {e:?}"))?;
+    Ok(live)
 }
 
 const PATTERNS: [MessagingPattern; 4] = [

@@ -6,6 +6,7 @@
 //! - [`supervisor`]: the run itself ([`supervisor::run`] → [`supervisor::RunOutcome`]);
 //! - [`cyclictest`]: the machine floor ([`cyclictest::MachineFloor`]);
 //! - [`iceoryx`]: dead-node cleanup and service probes;
+//! - [`running_graph`]: one graph per iceoryx2 prefix;
 //! - [`replay`]: re-running nodes on a recording, compared with it;
 //! - [`sweep`]: scenarios that differ in a gain, run and compared;
 //! - [`cli`]: the command line.
@@ -18,6 +19,7 @@ pub mod iceoryx;
 pub mod progress;
 pub mod replay;
 pub mod run_report;
+pub mod running_graph;
 pub mod set_command;
 pub mod sim;
 pub mod supervisor;

@@ -4,12 +4,14 @@
 //! `wiring`); every refusal names the file, the line and the reason.
 
 mod hosts;
+mod producers;
 mod schema;
 mod topology;
 mod validate;
 mod wiring;
 
 pub use hosts::HostSpec;
+pub use producers::command_producers_of;
 pub use schema::{ClockName, Side};
 
 use etna_config::ConfigError;

@@ -1,8 +1,11 @@
 //! The data flow of a graph: what each process reads and publishes, and
-//! the two checks on it.
+//! the checks on it.
 //!
 //! - Every input a process reads needs a producer in the graph, or is listed
 //!   in its `optional_inputs`.
+//! - A node that publishes a command service must be that service's
+//!   producer (`etna_contracts::services::command_producers`): its
+//!   consumers drop every other source's samples.
 //! - A `depends_on` must be explained by the data flow: the dependency
 //!   publishes something the dependent reads. A tool that reads the
 //!   dependent (the recorder) may be a dependency too: it must listen before
@@ -19,6 +22,8 @@
 
 use super::schema::{GraphFile, ProcessEntry, Side};
 use super::validate::Errors;
+use etna_contracts::services::command_producers;
+use etna_contracts::SourceId;
 use etna_runtime::{Topic, TopicSet};
 use etna_scenario::Scenario;
 use std::collections::HashMap;
@@ -67,6 +72,31 @@ fn topics(errors: &mut Errors, pname: &str, key: &str, list: &[Spanned<String>])
         }
     }
     set
+}
+
+/// One message per command service in `outputs` that node `node` (of
+/// process `pname`, stamping `source`) publishes without being its producer.
+fn wrong_producer(pname: &str, node: &str, source: SourceId, outputs: TopicSet) -> Vec<String> {
+    outputs
+        .iter()
+        .filter_map(|t| {
+            let producers = command_producers(t.service_name());
+            if producers.is_empty() || producers.contains(&source) {
+                return None;
+            }
+            let accepted: Vec<String> = producers
+                .iter()
+                .map(|s| format!("`{}`", s.process_name()))
+                .collect();
+            Some(format!(
+                "process `{pname}`: node `{node}` publishes `{}` as source `{}`, but its \
+                 consumers accept that command only from {}",
+                t.service_name(),
+                source.process_name(),
+                accepted.join(" or ")
+            ))
+        })
+        .collect()
 }
 
 /// The ports of `entry` (hosting `nodes`), or `None` when they are unknown.
@@ -123,6 +153,9 @@ fn ports_of(
             Ok(node) => {
                 ports.inputs = union(ports.inputs, node.inputs());
                 ports.outputs = union(ports.outputs, node.outputs());
+                for message in wrong_producer(pname, n, node.source(), node.outputs()) {
+                    errors.at(entry.name.span(), message);
+                }
             }
             Err(e) => {
                 errors.at(
@@ -221,4 +254,28 @@ pub(super) fn check(
         }
     }
     ports
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_node_publishing_a_command_it_does_not_produce_is_named_with_the_producer() {
+        let outputs = TopicSet::of(&[Topic::trajectory, Topic::wheel_cmd, Topic::arm_mode]);
+        let errors = wrong_producer("obc", "planner", SourceId::Planner, outputs);
+        assert_eq!(errors.len(), 1, "{errors:?}");
+        assert!(
+            errors[0].contains("`etna/hal/wheel_cmd`")
+                && errors[0].contains("as source `planner`")
+                && errors[0].contains("only from `wheel_torque_interface`"),
+            "{}",
+            errors[0]
+        );
+        assert!(
+            wrong_producer("rtc", "x", SourceId::WheelTorqueInterface, outputs)
+                .iter()
+                .any(|e| e.contains("`etna/obc/arm_mode`") && e.contains("`planner` or `deploy`"))
+        );
+    }
 }

@@ -170,6 +170,9 @@ impl<'a> Supervisor<'a> {
                 ipc.errors.push(e);
             }
         }
+        if let Some(refused) = crate::running_graph::refusal(&ipc) {
+            return refused;
+        }
 
         let logs = self.graph.out_dir.join("logs");
         let mut started_at = Instant::now();

@@ -313,9 +313,9 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
     let _ = writeln!(md, "## Processes\n");
     let _ = writeln!(
         md,
-        "| process | cycles | overruns | faults | policy | priority | cpu | mlocked |"
+        "| process | cycles | overruns | faults | foreign samples | policy | priority | cpu | mlocked |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---:|---|---:|---:|---|");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---|---:|---:|---|");
     for d in &input.processes {
         let cpu = if d.cpu < 0 {
             "none".to_string()
@@ -324,11 +324,12 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             d.process.as_str(),
             d.cycles,
             d.overruns,
             d.faults,
+            d.foreign_samples,
             sched_label(d.sched_policy),
             d.priority,
             cpu,
@@ -581,6 +582,7 @@ mod tests {
             cycles: 60_000,
             overruns: 2,
             faults: 1,
+            foreign_samples: 7,
             sched_policy: 1,
             priority: 80,
             cpu: 1,
@@ -644,7 +646,7 @@ mod tests {
         let md = render_markdown(&input(), &LatencyBudgets::default());
         assert!(md.starts_with("# lockstep figure-eight\n"));
         assert!(
-            md.contains("| hal_sim | 60000 | 2 | 1 | SCHED_FIFO | 80 | 1 | yes |"),
+            md.contains("| hal_sim | 60000 | 2 | 1 | 7 | SCHED_FIFO | 80 | 1 | yes |"),
             "{md}"
         );
         // Lateness limit 1.5 × 22 µs = 33 µs: 30 µs passes, 40 µs fails.
