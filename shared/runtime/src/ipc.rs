@@ -322,14 +322,16 @@ impl Sources {
         for name in listed.split('+').map(str::trim).filter(|n| !n.is_empty()) {
             match SourceId::from_process_name(name) {
                 Some(id) if contract.contains(&id) => ids.push(id),
-                _ => return Err(format!(
+                _ => {
+                    return Err(format!(
                     "{PRODUCERS_ENV}: `{name}` for `{service}` is not one of its producers ({})",
                     contract
                         .iter()
                         .map(|s| s.process_name())
                         .collect::<Vec<_>>()
                         .join(", ")
-                )),
+                ))
+                }
             }
         }
         Ok(Self::of(&ids))
@@ -405,6 +407,11 @@ impl<T: Sample + ZeroCopySend> ProducerFilter<T> {
             dropped: 0,
             last: None,
         }
+    }
+
+    /// Publishers connected to the service (one atomic read).
+    fn publishers(&self) -> usize {
+        self.factory.dynamic_config().number_of_publishers()
     }
 
     /// `true` if `publisher` is still connected to the service.
@@ -501,8 +508,9 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
     /// Moves every visible sample (held back first, then the queue) into
     /// `slot`, keeping the newest by (tick, sequence) so that the result does
     /// not depend on whether a sample waited in the held-back queue.
-    /// A [`InputQueue::NewestOnly`] queue holds at most the newest sample, so
-    /// one `receive()` drains it. Returns `true` if `slot` changed.
+    /// A [`InputQueue::NewestOnly`] queue holds at most the newest sample of
+    /// each publisher, so with one publisher one `receive()` drains it; with
+    /// more, every publisher's is read. Returns `true` if `slot` changed.
     pub fn drain(&mut self, producer: Producer, vis: Visibility, slot: &mut Option<T>) -> bool {
         let mut changed = false;
         if self.held > 0 {
@@ -520,35 +528,47 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
             }
         }
         match (self.queue, vis) {
-            (InputQueue::Deep, _) => while self.receive_one(producer, vis, slot, &mut changed) {},
+            (InputQueue::Deep, _) => {
+                while self.receive_one(producer, vis, slot, &mut changed) != Received::Nothing {}
+            }
             (InputQueue::NewestOnly, Visibility::Newest) => {
-                self.receive_one(producer, vis, slot, &mut changed);
+                if self.producer.publishers() > 1 {
+                    // Each publisher has its own newest sample (a foreign
+                    // one, or a replacement starting): all are read, so
+                    // that a foreign sample neither takes the place of the
+                    // producer's nor waits unread and uncounted.
+                    while self.receive_one(producer, vis, slot, &mut changed) != Received::Nothing {
+                    }
+                } else {
+                    while self.receive_one(producer, vis, slot, &mut changed) == Received::Foreign {
+                    }
+                }
             }
             (InputQueue::NewestOnly, Visibility::Lockstep(_)) => {
                 // A sample overwritten before it was read makes a lockstep
                 // run depend on timing; say so on every drain.
                 self.refuse("a depth-1 (realtime) queue drained in lockstep".into());
-                while self.receive_one(producer, vis, slot, &mut changed) {}
+                while self.receive_one(producer, vis, slot, &mut changed) != Received::Nothing {}
             }
         }
         changed
     }
 
-    /// Receives one sample, if any, and files it (slot, held back or
-    /// refused). Returns `false` once the queue is empty or failed.
+    /// Receives one sample, if any, and files it (slot, held back, dropped
+    /// as foreign or refused).
     fn receive_one(
         &mut self,
         producer: Producer,
         vis: Visibility,
         slot: &mut Option<T>,
         changed: &mut bool,
-    ) -> bool {
+    ) -> Received {
         let received = match self.sub.receive() {
             Ok(Some(s)) => s,
-            Ok(None) => return false,
+            Ok(None) => return Received::Nothing,
             Err(e) => {
                 self.refuse(format!("receive failed: {e:?}"));
-                return false;
+                return Received::Nothing;
             }
         };
         // Validated where it lies: the sample is borrowed (no publisher may
@@ -559,12 +579,12 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
             .admits(sample.header().source_id, received.header().publisher_id())
         {
             // Not the producer's: dropped before it is even validated.
-            return true;
+            return Received::Foreign;
         }
         if let Err(e) = sample.validate() {
             // A bad sample never reaches the core; the newest good one stays.
             self.refuse(e.to_string());
-            return true;
+            return Received::Filed;
         }
         if vis.admits(producer, sample.header().tick) {
             if newer(sample, slot) {
@@ -577,8 +597,19 @@ impl<T: Sample + ZeroCopySend> InputPort<T> {
         } else {
             self.refuse("held-back queue full (a producer ran ahead)".into());
         }
-        true
+        Received::Filed
     }
+}
+
+/// What one `receive()` of an input port found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Received {
+    /// The queue was empty (or failed).
+    Nothing,
+    /// A sample, filed: into the slot, held back, or refused as invalid.
+    Filed,
+    /// A sample of a publisher other than the producer, dropped.
+    Foreign,
 }
 
 /// Copies `sample` into `slot` in place: `*slot = Some(*sample)` builds the
@@ -1005,5 +1036,30 @@ mod tests {
             assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
         }
         assert_eq!(input.foreign(), 0);
+    }
+    #[test]
+    fn a_realtime_drain_finds_the_producers_sample_and_counts_every_foreign_one() {
+        let node = test_node("starve");
+        let service = "etna/hal/wheel_cmd";
+        let mut input = InputPort::<WheelCmd>::new(&node, service, InputQueue::NewestOnly).unwrap();
+        // Connected first, so that its samples are the first a receive finds.
+        let rogue = raw_publisher::<WheelCmd>(&node, service);
+        let producer = raw_publisher::<WheelCmd>(&node, service);
+        let mut slot = None;
+        send(&producer, wheel_cmd(1, SourceId::WheelTorqueInterface, 0.1)).unwrap();
+        assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+        // Every cycle both publish; each drain must still find the producer's.
+        for tick in 2..6 {
+            send(&rogue, wheel_cmd(tick, SourceId::WheelTorqueInterface, 9.0)).unwrap();
+            send(
+                &producer,
+                wheel_cmd(tick, SourceId::WheelTorqueInterface, 0.1 * tick as f64),
+            )
+            .unwrap();
+            assert!(input.drain(Producer::Node, Visibility::Newest, &mut slot));
+            assert_eq!(slot.map(|c| c.header.tick), Some(tick));
+            assert_eq!(slot.map(|c| c.speed[0]), Some(0.1 * tick as f64));
+        }
+        assert_eq!(input.foreign(), 4);
     }
 }
