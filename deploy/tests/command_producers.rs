@@ -4,6 +4,8 @@
 //! optional whole-body inputs), only the operator on the mode services the
 //! graph does not command.
 
+// Only the fixture of the shared support module is used here.
+#[allow(dead_code)]
 mod support;
 use etna_contracts::SourceId;
 use etna_runtime::ipc::{producers_env_value, Sources, PRODUCERS_ENV};
