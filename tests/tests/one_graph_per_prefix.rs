@@ -109,15 +109,22 @@ fn a_second_graph_on_the_prefix_of_a_running_one_is_refused_and_the_first_comple
         !text.contains("died unexpectedly") && !text.contains("not ready"),
         "{text}"
     );
-    // It ran its whole 5 s at 1 kHz and recorded them.
+    // It ran its whole 5 s (5000 ticks) and recorded to the end.
     let recording = first_out.join("recording.mcap");
     let states = etna_tests::payloads_by_channel(&recording, u64::MAX / 2_000_000)
-        .get("etna/hal/platform_state")
-        .map_or(0, Vec::len);
+        .remove("etna/hal/platform_state")
+        .unwrap_or_default();
+    let last_tick = states
+        .iter()
+        .map(|(_, p)| {
+            let s: serde_json::Value = serde_json::from_slice(p).unwrap();
+            s["header"]["tick"].as_u64().unwrap()
+        })
+        .max();
     assert!(
-        states >= 4900,
-        "{states} platform states recorded:
-{text}"
+        last_tick >= Some(5000),
+        "last recorded tick {last_tick:?} ({} states):\n{text}",
+        states.len()
     );
     assert!(etna_telemetry::read_recording(&recording).unwrap().complete);
 }
