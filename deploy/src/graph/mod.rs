@@ -5,6 +5,7 @@
 
 mod failure_policy;
 mod hosts;
+mod producers;
 mod schema;
 mod topology;
 mod validate;
@@ -12,6 +13,7 @@ mod watchdogs;
 mod wiring;
 
 pub use hosts::HostSpec;
+pub use producers::command_producers_of;
 pub use schema::{ClockName, Side};
 
 use etna_config::ConfigError;
