@@ -43,6 +43,26 @@ pub fn bin(name: &str) -> PathBuf {
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+/// `etna-deploy run GRAPH --duration S --no-cyclictest --progress off --out
+/// OUT` from the workspace root, on the graph's own clock: the command the
+/// realtime fault tests start (with [`Guarded::spawn`]) and then disturb.
+pub fn deploy_run_command(graph: &Path, duration_s: &str, out: &Path) -> Command {
+    let mut cmd = Command::new(bin("etna-deploy"));
+    cmd.arg("run")
+        .arg(graph)
+        .args([
+            "--duration",
+            duration_s,
+            "--no-cyclictest",
+            "--progress",
+            "off",
+            "--out",
+        ])
+        .arg(out)
+        .current_dir(workspace());
+    cmd
+}
+
 static REALTIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Held while a test runs a graph on the realtime clock: one at a time, so

@@ -7,12 +7,11 @@
 //! second segment that the report joins, and the run ends with exit 0 and
 //! the incidents in `report.md`.
 
-use etna_tests::{bin, iceoryx_leftovers, unique_prefix, workspace, Guarded};
+use etna_tests::{deploy_run_command, iceoryx_leftovers, unique_prefix, Guarded};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// The velocity command's period in the default scenario (50 Hz), ticks.
@@ -90,19 +89,7 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
     let out = dir.path().join("out");
     let log_path = dir.path().join("deploy.log");
     let prefix = unique_prefix("obc_faults");
-    let mut cmd = Command::new(bin("etna-deploy"));
-    cmd.args([
-        "run",
-        "deploy/graphs/sim.toml",
-        "--duration",
-        "30",
-        "--no-cyclictest",
-        "--progress",
-        "off",
-        "--out",
-    ])
-    .arg(&out)
-    .current_dir(workspace());
+    let cmd = deploy_run_command(Path::new("deploy/graphs/sim.toml"), "30", &out);
     let mut deploy = Guarded::spawn(cmd, &prefix, &log_path);
     let mut signalled = Signalled::default();
 

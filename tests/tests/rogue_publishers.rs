@@ -20,10 +20,9 @@ use etna_contracts::{
 };
 use etna_runtime::ipc::{self, IpcNode, OutputPort, ZeroCopySend};
 use etna_runtime::monotonic_ns;
-use etna_tests::{bin, read_metrics, unique_prefix, workspace, Guarded};
+use etna_tests::{deploy_run_command, read_metrics, unique_prefix, workspace, Guarded};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Realtime run length, s.
@@ -396,19 +395,7 @@ fn rogue_samples_on_every_command_service_never_reach_an_actuator_and_are_counte
     let out = dir.path().join("out");
     let log = dir.path().join("deploy.log");
     let prefix = unique_prefix("rogue");
-    let mut cmd = Command::new(bin("etna-deploy"));
-    cmd.arg("run")
-        .arg(&graph)
-        .args([
-            "--duration",
-            DURATION_S,
-            "--no-cyclictest",
-            "--progress",
-            "off",
-            "--out",
-        ])
-        .arg(&out)
-        .current_dir(workspace());
+    let cmd = deploy_run_command(&graph, DURATION_S, &out);
     let mut g = Guarded::spawn(cmd, &prefix, &log);
 
     let sent = rogue(&prefix, &log);

@@ -4,8 +4,9 @@
 //! and in realtime at pseudo-random moments (start-up included):
 //! `ETNA_SIGINT_TRIALS=20` for the figure in docs/reliability.md, 2 in CI.
 
-use etna_tests::{bin, iceoryx_leftovers, unique_prefix, workspace, Guarded};
+use etna_tests::{bin, deploy_run_command, iceoryx_leftovers, unique_prefix, workspace, Guarded};
 use nix::sys::signal::Signal;
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -50,19 +51,7 @@ fn sigint_at_random_moments_of_a_realtime_run_stops_everything_cleanly() {
         let out = dir.path().join("out");
         let log_path = dir.path().join("deploy.log");
         let prefix = unique_prefix("sigintrt");
-        let mut cmd = Command::new(bin("etna-deploy"));
-        cmd.args([
-            "run",
-            "deploy/graphs/sim.toml",
-            "--duration",
-            "60",
-            "--no-cyclictest",
-            "--progress",
-            "off",
-            "--out",
-        ])
-        .arg(&out)
-        .current_dir(workspace());
+        let cmd = deploy_run_command(Path::new("deploy/graphs/sim.toml"), "60", &out);
         let mut g = Guarded::spawn(cmd, &prefix, &log_path);
         let at = sigint_moment(i);
         std::thread::sleep(at);
