@@ -19,5 +19,6 @@ mod platform_experiments;
 mod recorder_full_disk;
 mod replay;
 mod rogue_publishers;
+mod sample_drop;
 mod sigint;
 mod whole_body_experiments;

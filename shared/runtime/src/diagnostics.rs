@@ -22,6 +22,7 @@ pub struct DiagPublisher {
     seq: u64,
     last_ns: u64,
     foreign: u64,
+    test_hook_drops: u64,
 }
 
 impl DiagPublisher {
@@ -40,6 +41,7 @@ impl DiagPublisher {
             seq: 0,
             last_ns: monotonic_ns(),
             foreign: 0,
+            test_hook_drops: 0,
         })
     }
 
@@ -47,6 +49,12 @@ impl DiagPublisher {
     /// (`Diag::foreign_samples` of the following publications).
     pub fn set_foreign_samples(&mut self, total: u64) {
         self.foreign = total;
+    }
+
+    /// Sets the samples dropped by the test hook so far
+    /// (`Diag::test_hook_drops`, [`crate::sample_drop`]).
+    pub fn set_test_hook_drops(&mut self, total: u64) {
+        self.test_hook_drops = total;
     }
 
     /// Publishes if a [`DIAG_PERIOD_NS`] passed since the last one, or if `force`.
@@ -67,6 +75,7 @@ impl DiagPublisher {
         self.seq += 1;
         let mut d = stats.to_diag(self.name, &self.rt, faults, counters);
         d.foreign_samples = self.foreign;
+        d.test_hook_drops = self.test_hook_drops;
         d.header.seq = self.seq;
         d.header.tick = tick;
         d.header.stamp_ns = now;

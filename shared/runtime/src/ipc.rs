@@ -4,6 +4,7 @@
 
 use crate::bus::{Bus, Outbox, Producer, SampleVisitor, Topic, TopicSet};
 use crate::clock::ClockMode;
+use crate::sample_drop::SampleDrop;
 use etna_contracts::services::{command_producers, qos};
 use etna_contracts::{for_each_topic, Sample, SourceId};
 use iceoryx2::identifiers::UniquePublisherId;
@@ -637,18 +638,46 @@ fn newer<T: Sample>(candidate: &T, current: &Option<T>) -> bool {
 /// public for sample types outside the bus, as [`InputPort`].
 pub struct OutputPort<T: Sample + ZeroCopySend> {
     publisher: Pub<T>,
+    /// The test hook's rule for this service ([`crate::sample_drop`]).
+    drop: Option<SampleDrop>,
+    dropped: std::cell::Cell<u64>,
 }
 
 impl<T: Sample + ZeroCopySend> OutputPort<T> {
-    /// A publisher on `service`.
+    /// A publisher on `service`; under the test hook
+    /// [`DROP_ENV`](crate::sample_drop::DROP_ENV) naming `service` it drops
+    /// that fraction of its samples, and says so on stderr.
     pub fn new(node: &IpcNode, service: &str) -> Result<Self, String> {
+        let drop = SampleDrop::from_env(service)?;
+        if let Some(d) = &drop {
+            eprintln!(
+                "etna: TEST HOOK {}: dropping {:.1} % of the samples published on {service} (seed {})",
+                crate::sample_drop::DROP_ENV,
+                d.fraction * 100.0,
+                d.seed
+            );
+        }
         Ok(Self {
             publisher: publisher::<T>(node, service)?,
+            drop,
+            dropped: std::cell::Cell::new(0),
         })
     }
 
-    /// Publishes `sample`, copied once, straight into shared memory.
+    /// Samples the test hook dropped so far (0 without it).
+    pub fn dropped_by_test_hook(&self) -> u64 {
+        self.dropped.get()
+    }
+
+    /// Publishes `sample`, copied once, straight into shared memory (or,
+    /// under the test hook, drops it if its sequence number is selected).
     pub fn publish(&self, sample: &T) -> Result<(), String> {
+        if let Some(d) = &self.drop {
+            if d.drops(sample.header().seq) {
+                self.dropped.set(self.dropped.get() + 1);
+                return Ok(());
+            }
+        }
         let chunk = self
             .publisher
             .loan_uninit()
@@ -679,6 +708,12 @@ macro_rules! define_ports {
                     }
                 )*
                 Ok(ports)
+            }
+
+            /// Samples the test hook dropped so far, over every output
+            /// ([`OutputPort::dropped_by_test_hook`]).
+            pub fn dropped_by_test_hook(&self) -> u64 {
+                0 $( + self.$field.as_ref().map(|p| p.dropped_by_test_hook()).unwrap_or(0) )*
             }
 
             /// Publishes every output present in `out` (outputs without a port are an error).

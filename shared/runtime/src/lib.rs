@@ -18,6 +18,7 @@ pub mod node_host;
 pub mod percentile;
 pub mod process;
 pub mod realtime_setup;
+pub mod sample_drop;
 pub mod service;
 pub mod shutdown;
 pub mod watchdog;

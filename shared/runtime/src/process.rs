@@ -108,6 +108,8 @@ impl HostedPorts {
     pub fn maybe_publish_diag(&mut self, node: &dyn Node, tick: u64, force: bool) {
         let faults = node.faults() + self.inputs.faults();
         self.diag.set_foreign_samples(self.inputs.foreign());
+        self.diag
+            .set_test_hook_drops(self.outputs.dropped_by_test_hook());
         if !self
             .diag
             .maybe_publish(&self.stats, faults, &node.counters(), tick, force)

@@ -59,7 +59,12 @@ impl Default for RecorderOptions {
     fn default() -> Self {
         Self {
             chunk_period_ns: 1_000_000_000,
-            chunk_bytes: 256 * 1024,
+            // The period closes a chunk of the default graph (≈ 3 MB of
+            // JSON a second) before the size does: one chunk a second.
+            // The writer keeps a chunk index entry per chunk until the
+            // summary, so 256 KiB chunks grew the recorder by ≈ 0.8 MB a
+            // minute in the 10-minute soak (docs/reliability.md).
+            chunk_bytes: 8 * 1024 * 1024,
             zstd_level: 0,
         }
     }

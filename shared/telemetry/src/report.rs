@@ -337,6 +337,16 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
         );
     }
 
+    for d in input.processes.iter().filter(|d| d.test_hook_drops > 0) {
+        let _ = writeln!(
+            md,
+            "\n**Test hook:** {} dropped {} of its published samples (`ETNA_TEST_DROP`); \
+             these figures are of a run with injected losses.",
+            d.process.as_str(),
+            d.test_hook_drops
+        );
+    }
+
     let _ = writeln!(md, "\n## Wake-up lateness [µs]\n");
     let _ = writeln!(
         md,

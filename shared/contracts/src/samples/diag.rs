@@ -33,7 +33,7 @@ pub fn hist_bin_lower_ns(i: usize) -> f64 {
 
 sample! {
     /// Timing summary of one cyclic process since its start, published every second.
-    pub struct Diag = "etna.Diag", size 1696 {
+    pub struct Diag = "etna.Diag", size 1704 {
         /// Process name.
         process: FixedName => "",
         /// Cycles executed.
@@ -45,6 +45,9 @@ sample! {
         /// Command samples dropped because another publisher than the
         /// service's producer sent them (`services::command_producers`).
         foreign_samples: u64 => "",
+        /// Samples this process' publishers dropped under the test hook
+        /// `ETNA_TEST_DROP` (`etna_runtime::sample_drop`); 0 in operation.
+        test_hook_drops: u64 => "",
         /// Wake-up lateness p50, p99, p99.9, max.
         lateness_ns: [u64; 4] => "ns",
         /// Compute time p50, p99, p99.9, max.
