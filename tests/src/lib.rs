@@ -321,3 +321,62 @@ pub fn payloads_by_channel(
     }
     map
 }
+
+/// The default graph (deploy/graphs/sim.toml) with its figure-of-eight
+/// scored after 3 s rather than 20 s, written into `dir`: the graph of the
+/// short realtime fault tests. Returns the graph file.
+pub fn default_graph_scored_after_3_s(dir: &Path) -> PathBuf {
+    let scenario = dir.join("figure_eight.toml");
+    let text = std::fs::read_to_string(workspace().join("deploy/scenarios/figure_eight.toml"))
+        .unwrap()
+        .replace("settle_s = 20.0", "settle_s = 3.0");
+    assert!(text.contains("settle_s = 3.0"));
+    std::fs::write(&scenario, text).unwrap();
+    let graph = dir.join("sim.toml");
+    let text = std::fs::read_to_string(workspace().join("deploy/graphs/sim.toml"))
+        .unwrap()
+        .replace(
+            "\"../scenarios/figure_eight.toml\"",
+            &format!("\"{}\"", scenario.display()),
+        );
+    std::fs::write(&graph, text).unwrap();
+    graph
+}
+
+/// One recorded sample: its header's tick, sequence and flags, and the
+/// whole sample as JSON.
+pub struct Recorded {
+    pub tick: u64,
+    pub seq: u64,
+    pub flags: u64,
+    pub sample: serde_json::Value,
+}
+
+/// Every sample recorded on `topic`, by (tick, sequence).
+pub fn recorded_samples(
+    rec: &etna_telemetry::mcap_reader::Recording,
+    topic: &str,
+) -> Vec<Recorded> {
+    let mut v: Vec<Recorded> = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| {
+            let sample: serde_json::Value = serde_json::from_slice(&m.payload)
+                .unwrap_or_else(|e| panic!("{topic}: not JSON: {e}"));
+            let field = |name: &str| {
+                sample["header"][name]
+                    .as_u64()
+                    .unwrap_or_else(|| panic!("{topic}: no header.{name} in {sample}"))
+            };
+            Recorded {
+                tick: field("tick"),
+                seq: field("seq"),
+                flags: field("flags"),
+                sample: sample.clone(),
+            }
+        })
+        .collect();
+    v.sort_by_key(|r| (r.tick, r.seq));
+    v
+}

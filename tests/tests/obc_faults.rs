@@ -65,18 +65,10 @@ fn sleep_until(t0: Instant, at: Duration) {
 
 /// (tick, flags, sample) of every message on `topic`, by tick.
 fn samples(rec: &etna_telemetry::mcap_reader::Recording, topic: &str) -> Vec<(u64, u64, Value)> {
-    let mut v: Vec<(u64, u64, Value)> = rec
-        .messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| {
-            let s: Value = serde_json::from_slice(&m.payload).unwrap();
-            let h = &s["header"];
-            (h["tick"].as_u64().unwrap(), h["flags"].as_u64().unwrap(), s)
-        })
-        .collect();
-    v.sort_by_key(|(t, _, _)| *t);
-    v
+    etna_tests::recorded_samples(rec, topic)
+        .into_iter()
+        .map(|r| (r.tick, r.flags, r.sample))
+        .collect()
 }
 
 const SAFE_STATE: u64 = 1 << 2;

@@ -20,7 +20,9 @@ use etna_contracts::{
 };
 use etna_runtime::ipc::{self, IpcNode, OutputPort, ZeroCopySend};
 use etna_runtime::monotonic_ns;
-use etna_tests::{deploy_run_command, read_metrics, unique_prefix, workspace, Guarded};
+use etna_tests::{
+    default_graph_scored_after_3_s, deploy_run_command, read_metrics, unique_prefix, Guarded,
+};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -377,21 +379,7 @@ fn total(sent: &Sent, services: &[&str]) -> u64 {
 fn rogue_samples_on_every_command_service_never_reach_an_actuator_and_are_counted() {
     let _realtime = etna_tests::realtime_slot();
     let dir = tempfile::tempdir().unwrap();
-    // The default graph and scenario, scored after 3 s rather than 20 s.
-    let scenario = dir.path().join("figure_eight.toml");
-    let text = std::fs::read_to_string(workspace().join("deploy/scenarios/figure_eight.toml"))
-        .unwrap()
-        .replace("settle_s = 20.0", "settle_s = 3.0");
-    assert!(text.contains("settle_s = 3.0"));
-    std::fs::write(&scenario, text).unwrap();
-    let graph = dir.path().join("sim.toml");
-    let text = std::fs::read_to_string(workspace().join("deploy/graphs/sim.toml"))
-        .unwrap()
-        .replace(
-            "\"../scenarios/figure_eight.toml\"",
-            &format!("\"{}\"", scenario.display()),
-        );
-    std::fs::write(&graph, text).unwrap();
+    let graph = default_graph_scored_after_3_s(dir.path());
     let out = dir.path().join("out");
     let log = dir.path().join("deploy.log");
     let prefix = unique_prefix("rogue");

@@ -14,7 +14,10 @@
 //! tracks (within 3 cm; those stops cost it), and the run ends with exit 0.
 
 use etna_runtime::sample_drop::{SampleDrop, DROP_ENV};
-use etna_tests::{deploy_run_command, read_metrics, unique_prefix, workspace, Guarded};
+use etna_tests::{
+    default_graph_scored_after_3_s, deploy_run_command, read_metrics, recorded_samples,
+    unique_prefix, Guarded,
+};
 use serde_json::Value;
 use std::collections::BTreeSet;
 use std::time::Duration;
@@ -39,26 +42,6 @@ const SAFE_TICKS_NOISE: u64 = 150;
 const SAFE_STATE: u64 = 1 << 2;
 const STALE_INPUT: u64 = 1 << 3;
 
-/// (tick, seq, flags) of every message on `topic`, by tick.
-fn headers(rec: &etna_telemetry::mcap_reader::Recording, topic: &str) -> Vec<(u64, u64, u64)> {
-    let mut v: Vec<(u64, u64, u64)> = rec
-        .messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| {
-            let s: Value = serde_json::from_slice(&m.payload).unwrap();
-            let h = &s["header"];
-            (
-                h["tick"].as_u64().unwrap(),
-                h["seq"].as_u64().unwrap(),
-                h["flags"].as_u64().unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
-}
-
 /// `test_hook_drops` of the last `etna/diag/<process>` sample recorded.
 fn last_test_hook_drops(rec: &etna_telemetry::mcap_reader::Recording, process: &str) -> u64 {
     let topic = format!("etna/diag/{process}");
@@ -78,21 +61,7 @@ fn ten_percent_of_the_velocity_commands_lost_are_counted_and_the_wheels_ride_thr
     let _realtime = etna_tests::realtime_slot();
     let rule = SampleDrop::parse(RULE).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    // The default graph and scenario, scored after 3 s rather than 20 s.
-    let scenario = dir.path().join("figure_eight.toml");
-    let text = std::fs::read_to_string(workspace().join("deploy/scenarios/figure_eight.toml"))
-        .unwrap()
-        .replace("settle_s = 20.0", "settle_s = 3.0");
-    assert!(text.contains("settle_s = 3.0"));
-    std::fs::write(&scenario, text).unwrap();
-    let graph = dir.path().join("sim.toml");
-    let text = std::fs::read_to_string(workspace().join("deploy/graphs/sim.toml"))
-        .unwrap()
-        .replace(
-            "\"../scenarios/figure_eight.toml\"",
-            &format!("\"{}\"", scenario.display()),
-        );
-    std::fs::write(&graph, text).unwrap();
+    let graph = default_graph_scored_after_3_s(dir.path());
     let out = dir.path().join("out");
     let log = dir.path().join("deploy.log");
     let prefix = unique_prefix("drop");
@@ -114,8 +83,8 @@ fn ten_percent_of_the_velocity_commands_lost_are_counted_and_the_wheels_ride_thr
     );
 
     let rec = etna_telemetry::read_recording(out.join("recording.mcap")).unwrap();
-    let commands = headers(&rec, "etna/obc/velocity_cmd");
-    let recorded: BTreeSet<u64> = commands.iter().map(|&(_, seq, _)| seq).collect();
+    let commands = recorded_samples(&rec, "etna/obc/velocity_cmd");
+    let recorded: BTreeSet<u64> = commands.iter().map(|r| r.seq).collect();
     let (first, last) = (*recorded.first().unwrap(), *recorded.last().unwrap());
     // Exactly the selected sequence numbers are missing, no other.
     let selected: BTreeSet<u64> = (first..=last).filter(|&s| rule.drops(s)).collect();
@@ -152,16 +121,16 @@ fn ten_percent_of_the_velocity_commands_lost_are_counted_and_the_wheels_ride_thr
             run = 0;
         }
     }
-    let (from_tick, to_tick) = (commands[0].0 + 500, commands.last().unwrap().0 - 500);
-    let wheel = headers(&rec, "etna/hal/wheel_cmd");
+    let (from_tick, to_tick) = (commands[0].tick + 500, commands.last().unwrap().tick - 500);
+    let wheel = recorded_samples(&rec, "etna/hal/wheel_cmd");
     let mid_run: Vec<_> = wheel
         .iter()
-        .filter(|(t, _, _)| (from_tick..to_tick).contains(t))
+        .filter(|r| (from_tick..to_tick).contains(&r.tick))
         .collect();
     assert!(mid_run.len() > 5_000, "{} wheel commands", mid_run.len());
     let safe = mid_run
         .iter()
-        .filter(|(_, _, f)| f & (SAFE_STATE | STALE_INPUT) == SAFE_STATE | STALE_INPUT)
+        .filter(|r| r.flags & (SAFE_STATE | STALE_INPUT) == SAFE_STATE | STALE_INPUT)
         .count() as u64;
     assert!(
         safe <= explained + SAFE_TICKS_NOISE,
