@@ -8,6 +8,7 @@
 //! [bus]
 //! interface = "eth1"
 //! cycle_us = 1000
+//! frame_timeout_us = 2000   # optional: a frame not back by then fails the cycle
 //!
 //! [[slave]]
 //! name = "wheel_fl"
@@ -41,6 +42,15 @@ pub struct BusSection {
     pub interface: String,
     /// Bus cycle, µs (1000: the LRU's 1 kHz).
     pub cycle_us: u32,
+    /// How long the MainDevice waits for a frame to come back, µs, before
+    /// the exchange fails (the robot's safe state follows). Default 2000:
+    /// two cycles, so that a pulled cable is noticed within three.
+    #[serde(default = "default_frame_timeout_us")]
+    pub frame_timeout_us: u32,
+}
+
+fn default_frame_timeout_us() -> u32 {
+    2_000
 }
 
 /// What a drive moves.
@@ -148,6 +158,17 @@ impl BusConfig {
                 text,
                 "cycle_us",
                 format!("`cycle_us` must be 250…10000 µs, got {}", c.bus.cycle_us),
+            ));
+        }
+        if !(100..=1_000_000).contains(&c.bus.frame_timeout_us) {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "frame_timeout_us",
+                format!(
+                    "`frame_timeout_us` must be 100…1000000 µs, got {}",
+                    c.bus.frame_timeout_us
+                ),
             ));
         }
         if c.bus.interface.trim().is_empty() {

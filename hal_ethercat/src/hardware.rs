@@ -26,6 +26,7 @@ use crate::bus_config::{AxisKind, BusConfig, DiscoveredSlave, DRIVES};
 use crate::cia402::{DriveSequencer, State, Target};
 use crate::emulator::{Emulator, IntegratingAxes, Plant};
 use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
+use crate::raw_socket::{RawSocket, RawSocketBus};
 use ethercrab::subdevice_group::{Op, SafeOp};
 use ethercrab::{
     DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
@@ -40,7 +41,7 @@ use std::future::Future;
 use std::pin::pin;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::task::{Context, Poll, Waker};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// SubDevices the MainDevice can hold (a power of 2 ≥ [`DRIVES`]).
 pub const MAX_SUBDEVICES: usize = 16;
@@ -187,6 +188,8 @@ pub struct EtherCatHardware<T: Transport> {
     target: Target,
     inputs: [TxPdo; DRIVES],
     exchanges: u64,
+    /// `[bus] frame_timeout_us`.
+    frame_timeout: Duration,
 }
 
 /// Runs `fut` (a MainDevice operation) to completion in lockstep with
@@ -207,6 +210,39 @@ pub fn lockstep<T: Transport, F: Future>(
             std::thread::yield_now();
         }
         clock.store(transport.now_ns(), Ordering::Relaxed);
+    }
+}
+
+/// As [`lockstep`], but gives up at `deadline`: `None` then, and the
+/// future is dropped, which releases its frame (ethercrab's own PDU
+/// timeout does the same). The cyclic exchange waits so at most one
+/// frame timeout (`[bus] frame_timeout_us`), however long the
+/// MainDevice's setup timeouts are.
+pub fn lockstep_until<T: Transport, F: Future>(
+    transport: &mut T,
+    clock: &AtomicU64,
+    fut: F,
+    deadline: Instant,
+) -> Option<F::Output> {
+    let mut fut = pin!(fut);
+    let mut cx = Context::from_waker(Waker::noop());
+    loop {
+        if let Poll::Ready(v) = fut.as_mut().poll(&mut cx) {
+            return Some(v);
+        }
+        let late = Instant::now() >= deadline;
+        let moved = transport.carry();
+        clock.store(transport.now_ns(), Ordering::Relaxed);
+        if late {
+            // What arrived while this thread was off the CPU still counts.
+            return match fut.as_mut().poll(&mut cx) {
+                Poll::Ready(v) => Some(v),
+                Poll::Pending => None,
+            };
+        }
+        if !moved {
+            std::thread::yield_now();
+        }
     }
 }
 
@@ -246,6 +282,28 @@ impl<P: Plant + Send> EtherCatHardware<EmulatedBus<'static, P>> {
     }
 }
 
+impl EtherCatHardware<RawSocketBus<'static>> {
+    /// The adapter for the bus of `config` on its network interface
+    /// (`[bus] interface`, or `interface` if given): the robot's NIC, or
+    /// one end of a veth pair with the emulator on the other. Needs
+    /// CAP_NET_RAW; the error names the interface.
+    pub fn raw_socket(config: BusConfig, interface: Option<&str>) -> std::io::Result<Self> {
+        let socket = RawSocket::open(interface.unwrap_or(&config.bus.interface))?;
+        let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
+        let (tx, rx, pdu_loop) = storage.try_split().expect("a fresh storage splits");
+        let md = MainDevice::new(
+            pdu_loop,
+            timeouts(),
+            MainDeviceConfig {
+                dc_static_sync_iterations: 100,
+                // A frame lost on a real wire during setup is sent again.
+                retry_behaviour: RetryBehaviour::Count(3),
+            },
+        );
+        Ok(Self::new(md, RawSocketBus::new(tx, rx, socket), config))
+    }
+}
+
 impl<T: Transport> EtherCatHardware<T> {
     /// The adapter over `md`, whose frames `transport` carries.
     pub fn new(md: MainDevice<'static>, transport: T, config: BusConfig) -> Self {
@@ -256,6 +314,7 @@ impl<T: Transport> EtherCatHardware<T> {
             }
         }
         let clock = AtomicU64::new(transport.now_ns());
+        let config_frame_timeout_us = config.bus.frame_timeout_us;
         Self {
             md,
             transport,
@@ -267,6 +326,7 @@ impl<T: Transport> EtherCatHardware<T> {
             target: Target::Disabled,
             inputs: [TxPdo::default(); DRIVES],
             exchanges: 0,
+            frame_timeout: Duration::from_micros(u64::from(config_frame_timeout_us)),
         }
     }
 
@@ -364,8 +424,20 @@ impl<T: Transport> EtherCatHardware<T> {
                 HardwareError::new(stage, "a drive's output image has the wrong size")
             })?;
         }
-        let r = lockstep(&mut self.transport, &self.clock, group.tx_rx(&self.md))
-            .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
+        let deadline = Instant::now() + self.frame_timeout;
+        let r = lockstep_until(
+            &mut self.transport,
+            &self.clock,
+            group.tx_rx(&self.md),
+            deadline,
+        )
+        .ok_or_else(|| {
+            HardwareError::new(
+                stage,
+                "no answer to the PDO exchange within the frame timeout (bus lost?)",
+            )
+        })?
+        .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
         self.exchanges += 1;
         if usize::from(r.working_counter) != 3 * DRIVES {
             // Some drive did not see its outputs or answer its inputs:

@@ -34,11 +34,16 @@
 //!   [`hardware::EmulatedBus`] transport that carries its frames through
 //!   the emulator by ethercrab's PDU hooks.
 //!
-//! Not built yet: the raw-socket transport (a veth pair in a network
-//! namespace), DC-synchronised cyclic operation in the adapter
-//! (`tx_rx_dc`, the emulator and ethercrab already do SYNC0 at 1 kHz),
-//! the `hal_ethercat` process and its graph files, and the coupling of
-//! the emulator's plant to hal_sim's simulator.
+//! - [`raw_socket`]: a Linux packet socket on one interface and
+//!   [`raw_socket::RawSocketBus`], the adapter's transport over it (the
+//!   robot's NIC, or a veth end with `ethercat_emulator`, the emulator as a
+//!   process with fault injection on stdin, on the other).
+//!
+//! Not built yet: DC-synchronised cyclic operation in the adapter
+//! (`tx_rx_dc`; the emulator and ethercrab already do SYNC0 at 1 kHz), a
+//! new OP request after a cable is restored, the `hal_ethercat` process
+//! and its graph files, and the coupling of the emulator's plant to
+//! hal_sim's simulator.
 
 pub mod axis;
 pub mod bus_config;
@@ -46,3 +51,4 @@ pub mod cia402;
 pub mod emulator;
 pub mod hardware;
 pub mod pdo;
+pub mod raw_socket;

@@ -137,6 +137,28 @@ fn an_inconsistent_bus_file_is_refused_with_the_line_of_its_slave() {
             .position(|l| l.starts_with("cycle_us"))
             .map(|i| i + 1)
     );
+    // The frame timeout: 2 ms unless given, refused outside 100 µs…1 s at its line.
+    assert_eq!(
+        BusConfig::parse(path, &text).unwrap().bus.frame_timeout_us,
+        2000
+    );
+    let patient = text.replace(
+        "cycle_us = 1000",
+        "cycle_us = 1000\nframe_timeout_us = 5000000",
+    );
+    let e = BusConfig::parse(path, &patient).unwrap_err();
+    assert!(
+        e.reason
+            .contains("`frame_timeout_us` must be 100…1000000 µs, got 5000000"),
+        "{e}"
+    );
+    assert_eq!(
+        e.line,
+        patient
+            .lines()
+            .position(|l| l.starts_with("frame_timeout_us"))
+            .map(|i| i + 1)
+    );
 }
 
 #[test]
