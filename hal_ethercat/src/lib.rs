@@ -41,9 +41,9 @@
 //!
 //! Not built yet: DC-synchronised cyclic operation in the adapter
 //! (`tx_rx_dc`; the emulator and ethercrab already do SYNC0 at 1 kHz), a
-//! new OP request after a cable is restored, the `hal_ethercat` process
-//! and its graph files, and the coupling of the emulator's plant to
-//! hal_sim's simulator.
+//! new OP request after a cable is restored, the graph files of the
+//! `hal_ethercat` process (`hal_ethercat/process`), and the coupling of
+//! the emulator's plant to hal_sim's simulator.
 
 pub mod axis;
 pub mod bus_config;
@@ -52,3 +52,4 @@ pub mod emulator;
 pub mod hardware;
 pub mod pdo;
 pub mod raw_socket;
+pub mod veth_ring;

@@ -17,10 +17,9 @@ use etna_hal_ethercat::bus_config::BusConfig;
 use etna_hal_ethercat::cia402::State;
 use etna_hal_ethercat::hardware::EtherCatHardware;
 use etna_hal_ethercat::raw_socket::RawSocketBus;
-use std::io::{BufRead, BufReader, Write};
+use etna_hal_ethercat::veth_ring::{ip, VethRing};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, Stdio};
-use std::sync::mpsc::{channel, Receiver};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn bus_file() -> PathBuf {
@@ -31,150 +30,6 @@ fn config() -> BusConfig {
     let path = bus_file();
     let text = std::fs::read_to_string(&path).unwrap();
     BusConfig::parse(&path, &text).unwrap()
-}
-
-fn ip(args: &[&str]) -> Result<(), String> {
-    let out = Command::new("ip")
-        .args(args)
-        .output()
-        .map_err(|e| format!("`ip`: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "ip {}: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))
-    }
-}
-
-/// Namespaces of earlier runs of this test that were killed before their
-/// `Drop` ran (named by the pid of their test process, now gone).
-fn remove_stale_namespaces() {
-    let Ok(out) = Command::new("ip").args(["netns", "list"]).output() else {
-        return;
-    };
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
-        let name = line.split_whitespace().next().unwrap_or("");
-        if let Some(pid) = name.strip_prefix("etna_ecat_") {
-            if !Path::new("/proc").join(pid).exists() {
-                let _ = ip(&["netns", "del", name]);
-            }
-        }
-    }
-}
-
-/// The namespace, the veth pair and the emulator in it; all removed on
-/// drop, also when the test fails.
-struct Ring {
-    netns: String,
-    adapter_end: String,
-    emulator: Child,
-    stdin: ChildStdin,
-    lines: Receiver<String>,
-}
-
-impl Ring {
-    /// `Err` (the reason to skip) where the machine cannot make one.
-    fn new() -> Result<Self, String> {
-        remove_stale_namespaces();
-        let id = std::process::id();
-        let netns = format!("etna_ecat_{id}");
-        let adapter_end = format!("ecat{id}m");
-        let emulator_end = format!("ecat{id}s");
-        // Fails without root (network namespaces, veth) or without iproute2.
-        ip(&["netns", "add", &netns])?;
-        let up = || -> Result<(), String> {
-            ip(&[
-                "link",
-                "add",
-                &adapter_end,
-                "type",
-                "veth",
-                "peer",
-                "name",
-                &emulator_end,
-            ])?;
-            ip(&["link", "set", &emulator_end, "netns", &netns])?;
-            ip(&["link", "set", &adapter_end, "up"])?;
-            ip(&["-n", &netns, "link", "set", &emulator_end, "up"])
-        };
-        if let Err(e) = up() {
-            let _ = ip(&["link", "del", &adapter_end]);
-            let _ = ip(&["netns", "del", &netns]);
-            return Err(e);
-        }
-        // The emulator stands in for drives that answer within
-        // microseconds: SCHED_FIFO where chrt can grant it.
-        let fifo = Command::new("chrt")
-            .args(["-f", "50", "true"])
-            .status()
-            .is_ok_and(|s| s.success());
-        let mut cmd = Command::new("ip");
-        cmd.args(["netns", "exec", &netns]);
-        if fifo {
-            cmd.args(["chrt", "-f", "50"]);
-        }
-        let mut emulator = cmd
-            .arg(env!("CARGO_BIN_EXE_ethercat_emulator"))
-            .arg("--interface")
-            .arg(&emulator_end)
-            .arg("--bus")
-            .arg(bus_file())
-            .args(["--idle-s", "20"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .map_err(|e| format!("cannot start the emulator: {e}"))?;
-        let stdin = emulator.stdin.take().unwrap();
-        let stdout = emulator.stdout.take().unwrap();
-        let (tx, lines) = channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let ring = Ring {
-            netns,
-            adapter_end,
-            emulator,
-            stdin,
-            lines,
-        };
-        ring.wait_for("ready")?;
-        Ok(ring)
-    }
-
-    /// Waits (bounded) for an emulator line containing `what`.
-    fn wait_for(&self, what: &str) -> Result<String, String> {
-        let end = Instant::now() + Duration::from_secs(10);
-        loop {
-            let left = end.saturating_duration_since(Instant::now());
-            match self.lines.recv_timeout(left) {
-                Ok(l) if l.contains(what) => return Ok(l),
-                Ok(_) => {}
-                Err(e) => return Err(format!("emulator: no `{what}` line: {e}")),
-            }
-        }
-    }
-
-    fn inject(&mut self, command: &str) {
-        writeln!(self.stdin, "{command}").unwrap();
-        self.wait_for("applied").unwrap();
-    }
-}
-
-impl Drop for Ring {
-    fn drop(&mut self) {
-        let _ = self.emulator.kill();
-        let _ = self.emulator.wait();
-        // Deleting the namespace deletes its veth end, and with it the pair.
-        let _ = ip(&["netns", "del", &self.netns]);
-        let _ = ip(&["link", "del", &self.adapter_end]);
-    }
 }
 
 fn command() -> ActuatorCommand {
@@ -222,7 +77,10 @@ fn all_enabled(hw: &Adapter) -> bool {
 
 #[test]
 fn over_a_veth_pair_the_drives_enable_a_fault_resets_and_a_pulled_link_fails_within_three_cycles() {
-    let mut ring = match Ring::new() {
+    let mut ring = match VethRing::new(
+        Path::new(env!("CARGO_BIN_EXE_ethercat_emulator")),
+        &bus_file(),
+    ) {
         Ok(r) => r,
         Err(why) => {
             eprintln!("veth test skipped: {why}");

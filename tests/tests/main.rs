@@ -9,6 +9,7 @@ mod curved_start;
 mod exp4_1_mpc_vs_nlc;
 mod exp4_2_lbmpc;
 mod graph_lockstep;
+mod hal_ethercat_veth;
 mod lbmpc_graph_lockstep;
 mod long_range;
 mod nlc_tracking;

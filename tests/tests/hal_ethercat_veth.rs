@@ -1,0 +1,139 @@
+//! The `hal_ethercat` process, the HAL over the EtherCAT adapter, against
+//! a ring of emulated drives on a veth pair (`etna_hal_ethercat::veth_ring`:
+//! `ethercat_emulator` in a network namespace of its own, the process on
+//! the raw-socket path of the other end): a command published on
+//! `etna/hal/wheel_cmd` and `etna/hal/steering_cmd`, as the RTC loops
+//! publish it, passes the generic HAL's rules, goes out in EtherCAT
+//! frames, moves the emulated drives, and comes back as the measured
+//! `etna/hal/platform_state`, which is not flagged simulated (the
+//! adapter does not know that its drives are emulated). Realtime, 4 s.
+//!
+//! It needs root and iproute2 (see `VethRing`); without them it says why
+//! and passes without running.
+
+use etna_contracts::{flags, PlatformState, Sample, SourceId, SteeringCmd, WheelCmd};
+use etna_hal_ethercat::veth_ring::VethRing;
+use etna_runtime::ipc::{self, OutputPort};
+use etna_runtime::monotonic_ns;
+use etna_tests::{bin, unique_prefix, workspace, Guarded};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const WHEEL_SPEED: [f64; 4] = [1.0, 1.5, -1.0, 0.5];
+const STEERING: [f64; 4] = [0.1, -0.2, 0.3, -0.4];
+
+#[test]
+fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives() {
+    let _realtime = etna_tests::realtime_slot();
+    let bus = workspace().join("config/ethercat/lru2.toml");
+    let ring = match VethRing::new(&bin("ethercat_emulator"), &bus) {
+        Ok(r) => r,
+        Err(why) => {
+            eprintln!("hal_ethercat veth test skipped: {why}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // The shipped bus with a frame timeout of 20 ms instead of 2: this
+    // test is about the contract, not about how fast a pulled cable is
+    // noticed (hal_ethercat/tests/veth.rs), and an emulator process on a
+    // loaded 2-core machine is sometimes off the CPU for longer than the
+    // two cycles real drives never need.
+    let patient_bus = dir.path().join("lru2.toml");
+    let text = std::fs::read_to_string(&bus).unwrap();
+    assert!(text.contains("cycle_us = 1000"));
+    std::fs::write(
+        &patient_bus,
+        text.replace(
+            "cycle_us = 1000",
+            "cycle_us = 1000\nframe_timeout_us = 20000",
+        ),
+    )
+    .unwrap();
+    let log = dir.path().join("hal_ethercat.log");
+    let prefix = unique_prefix("ecat");
+    let mut cmd = Command::new(bin("hal_ethercat"));
+    cmd.arg("--interface")
+        .arg(&ring.adapter_end)
+        .arg("--bus")
+        .arg(&patient_bus)
+        // As the graph runs the HAL: SCHED_FIFO (below the emulator's 50
+        // would starve it; the runtime falls back where it is refused).
+        .args(["--duration", "4", "--no-mlock", "--priority", "40"])
+        .current_dir(workspace());
+    let mut hal = Guarded::spawn(cmd, &prefix, &log);
+
+    let node = ipc::create_node_with_prefix("ecat_test", &prefix).unwrap();
+    let state = ipc::subscriber::<PlatformState>(&node, "etna/hal/platform_state").unwrap();
+    let wheel = OutputPort::<WheelCmd>::new(&node, "etna/hal/wheel_cmd").unwrap();
+    let steering = OutputPort::<SteeringCmd>::new(&node, "etna/hal/steering_cmd").unwrap();
+    let mut last: Option<PlatformState> = None;
+    let mut states = 0u64;
+    let mut seq = 0u64;
+    let end = Instant::now() + Duration::from_secs(20);
+    // Commands for 2.5 s of HAL ticks, one per tick seen, as the RTC loops send them.
+    while Instant::now() < end && last.is_none_or(|s| s.header.tick < 2_500) {
+        let mut fresh = false;
+        while let Ok(Some(s)) = state.receive() {
+            last = Some(*s.payload());
+            states += 1;
+            fresh = true;
+        }
+        if let (true, Some(s)) = (fresh, last) {
+            seq += 1;
+            let mut w = WheelCmd::zeroed();
+            w.speed = WHEEL_SPEED;
+            let mut st = SteeringCmd::zeroed();
+            st.angle = STEERING;
+            for (h, source) in [
+                (w.header_mut(), SourceId::WheelTorqueInterface),
+                (st.header_mut(), SourceId::SteeringPositionLoop),
+            ] {
+                h.flags = flags::VALID;
+                h.seq = seq;
+                h.tick = s.header.tick;
+                h.stamp_ns = monotonic_ns();
+                h.input_stamp_ns = s.header.stamp_ns;
+                h.source_id = source as u32;
+            }
+            wheel.publish(&w).unwrap();
+            steering.publish(&st).unwrap();
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let last = last.expect("no platform state from hal_ethercat");
+    let status = hal
+        .wait_timeout(Duration::from_secs(30))
+        .expect("hal_ethercat did not end");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "hal_ethercat failed:\n{text}");
+    assert!(
+        last.header.tick >= 2_500 && states > 1_000,
+        "{states} states, last tick {}",
+        last.header.tick
+    );
+    assert_eq!(
+        last.header.flags & (flags::SIMULATED | flags::SAFE_STATE),
+        0,
+        "flags {:#x} at tick {}:\n{text}",
+        last.header.flags,
+        last.header.tick
+    );
+    for i in 0..4 {
+        assert!(
+            (last.wheel_speed[i] - WHEEL_SPEED[i]).abs() < 1e-3,
+            "wheel {i}: {} rad/s measured, {} commanded",
+            last.wheel_speed[i],
+            WHEEL_SPEED[i]
+        );
+        assert!(
+            (last.steering_angle[i] - STEERING[i]).abs() < 1e-4,
+            "steering {i}: {} rad",
+            last.steering_angle[i]
+        );
+    }
+    eprintln!(
+        "hal_ethercat over veth: {states} platform states to tick {}, wheels {:?} rad/s, steering {:?} rad",
+        last.header.tick, last.wheel_speed, last.steering_angle
+    );
+}
