@@ -263,21 +263,30 @@ pub fn scan(group: &Group<SafeOp>, md: &MainDevice<'_>) -> Vec<DiscoveredSlave> 
         .collect()
 }
 
+/// A MainDevice with its PDU hooks. The PDU storage is allocated once per
+/// adapter and lives as long as the process (ethercrab's MainDevice
+/// borrows it for `'static`).
+fn main_device(
+    retry_behaviour: RetryBehaviour,
+) -> (MainDevice<'static>, PduTx<'static>, PduRx<'static>) {
+    let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
+    let (tx, rx, pdu_loop) = storage.try_split().expect("a fresh storage splits");
+    let md = MainDevice::new(
+        pdu_loop,
+        timeouts(),
+        MainDeviceConfig {
+            dc_static_sync_iterations: 100,
+            retry_behaviour,
+        },
+    );
+    (md, tx, rx)
+}
+
 impl<P: Plant + Send> EtherCatHardware<EmulatedBus<'static, P>> {
     /// The adapter for the bus of `config`, its frames answered in process
-    /// by `emulator`. The PDU storage is allocated once and lives as long
-    /// as the process (ethercrab's MainDevice borrows it for `'static`).
+    /// by `emulator`.
     pub fn emulated(config: BusConfig, emulator: Emulator<P>) -> Self {
-        let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
-        let (tx, rx, pdu_loop) = storage.try_split().expect("a fresh storage splits");
-        let md = MainDevice::new(
-            pdu_loop,
-            timeouts(),
-            MainDeviceConfig {
-                dc_static_sync_iterations: 100,
-                retry_behaviour: RetryBehaviour::None,
-            },
-        );
+        let (md, tx, rx) = main_device(RetryBehaviour::None);
         Self::new(md, EmulatedBus::new(tx, rx, emulator), config)
     }
 }
@@ -289,17 +298,8 @@ impl EtherCatHardware<RawSocketBus<'static>> {
     /// CAP_NET_RAW; the error names the interface.
     pub fn raw_socket(config: BusConfig, interface: Option<&str>) -> std::io::Result<Self> {
         let socket = RawSocket::open(interface.unwrap_or(&config.bus.interface))?;
-        let storage: &'static Storage = Box::leak(Box::new(Storage::new()));
-        let (tx, rx, pdu_loop) = storage.try_split().expect("a fresh storage splits");
-        let md = MainDevice::new(
-            pdu_loop,
-            timeouts(),
-            MainDeviceConfig {
-                dc_static_sync_iterations: 100,
-                // A frame lost on a real wire during setup is sent again.
-                retry_behaviour: RetryBehaviour::Count(3),
-            },
-        );
+        // A frame lost on a real wire during setup is sent again.
+        let (md, tx, rx) = main_device(RetryBehaviour::Count(3));
         Ok(Self::new(md, RawSocketBus::new(tx, rx, socket), config))
     }
 }

@@ -60,8 +60,20 @@ pub struct VethRing {
 }
 
 impl VethRing {
+    /// The ring, its emulator at SCHED_FIFO 50 where chrt can grant it;
     /// `Err` (the reason to skip) where the machine cannot make one.
     pub fn new(emulator_bin: &Path, bus_file: &Path) -> Result<Self, String> {
+        Self::with_priority(emulator_bin, bus_file, 50)
+    }
+
+    /// As [`VethRing::new`], the emulator at SCHED_FIFO `priority` (above
+    /// the adapter's, as drives that answer within microseconds are).
+    pub fn with_priority(
+        emulator_bin: &Path,
+        bus_file: &Path,
+        priority: u8,
+    ) -> Result<Self, String> {
+        let priority = priority.to_string();
         remove_stale_namespaces();
         let id = std::process::id();
         let netns = format!("etna_ecat_{id}");
@@ -92,13 +104,13 @@ impl VethRing {
         // The emulator stands in for drives that answer within
         // microseconds: SCHED_FIFO where chrt can grant it.
         let fifo = Command::new("chrt")
-            .args(["-f", "50", "true"])
+            .args(["-f", &priority, "true"])
             .status()
             .is_ok_and(|s| s.success());
         let mut cmd = Command::new("ip");
         cmd.args(["netns", "exec", &netns]);
         if fifo {
-            cmd.args(["chrt", "-f", "50"]);
+            cmd.args(["chrt", "-f", &priority]);
         }
         let mut emulator = cmd
             .arg(emulator_bin)

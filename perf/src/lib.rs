@@ -9,6 +9,7 @@ pub mod bench_line;
 pub mod bench_mode;
 pub mod call_times;
 pub mod iox_files;
+pub mod jitter_rounds;
 pub mod latency;
 pub mod percentile_plot;
 pub mod proc_stats;
