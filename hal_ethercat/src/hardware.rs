@@ -345,6 +345,12 @@ impl<T: Transport> EtherCatHardware<T> {
         self.inputs[p]
     }
 
+    /// Sets how long a cyclic exchange waits for its frame (the bus file's
+    /// `[bus] frame_timeout_us` until then).
+    pub fn set_frame_timeout(&mut self, timeout: Duration) {
+        self.frame_timeout = timeout;
+    }
+
     /// PDO exchanges so far.
     pub fn exchanges(&self) -> u64 {
         self.exchanges

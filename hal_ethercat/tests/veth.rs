@@ -93,6 +93,11 @@ fn over_a_veth_pair_the_drives_enable_a_fault_resets_and_a_pulled_link_fails_wit
     let _ = Command::new("chrt").args(["-f", "-p", "40", &tid]).status();
     let mut hw = EtherCatHardware::raw_socket(config(), Some(&ring.adapter_end))
         .unwrap_or_else(|e| panic!("adapter on {}: {e}", ring.adapter_end));
+    // Until the link is pulled, a frame may take 20 ms: this VM stalls a
+    // process for more than the default 2 ms a few times a minute
+    // (cyclictest's max in perf/baseline), which would fail an exchange
+    // that real drives answer within microseconds.
+    hw.set_frame_timeout(Duration::from_millis(20));
     let info = hw.configure().expect("configure over the veth pair");
     assert!(!info.simulated, "a raw socket is the real path");
     hw.activate().expect("activate over the veth pair");
@@ -143,6 +148,10 @@ fn over_a_veth_pair_the_drives_enable_a_fault_resets_and_a_pulled_link_fails_wit
     // The link pulled: the adapter's end down.
     let (_, err) = run_cycles(&mut hw, 3000..3100, &mut state);
     assert_eq!(err, None, "after the reset");
+    // The default frame timeout (2 ms) from here: how fast the pull is seen.
+    hw.set_frame_timeout(Duration::from_micros(u64::from(
+        config().bus.frame_timeout_us,
+    )));
     ip(&["link", "set", &ring.adapter_end, "down"]).unwrap();
     let (_, err) = run_cycles(&mut hw, 4000..4100, &mut state);
     let (lost_tick, why) = err.expect("the pulled link fails the exchange");

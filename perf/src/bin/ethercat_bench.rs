@@ -116,22 +116,23 @@ fn run(args: &Args) -> Result<(), String> {
     );
     md.push_str(v["markdown"].as_str().unwrap_or(""));
     md.push_str(
-        "\nThe HAL's compute per cycle (its rules and the LRW round trip), µs:\n\n| round | cycles | overruns | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|\n",
+        "\nThe HAL's compute per cycle (its rules and the LRW round trip), µs, and its faults (a frame not back within `frame_timeout_us`, a working-counter error: each latches the safe state):\n\n| round | cycles | overruns | faults | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|---|---|---|\n",
     );
     let mut compute = Vec::new();
     for (k, d) in r.runs.iter().enumerate() {
         let c = d.compute_ns.map(us);
         md.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
+            "| {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} |\n",
             k + 1,
             d.cycles,
             d.overruns,
+            d.faults,
             c[0],
             c[1],
             c[2],
             c[3]
         ));
-        compute.push(json!({"cycles": d.cycles, "overruns": d.overruns, "p50_us": c[0], "p99_us": c[1], "p999_us": c[2], "max_us": c[3]}));
+        compute.push(json!({"cycles": d.cycles, "overruns": d.overruns, "faults": d.faults, "p50_us": c[0], "p99_us": c[1], "p999_us": c[2], "max_us": c[3]}));
     }
     if let Some(o) = v.as_object_mut() {
         o.insert("markdown".into(), json!(md));
