@@ -1,12 +1,15 @@
 //! [`EtherCatHardware`]: etna's HAL [`Hardware`] over ethercrab's
 //! MainDevice (§2.1.3: the LRU's eight Elmo drives, EtherCAT at 1 kHz).
 //!
-//! - `configure`: bus scan (`MainDevice::init`), INIT → PRE-OP → SAFE-OP,
-//!   and the scan checked against the bus file before any drive goes to
-//!   OP ([`BusConfig::check_against`], errors name the slave);
+//! - `configure`: bus scan (`MainDevice::init`), INIT → PRE-OP, process
+//!   data mapped, distributed clocks (every drive's SYNC0 at the bus
+//!   cycle, started on a whole cycle), → SAFE-OP, and the scan checked
+//!   against the bus file before any drive goes to OP
+//!   ([`BusConfig::check_against`], errors name the slave);
 //! - `activate`: SAFE-OP → OP, then the CiA402 sequencers bring every drive
 //!   to Operation enabled (steering held where it stands, wheels at rest);
-//! - `write`: one PDO exchange (LRW) per tick: each drive's controlword
+//! - `write`: one PDO exchange per tick (LRW, with the reference clock's
+//!   time distributed in the same frame: `tx_rx_dc`): each drive's controlword
 //!   from its sequencer, the setpoint in drive units ([`crate::axis`]) —
 //!   steering in CSP, wheels in CSV or CST by the command's wheel mode;
 //!   a working counter other than 3 per drive, or a SubDevice reporting
@@ -27,10 +30,10 @@ use crate::cia402::{DriveSequencer, State, Target};
 use crate::emulator::{Emulator, IntegratingAxes, Plant};
 use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
 use crate::raw_socket::{RawSocket, RawSocketBus};
-use ethercrab::subdevice_group::{Op, SafeOp};
+use ethercrab::subdevice_group::{CycleInfo, DcConfiguration, HasDc, Op, SafeOp};
 use ethercrab::{
-    DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
-    SubDeviceGroup, Timeouts,
+    DcSync, DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
+    SubDeviceGroup, SubDeviceState, Timeouts,
 };
 use etna_hal::command::ActuatorCommand;
 use etna_hal::hardware::{
@@ -55,7 +58,18 @@ pub const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
 pub type Storage = PduStorage<MAX_FRAMES, MAX_PDU_DATA>;
 
 /// A group of the adapter's sizes in ESM state `S`.
-pub type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, S>;
+pub type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, S, HasDc>;
+
+/// AL control register (ETG.1000.4, 0x0120) and its value "OP,
+/// acknowledge the error" (state 8 | error acknowledge 0x10).
+const AL_CONTROL: u16 = 0x0120;
+const AL_OP_ACKNOWLEDGE: u16 = 0x0018;
+/// How long a state read or request of [`EtherCatHardware::reset_faults`]
+/// may wait for its frame.
+const REQUEST_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// From the distributed-clock setup to the first SYNC0 pulse.
+pub const DC_START_DELAY: Duration = Duration::from_millis(10);
 
 /// Process name in graphs and diagnostics.
 pub const NAME: &str = "hal_ethercat";
@@ -190,6 +204,8 @@ pub struct EtherCatHardware<T: Transport> {
     exchanges: u64,
     /// `[bus] frame_timeout_us`.
     frame_timeout: Duration,
+    /// The distributed clock as the last exchange saw it.
+    cycle: Option<CycleInfo>,
 }
 
 /// Runs `fut` (a MainDevice operation) to completion in lockstep with
@@ -249,7 +265,10 @@ pub fn lockstep_until<T: Transport, F: Future>(
 /// What the bus scan found of a group in SAFE-OP (process data mapped),
 /// for [`BusConfig::check_against`]: ring position, identity and the
 /// process-data sizes.
-pub fn scan(group: &Group<SafeOp>, md: &MainDevice<'_>) -> Vec<DiscoveredSlave> {
+pub fn scan<DC>(
+    group: &SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, DefaultLock, SafeOp, DC>,
+    md: &MainDevice<'_>,
+) -> Vec<DiscoveredSlave> {
     group
         .iter(md)
         .enumerate()
@@ -327,6 +346,7 @@ impl<T: Transport> EtherCatHardware<T> {
             inputs: [TxPdo::default(); DRIVES],
             exchanges: 0,
             frame_timeout: Duration::from_micros(u64::from(config_frame_timeout_us)),
+            cycle: None,
         }
     }
 
@@ -351,6 +371,13 @@ impl<T: Transport> EtherCatHardware<T> {
         self.frame_timeout = timeout;
     }
 
+    /// The distributed clock at the last exchange: the reference clock's
+    /// system time, where the exchange fell in its SYNC0 cycle, and the
+    /// wait to the next cycle's start (`None` before the first exchange).
+    pub fn dc_cycle(&self) -> Option<CycleInfo> {
+        self.cycle
+    }
+
     /// PDO exchanges so far.
     pub fn exchanges(&self) -> u64 {
         self.exchanges
@@ -364,13 +391,37 @@ impl<T: Transport> EtherCatHardware<T> {
     /// Requests a fault reset of every drive in fault and follows the
     /// setpoints again once they are enabled (the operator's command
     /// after a drive fault).
-    pub fn reset_faults(&mut self) {
+    ///
+    /// A SubDevice that left OP (its process-data watchdog expired while a
+    /// cable was pulled) is asked back: its AL error acknowledged and OP
+    /// requested (AL control 0x0120 = OP | acknowledge, ETG.1000.6); the
+    /// exchanges then fail as "left OP" until it is there. Returns the
+    /// SubDevices so asked.
+    pub fn reset_faults(&mut self) -> usize {
         for (p, s) in self.seq.iter_mut().enumerate() {
             if State::from_statusword(self.inputs[p].statusword).is_none_or(State::faulted) {
                 s.request_fault_reset();
             }
         }
         self.target = Target::OperationEnabled;
+        let Bus::Op(group) = &self.bus else {
+            return 0;
+        };
+        let mut asked = 0;
+        for sd in group.iter(&self.md) {
+            let deadline = Instant::now() + REQUEST_TIMEOUT;
+            let status = lockstep_until(&mut self.transport, &self.clock, sd.status(), deadline);
+            if matches!(status, Some(Ok((SubDeviceState::Op, _)))) {
+                continue;
+            }
+            let request = sd.register_write(AL_CONTROL, AL_OP_ACKNOWLEDGE);
+            let deadline = Instant::now() + REQUEST_TIMEOUT;
+            if let Some(Ok(_)) = lockstep_until(&mut self.transport, &self.clock, request, deadline)
+            {
+                asked += 1;
+            }
+        }
+        asked
     }
 
     /// One exchange: controlwords from the sequencers towards `target`,
@@ -434,7 +485,7 @@ impl<T: Transport> EtherCatHardware<T> {
         let r = lockstep_until(
             &mut self.transport,
             &self.clock,
-            group.tx_rx(&self.md),
+            group.tx_rx_dc(&self.md),
             deadline,
         )
         .ok_or_else(|| {
@@ -445,6 +496,7 @@ impl<T: Transport> EtherCatHardware<T> {
         })?
         .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
         self.exchanges += 1;
+        self.cycle = Some(r.extra);
         if usize::from(r.working_counter) != 3 * DRIVES {
             // Some drive did not see its outputs or answer its inputs:
             // the inputs are not trusted.
@@ -480,8 +532,28 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
                 .init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)),
         )
         .map_err(|e| err(format!("bus scan failed: {e}")))?;
+        // Distributed clocks: every drive's SYNC0 at the bus cycle, started
+        // on a whole cycle; each exchange then distributes the reference
+        // clock's time (FRMW) beside the process data.
+        let mut group = group;
+        for mut sd in group.iter_mut(&self.md) {
+            sd.set_dc_sync(DcSync::Sync0);
+        }
+        let group = lockstep(&mut self.transport, clock, group.into_pre_op_pdi(&self.md))
+            .map_err(|e| err(format!("process data mapping (PRE-OP) failed: {e}")))?;
+        let dc = DcConfiguration {
+            start_delay: DC_START_DELAY,
+            sync0_period: Duration::from_micros(u64::from(self.config.bus.cycle_us)),
+            sync0_shift: Duration::ZERO,
+        };
+        let group = lockstep(
+            &mut self.transport,
+            clock,
+            group.configure_dc_sync(&self.md, dc),
+        )
+        .map_err(|e| err(format!("distributed-clock setup failed: {e}")))?;
         let group = lockstep(&mut self.transport, clock, group.into_safe_op(&self.md))
-            .map_err(|e| err(format!("INIT → SAFE-OP failed: {e}")))?;
+            .map_err(|e| err(format!("PRE-OP → SAFE-OP failed: {e}")))?;
         self.config
             .check_against(&scan(&group, &self.md))
             .map_err(err)?;

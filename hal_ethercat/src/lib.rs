@@ -39,9 +39,7 @@
 //!   robot's NIC, or a veth end with `ethercat_emulator`, the emulator as a
 //!   process with fault injection on stdin, on the other).
 //!
-//! Not built yet: DC-synchronised cyclic operation in the adapter
-//! (`tx_rx_dc`; the emulator and ethercrab already do SYNC0 at 1 kHz), a
-//! new OP request after a cable is restored, the graph files of the
+//! Not built yet: the graph files of the
 //! `hal_ethercat` process (`hal_ethercat/process`), and the coupling of
 //! the emulator's plant to hal_sim's simulator.
 

@@ -169,7 +169,13 @@ fn the_cycle_does_not_allocate() {
     let (_, blocks) = etna_alloc_counter::allocations_during(|| {
         run(&mut hw, &cmd, &mut state, 10..210);
     });
-    assert_eq!(blocks, 0, "allocations in 200 cycles");
+    // The adapter allocates nothing. ethercrab's PDU timeout is an
+    // async-io timer, registered and removed each cycle through a queue of
+    // 1000 operations that async-io's own thread drains; when that thread
+    // is starved (a loaded machine: seen once in about 40 runs) the queue
+    // overflows and the cycle's thread updates the timer map itself, which
+    // may allocate its one node. A per-cycle allocation would show 200.
+    assert!(blocks <= 1, "{blocks} allocations in 200 cycles");
 }
 
 #[test]
@@ -259,11 +265,67 @@ fn a_pulled_cable_is_a_working_counter_error_and_the_reachable_drives_quick_stop
         assert_eq!(emu.slave(p).al_status_code(), 0x001B);
         assert_eq!(emu.plant().velocity(p), 0.0);
     }
-    // Cable back: the exchange is whole again, but the cut SubDevices
-    // report SAFE-OP — still an error until the MainDevice acknowledges
-    // and requests OP again, which the adapter does not do by itself yet.
+    // Cable back: the exchange is whole again, and the reset acknowledges
+    // the cut SubDevices' error and requests OP for them; until they are
+    // there the exchange fails as "left OP", then every drive is enabled
+    // again and follows the setpoints.
     hw.transport_mut().emulator_mut().cut_after(8);
-    hw.reset_faults();
-    let e = hw.write(&cycle(21), &cmd).unwrap_err();
-    assert!(e.reason.contains("left OP"), "{e}");
+    assert_eq!(
+        hw.reset_faults(),
+        3,
+        "the three cut SubDevices are asked back"
+    );
+    let emu = hw.transport().emulator();
+    assert!((0..8).all(|p| emu.slave(p).al_state() == AlState::Op));
+    let mut state = HardwareState::default();
+    let mut back = None;
+    for tick in 21..121 {
+        let exchanged =
+            hw.write(&cycle(tick), &cmd).is_ok() && hw.read(&cycle(tick), &mut state).is_ok();
+        let enabled = (0..8).all(|p| {
+            State::from_statusword(hw.inputs(p).statusword) == Some(State::OperationEnabled)
+        });
+        if exchanged && enabled {
+            back = Some(tick);
+            break;
+        }
+    }
+    let back = back.expect("every drive enabled again after the reset");
+    run(&mut hw, &cmd, &mut state, back + 1..back + 200);
+    for i in 0..4 {
+        assert!(
+            (state.platform.wheel_speed[i] - cmd.wheel_speed[i]).abs() <= COUNT,
+            "wheel {i}"
+        );
+        assert!(
+            (state.platform.steering_angle[i] - cmd.steering[i]).abs() <= COUNT,
+            "steering {i}"
+        );
+    }
+}
+
+#[test]
+fn configure_sets_every_drive_to_sync0_at_the_bus_cycle_and_exchanges_carry_the_dc_time() {
+    use etna_hal_ethercat::emulator::esc::reg;
+    let mut hw = adapter();
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    for (i, s) in hw.transport().emulator().slaves().iter().enumerate() {
+        let m = s.memory();
+        assert_eq!(m.byte(reg::DC_ACTIVATION), 0x03, "drive {i}: cyclic, SYNC0");
+        assert_eq!(m.u32(reg::DC_SYNC0_CYCLE), 1_000_000, "drive {i}: 1 ms");
+        assert_eq!(m.u64(reg::DC_START_TIME) % 1_000_000, 0, "drive {i}");
+    }
+    let mut state = HardwareState::default();
+    run(&mut hw, &command(), &mut state, 0..1);
+    let first = hw.dc_cycle().expect("DC time after an exchange");
+    run(&mut hw, &command(), &mut state, 1..101);
+    let last = hw.dc_cycle().unwrap();
+    // The emulated drives run one SYNC0 cycle per exchange.
+    let advanced = last.dc_system_time - first.dc_system_time;
+    assert!(
+        (99_000_000..=101_000_000).contains(&advanced),
+        "{advanced} ns over 100 exchanges"
+    );
+    assert!(last.next_cycle_wait <= std::time::Duration::from_millis(1));
 }

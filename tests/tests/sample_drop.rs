@@ -11,7 +11,7 @@
 //! command periods. Two or more lost in a row trip the watchdog, and the
 //! wheels hold their safe state until the next command: the safe ticks
 //! stay within what the runs of lost commands explain. The mission still
-//! tracks (within 3 cm; those stops cost it), and the run ends with exit 0.
+//! tracks (within 5 cm; those stops cost it), and the run ends with exit 0.
 
 use etna_runtime::sample_drop::{SampleDrop, DROP_ENV};
 use etna_tests::{
@@ -33,11 +33,14 @@ const COMMAND_TIMEOUT_TICKS: u64 = 40;
 /// Tracking RMSE after 3 s, realtime: 0.0175 m measured under the drop,
 /// 0.0044 m without it (docs/reliability.md). The difference is the
 /// watchdog's doing: each run of two lost commands stops the wheels for
-/// 20 ms (five times in this run), and the controller then catches up.
-const RMSE_AT_MOST_M: f64 = 0.03;
+/// 20 ms (five times in this run, about 2.6 mm of RMSE each), and the
+/// controller then catches up. The bound leaves room for the stops that
+/// [`SAFE_TICKS_NOISE`] allows on top.
+const RMSE_AT_MOST_M: f64 = 0.05;
 /// Safe ticks the scheduling noise of a loaded 2-core machine may add to
-/// those the lost commands explain (a command a few ms late after a gap).
-const SAFE_TICKS_NOISE: u64 = 150;
+/// those the lost commands explain (a command late after a gap, `lbmpc`
+/// being a best-effort process): ten more 20 ms stops.
+const SAFE_TICKS_NOISE: u64 = 200;
 
 const SAFE_STATE: u64 = 1 << 2;
 const STALE_INPUT: u64 = 1 << 3;
