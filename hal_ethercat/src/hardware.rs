@@ -8,8 +8,10 @@
 //!   ([`BusConfig::check_against`], errors name the slave);
 //! - `activate`: SAFE-OP → OP, then the CiA402 sequencers bring every drive
 //!   to Operation enabled (steering held where it stands, wheels at rest);
-//! - `write`: one PDO exchange per tick (LRW, with the reference clock's
-//!   time distributed in the same frame: `tx_rx_dc`): each drive's controlword
+//! - `write`: one PDO exchange (LRW) per tick (not `tx_rx_dc`, which also
+//!   distributes the reference clock's time: over a veth pair it raised the
+//!   cycle's p99 from 0.14–0.49 to 0.58–2.0 ms and failed exchanges, cause
+//!   not found yet): each drive's controlword
 //!   from its sequencer, the setpoint in drive units ([`crate::axis`]) —
 //!   steering in CSP, wheels in CSV or CST by the command's wheel mode;
 //!   a working counter other than 3 per drive, or a SubDevice reporting
@@ -30,7 +32,7 @@ use crate::cia402::{DriveSequencer, State, Target};
 use crate::emulator::{Emulator, IntegratingAxes, Plant};
 use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
 use crate::raw_socket::{RawSocket, RawSocketBus};
-use ethercrab::subdevice_group::{CycleInfo, DcConfiguration, HasDc, Op, SafeOp};
+use ethercrab::subdevice_group::{DcConfiguration, HasDc, Op, SafeOp};
 use ethercrab::{
     DcSync, DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
     SubDeviceGroup, SubDeviceState, Timeouts,
@@ -204,8 +206,6 @@ pub struct EtherCatHardware<T: Transport> {
     exchanges: u64,
     /// `[bus] frame_timeout_us`.
     frame_timeout: Duration,
-    /// The distributed clock as the last exchange saw it.
-    cycle: Option<CycleInfo>,
 }
 
 /// Runs `fut` (a MainDevice operation) to completion in lockstep with
@@ -346,7 +346,6 @@ impl<T: Transport> EtherCatHardware<T> {
             inputs: [TxPdo::default(); DRIVES],
             exchanges: 0,
             frame_timeout: Duration::from_micros(u64::from(config_frame_timeout_us)),
-            cycle: None,
         }
     }
 
@@ -369,13 +368,6 @@ impl<T: Transport> EtherCatHardware<T> {
     /// `[bus] frame_timeout_us` until then).
     pub fn set_frame_timeout(&mut self, timeout: Duration) {
         self.frame_timeout = timeout;
-    }
-
-    /// The distributed clock at the last exchange: the reference clock's
-    /// system time, where the exchange fell in its SYNC0 cycle, and the
-    /// wait to the next cycle's start (`None` before the first exchange).
-    pub fn dc_cycle(&self) -> Option<CycleInfo> {
-        self.cycle
     }
 
     /// PDO exchanges so far.
@@ -485,7 +477,7 @@ impl<T: Transport> EtherCatHardware<T> {
         let r = lockstep_until(
             &mut self.transport,
             &self.clock,
-            group.tx_rx_dc(&self.md),
+            group.tx_rx(&self.md),
             deadline,
         )
         .ok_or_else(|| {
@@ -496,7 +488,6 @@ impl<T: Transport> EtherCatHardware<T> {
         })?
         .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
         self.exchanges += 1;
-        self.cycle = Some(r.extra);
         if usize::from(r.working_counter) != 3 * DRIVES {
             // Some drive did not see its outputs or answer its inputs:
             // the inputs are not trusted.
@@ -533,8 +524,8 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
         )
         .map_err(|e| err(format!("bus scan failed: {e}")))?;
         // Distributed clocks: every drive's SYNC0 at the bus cycle, started
-        // on a whole cycle; each exchange then distributes the reference
-        // clock's time (FRMW) beside the process data.
+        // on a whole cycle, the clocks' offsets and drift compensated at
+        // setup (`dc_static_sync_iterations`).
         let mut group = group;
         for mut sd in group.iter_mut(&self.md) {
             sd.set_dc_sync(DcSync::Sync0);
