@@ -7,11 +7,12 @@
 //! other half naming a source that produces no command (the ekf).
 //!
 //! Every one of them is dropped by its consumers as foreign and counted
-//! there (`Diag::foreign_samples`): at the HAL exactly as many as were sent
-//! on its three actuator services, so none reached an actuator command, and
-//! the HAL refused no non-finite command (none got as far as its rules). The
-//! RTC loops count theirs the same way, and the mission tracks as without
-//! the rogue.
+//! there (`Diag::foreign_samples`): at the HAL as many as were sent on its
+//! three actuator services (all but the few a stall may overwrite unread,
+//! [`RECEIVED_AT_LEAST`]), and none reached an actuator command: the HAL
+//! neither refused a non-finite command nor clipped one (none got as far
+//! as its rules). The RTC loops count theirs the same way, and the mission
+//! tracks as without the rogue.
 
 use etna_contracts::services::{command_producers, COMMAND_SERVICES};
 use etna_contracts::{
@@ -43,6 +44,15 @@ const LAST_TICK: u64 = 8_500;
 /// 0.0044 m measured (docs/reliability.md); the bound leaves room for the
 /// scheduling noise of a loaded 2-core machine.
 const RMSE_AT_MOST_M: f64 = 0.02;
+/// Share of the rogue samples a consumer must have received and dropped.
+/// A realtime consumer's depth-1 queue keeps one unread sample per
+/// publisher: when the machine keeps a consumer off its CPU for longer than
+/// [`ROGUE_PERIOD`], the rogue's next sample replaces the unread one, which
+/// is then neither received nor counted (nor acted on). CI saw this once:
+/// 390 of 400 at the steering loop. That no rogue sample reached an
+/// actuator is shown at the HAL by its rules' counters, which the rogue's
+/// NaN and out-of-range samples would have raised.
+const RECEIVED_AT_LEAST: f64 = 0.95;
 
 /// The kinds of rogue sample, sent in turn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -375,6 +385,21 @@ fn total(sent: &Sent, services: &[&str]) -> u64 {
     services.iter().map(|s| sent[s].values().sum::<u64>()).sum()
 }
 
+/// `consumer` dropped as foreign at most what was sent to it, and all but
+/// what its depth-1 queues may have lost to a stall ([`RECEIVED_AT_LEAST`]).
+fn assert_dropped(consumer: &str, dropped: u64, sent: u64) {
+    assert!(
+        dropped <= sent && dropped as f64 >= RECEIVED_AT_LEAST * sent as f64,
+        "{consumer}: {dropped} rogue samples dropped as foreign of {sent} sent"
+    );
+    if dropped < sent {
+        eprintln!(
+            "rogue: {consumer} received {dropped} of {sent}: the rest were overwritten unread \
+             in its depth-1 queues while it was off the CPU"
+        );
+    }
+}
+
 #[test]
 fn rogue_samples_on_every_command_service_never_reach_an_actuator_and_are_counted() {
     let _realtime = etna_tests::realtime_slot();
@@ -412,28 +437,36 @@ fn rogue_samples_on_every_command_service_never_reach_an_actuator_and_are_counte
         "etna/hal/arm_cmd",
     ];
     let (foreign, _, hal) = last_diag(&recording, "hal_sim");
-    // Every rogue sample sent to the HAL was received and dropped as
-    // foreign: none was left to become an actuator command.
-    assert_eq!(foreign, total(&sent, &hal_services), "{sent:?}");
-    assert_eq!(hal["refused_non_finite"], 0, "{hal:?}");
+    // The rogue samples sent to the HAL were received and dropped as
+    // foreign, and none got as far as the HAL's rules: a NaN would have
+    // been refused, an out-of-range value clipped (the figure-of-eight
+    // itself stays within the limits).
+    assert_dropped("hal_sim", foreign, total(&sent, &hal_services));
+    assert_eq!(
+        (hal["refused_non_finite"], hal["clipped"]),
+        (0, 0),
+        "{hal:?}"
+    );
     // The RTC loops drop theirs alike (the figure-of-eight's arm loop
     // reads no arm reference or mode, and nothing reads the LB-MPC mode).
     let (steering, ..) = last_diag(&recording, "steering_position_loop");
-    assert_eq!(
+    assert_dropped(
+        "steering_position_loop",
         steering,
-        total(&sent, &["etna/obc/velocity_cmd", "etna/rtc/steering_ref"])
+        total(&sent, &["etna/obc/velocity_cmd", "etna/rtc/steering_ref"]),
     );
     let (wheel, ..) = last_diag(&recording, "wheel_torque_interface");
-    assert_eq!(
+    assert_dropped(
+        "wheel_torque_interface",
         wheel,
         total(
             &sent,
             &[
                 "etna/obc/velocity_cmd",
                 "etna/rtc/platform_wrench",
-                "etna/rtc/steering_ref"
-            ]
-        )
+                "etna/rtc/steering_ref",
+            ],
+        ),
     );
     let m = read_metrics(&out);
     let rmse = m["rmse_translation_m"].as_f64().unwrap();
