@@ -1,7 +1,7 @@
 //! The crate graph drawn in `docs/architecture.md` is the one cargo builds,
-//! and no controller or estimator binary links the simulator (issue #10:
+//! no controller or estimator binary links the simulator (issue #10:
 //! "`cargo tree` shows that no controller or estimator binary depends on
-//! `hal_sim`").
+//! `hal_sim`"), and a target built without a test harness holds no tests.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -15,8 +15,8 @@ fn workspace_root() -> &'static Path {
         .expect("tests/ sits in the workspace")
 }
 
-/// Normal (not dev, not build) dependencies between workspace crates.
-fn cargo_graph() -> Graph {
+/// `cargo metadata` of the workspace's own packages.
+fn metadata() -> serde_json::Value {
     let out = Command::new(env!("CARGO"))
         .args([
             "metadata",
@@ -33,7 +33,12 @@ fn cargo_graph() -> Graph {
         "cargo metadata failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).expect("metadata is JSON");
+    serde_json::from_slice(&out.stdout).expect("metadata is JSON")
+}
+
+/// Normal (not dev, not build) dependencies between workspace crates.
+fn cargo_graph() -> Graph {
+    let meta = metadata();
     let packages = meta["packages"].as_array().expect("packages");
     let names: BTreeSet<String> = packages
         .iter()
@@ -140,5 +145,64 @@ fn no_controller_or_estimator_links_the_simulator() {
     assert!(
         reaches(&cargo, "hal_sim", "etna-hal"),
         "the simulator process runs the generic HAL"
+    );
+}
+
+/// The Rust files a target compiles from its own directory: a library's
+/// whole `src/` but its binaries, a binary's own file.
+fn target_files(kind: &str, src_path: &Path) -> Vec<std::path::PathBuf> {
+    if kind != "lib" {
+        return vec![src_path.to_path_buf()];
+    }
+    let root = src_path.parent().expect("src/");
+    let mut files = Vec::new();
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).expect("readable src dir") {
+            let path = entry.expect("dir entry").path();
+            if path.is_dir() {
+                if path != root.join("bin") {
+                    dirs.push(path);
+                }
+            } else if path.extension().is_some_and(|e| e == "rs") && path != root.join("main.rs") {
+                files.push(path);
+            }
+        }
+    }
+    files
+}
+
+/// `test = false` keeps cargo from building a test harness for a target
+/// with no unit tests (41 of them, mostly benchmark and process binaries,
+/// were built and run empty in every CI run). A unit test added to such a
+/// target later would never run, silently: this finds it.
+#[test]
+fn targets_built_without_a_test_harness_hold_no_unit_tests() {
+    let meta = metadata();
+    let mut untested = 0;
+    for package in meta["packages"].as_array().expect("packages") {
+        for target in package["targets"].as_array().expect("targets") {
+            let kind = target["kind"][0].as_str().expect("kind");
+            if target["test"].as_bool() != Some(false) || !matches!(kind, "lib" | "bin") {
+                continue;
+            }
+            untested += 1;
+            let src = Path::new(target["src_path"].as_str().expect("src_path"));
+            for file in target_files(kind, src) {
+                let text = std::fs::read_to_string(&file).expect("readable source");
+                assert!(
+                    !text.contains("#[test]") && !text.contains("#[cfg(test)]"),
+                    "{}: holds unit tests, but its target `{}` of {} has `test = false` \
+                     (remove that line from the package's Cargo.toml)",
+                    file.display(),
+                    target["name"].as_str().unwrap_or("?"),
+                    package["name"].as_str().unwrap_or("?"),
+                );
+            }
+        }
+    }
+    assert!(
+        untested > 0,
+        "no target with test = false found: is the check still needed?"
     );
 }
