@@ -319,19 +319,17 @@ fn run(args: RunArgs) -> ExitCode {
     // Every process learns from its environment who produces each command
     // service in this graph (a graph part of `--host` keeps the contract's
     // producers: the other host's processes are not known here).
-    if args.host.is_none() {
-        match crate::graph::command_producers_of(&graph, &scenario) {
-            Ok(p) => std::env::set_var(
-                etna_runtime::ipc::PRODUCERS_ENV,
-                etna_runtime::ipc::producers_env_value(&p),
-            ),
+    let command_producers = match args.host {
+        Some(_) => None,
+        None => match crate::graph::command_producers_of(&graph, &scenario) {
+            Ok(p) => Some(etna_runtime::ipc::producers_env_value(&p)),
             Err(e) => {
                 eprintln!("etna-deploy: {e}");
                 eprintln!("etna-deploy: refused before starting anything");
                 return ExitCode::from(2);
             }
-        }
-    }
+        },
+    };
 
     let stop = StopSignal::new();
     if let Err(e) = stop.install_handlers() {
@@ -354,6 +352,7 @@ fn run(args: RunArgs) -> ExitCode {
             ProgressArg::Lines => ProgressMode::Lines,
             ProgressArg::Off => ProgressMode::Off,
         },
+        command_producers,
         ..RunOptions::default()
     };
     println!(

@@ -604,3 +604,42 @@ fn ports_the_caller_drops_when_the_graph_stopped_are_not_reported_as_left_over()
         "{outcome}"
     );
 }
+
+#[test]
+fn every_child_gets_the_graphs_command_producers_in_its_environment() {
+    let s = Setup::new();
+    let (_, g) = s.graph(
+        0.2,
+        &[
+            process(
+                "hal",
+                "hal",
+                "printf '%s' \"$ETNA_COMMAND_PRODUCERS\" > \"$D/hal.env\"; sleep 0.2; exit 0",
+                "depends_on = [\"a\"]",
+            ),
+            process(
+                "a",
+                "obc",
+                "printf '%s' \"$ETNA_COMMAND_PRODUCERS\" > \"$D/a.env\"; exec sleep 30",
+                "",
+            ),
+        ],
+    );
+    let value = "etna/obc/velocity_cmd=lbmpc";
+    let options = RunOptions {
+        command_producers: Some(value.to_string()),
+        ..options()
+    };
+    let outcome = supervisor::run(&g, &options, &mut NoHooks);
+    assert_eq!(outcome.end, EndReason::Completed, "{outcome}");
+    for child in ["hal", "a"] {
+        let path = s.path().join(format!("{child}.env"));
+        assert!(
+            wait_for_file(&path, Duration::from_secs(10)),
+            "{child} wrote no env"
+        );
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), value, "{child}");
+    }
+    // Not set in etna-deploy's own process: only its children are told.
+    assert!(std::env::var_os(etna_runtime::ipc::PRODUCERS_ENV).is_none());
+}

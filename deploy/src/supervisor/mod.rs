@@ -94,6 +94,10 @@ pub struct RunOptions {
     pub progress: ProgressMode,
     /// Supervision poll interval.
     pub poll_interval: Duration,
+    /// The value of [`etna_runtime::ipc::PRODUCERS_ENV`] for every child
+    /// (who produces each command service in this graph); `None` leaves
+    /// the children on the contract's producers.
+    pub command_producers: Option<String>,
 }
 
 impl Default for RunOptions {
@@ -107,6 +111,7 @@ impl Default for RunOptions {
             },
             progress: ProgressMode::Auto,
             poll_interval: Duration::from_millis(20),
+            command_producers: None,
         }
     }
 }
@@ -278,7 +283,7 @@ impl<'a> Supervisor<'a> {
         let args = command_line(self.graph, spec, self.options.trajectory.as_deref());
         let log = log_path(self.graph, &spec.name);
         let run = self.slots[i].runs;
-        let env = [
+        let mut env = vec![
             ("ETNA_GRAPH", self.graph.name.clone()),
             ("ETNA_PROCESS", spec.name.clone()),
             ("ETNA_OUT_DIR", self.graph.out_dir.display().to_string()),
@@ -286,6 +291,9 @@ impl<'a> Supervisor<'a> {
             // writes a restart into a new segment).
             (RESTART_ENV, run.to_string()),
         ];
+        if let Some(p) = &self.options.command_producers {
+            env.push((etna_runtime::ipc::PRODUCERS_ENV, p.clone()));
+        }
         let header = format!(
             "== etna-deploy: {} run {run}: {} {}",
             spec.name,
