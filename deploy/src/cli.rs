@@ -321,8 +321,8 @@ fn run(args: RunArgs) -> ExitCode {
     // producers: the other host's processes are not known here).
     let command_producers = match args.host {
         Some(_) => None,
-        None => match crate::graph::command_producers_of(&graph, &scenario) {
-            Ok(p) => Some(etna_runtime::ipc::producers_env_value(&p)),
+        None => match crate::graph::command_producers_env(&graph, &scenario) {
+            Ok(p) => Some(p),
             Err(e) => {
                 eprintln!("etna-deploy: {e}");
                 eprintln!("etna-deploy: refused before starting anything");

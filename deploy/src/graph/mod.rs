@@ -13,7 +13,7 @@ mod watchdogs;
 mod wiring;
 
 pub use hosts::HostSpec;
-pub use producers::command_producers_of;
+pub use producers::{command_producers_env, command_producers_of};
 pub use schema::{ClockName, Side};
 
 use etna_config::ConfigError;

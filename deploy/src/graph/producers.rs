@@ -10,6 +10,13 @@ use etna_contracts::SourceId;
 use etna_runtime::Topic;
 use etna_scenario::Scenario;
 
+/// The value of [`etna_runtime::ipc::PRODUCERS_ENV`] that the supervisor
+/// gives every process of `graph` ([`crate::supervisor::RunOptions::command_producers`]),
+/// which `etna-deploy run` and the benchmarks that run graphs share.
+pub fn command_producers_env(graph: &Graph, scenario: &Scenario) -> Result<String, String> {
+    command_producers_of(graph, scenario).map(|p| etna_runtime::ipc::producers_env_value(&p))
+}
+
 /// Per command service, the sources its consumers in `graph` accept; a
 /// service whose producer cannot be known (a process of a binary etna
 /// does not build, which may publish it) is left out, so that its

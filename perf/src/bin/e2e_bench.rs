@@ -265,7 +265,12 @@ fn run_supervised(
 ) -> Result<(supervisor::RunOutcome, Vec<Diag>, Observer), String> {
     std::fs::create_dir_all(&graph.out_dir)
         .map_err(|e| format!("{}: {e}", graph.out_dir.display()))?;
+    // The processes get the graph's command producers, as under `etna-deploy run`.
+    let scenario = etna_scenario::load_or_default(graph.scenario.as_deref(), None)
+        .map_err(|e| e.to_string())?;
+    let producers = etna_deploy::graph::command_producers_env(graph, &scenario)?;
     let options = RunOptions {
+        command_producers: Some(producers),
         cyclictest: if cyclictest {
             CyclictestMode::IfInstalled {
                 priority: None,

@@ -158,7 +158,12 @@ fn run(args: &Args) -> Result<bool, String> {
     std::env::set_var(etna_runtime::ipc::PREFIX_ENV, &prefix);
     std::fs::create_dir_all(&graph.out_dir)
         .map_err(|e| format!("{}: {e}", graph.out_dir.display()))?;
+    // The processes get the graph's command producers, as under `etna-deploy run`.
+    let scenario = etna_scenario::load_or_default(graph.scenario.as_deref(), None)
+        .map_err(|e| e.to_string())?;
+    let producers = etna_deploy::graph::command_producers_env(&graph, &scenario)?;
     let options = RunOptions {
+        command_producers: Some(producers),
         cyclictest: CyclictestMode::IfInstalled {
             priority: None,
             histogram_max_us: 10_000,
