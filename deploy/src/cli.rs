@@ -81,6 +81,9 @@ enum SetCommand {
         #[arg(value_enum)]
         mode: crate::set_command::LbmpcModeName,
     },
+    /// The HAL's fault reset (`etna/hal/reset`): after a drive fault the HAL
+    /// holds its safe state until this; it prints what the reset did.
+    HalReset,
     /// The arm controller's mode (`etna/obc/arm_mode`), e.g. `set arm-mode gtc`;
     /// the answer (applied or refused, and why) is on `etna/rtc/arm_status`.
     ArmMode {
@@ -226,6 +229,15 @@ pub fn main() -> ExitCode {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("etna-deploy set lbmpc-mode: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Set {
+            what: SetCommand::HalReset,
+        } => match crate::set_command::send_hal_reset() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("etna-deploy set hal-reset: {e}");
                 ExitCode::from(2)
             }
         },

@@ -2,8 +2,9 @@
 //! once on their topic (e.g. the tracking controller's mode on
 //! `etna/obc/lbmpc_mode`).
 
+use etna_contracts::services::HAL_RESET;
 use etna_contracts::{
-    arm_control_mode, flags, lbmpc_mode, ArmModeCmd, LbmpcModeCmd, Sample, SourceId,
+    arm_control_mode, flags, lbmpc_mode, ArmModeCmd, HalResetCmd, LbmpcModeCmd, Sample, SourceId,
 };
 use etna_runtime::ipc::{create_node, OutputPort};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -50,6 +51,23 @@ pub fn send_lbmpc_mode(mode: LbmpcModeName) -> Result<(), String> {
         .duration_since(UNIX_EPOCH)
         .map_or(1, |d| d.as_nanos() as u64);
     cmd.mode = mode.code();
+    port.publish(&cmd)?;
+    std::thread::sleep(LINGER);
+    Ok(())
+}
+
+/// Publishes one fault reset on `etna/hal/reset` (under the prefix of
+/// `ETNA_IPC_PREFIX`); the HAL applies each new sequence number once,
+/// between two ticks.
+pub fn send_hal_reset() -> Result<(), String> {
+    let node = create_node("etna_deploy_set")?;
+    let port = OutputPort::<HalResetCmd>::new(&node, HAL_RESET)?;
+    let mut cmd = HalResetCmd::zeroed();
+    cmd.header.flags = flags::VALID;
+    cmd.header.source_id = SourceId::Deploy as u32;
+    cmd.header.seq = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64);
     port.publish(&cmd)?;
     std::thread::sleep(LINGER);
     Ok(())

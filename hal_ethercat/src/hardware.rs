@@ -505,6 +505,23 @@ impl<T: Transport> EtherCatHardware<T> {
         Ok(())
     }
 
+    /// The first drive not in Operation enabled, as the error of `stage`.
+    fn not_enabled(&self, stage: HardwareStage) -> HardwareError {
+        let p = (0..DRIVES)
+            .find(|&p| {
+                State::from_statusword(self.inputs[p].statusword) != Some(State::OperationEnabled)
+            })
+            .unwrap_or(0);
+        HardwareError::new(
+            stage,
+            format!(
+                "drive `{}` not enabled after {ENABLE_CYCLES} cycles (statusword {:#06x})",
+                self.drive_name(p),
+                self.inputs[p].statusword
+            ),
+        )
+    }
+
     fn all_in(&self, want: State) -> bool {
         self.inputs
             .iter()
@@ -573,19 +590,7 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
                 return Ok(());
             }
         }
-        let p = (0..DRIVES)
-            .find(|&p| {
-                State::from_statusword(self.inputs[p].statusword) != Some(State::OperationEnabled)
-            })
-            .unwrap_or(0);
-        Err(HardwareError::new(
-            stage,
-            format!(
-                "drive `{}` not enabled after {ENABLE_CYCLES} cycles (statusword {:#06x})",
-                self.drive_name(p),
-                self.inputs[p].statusword
-            ),
-        ))
+        Err(self.not_enabled(stage))
     }
 
     fn read(&mut self, _cycle: &Cycle, state: &mut HardwareState) -> Result<(), HardwareError> {
@@ -633,6 +638,34 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
             HardwareStage::Deactivate,
             "drives not disabled",
         ))
+    }
+
+    /// [`EtherCatHardware::reset_faults`], then exchanges (setpoints held)
+    /// until every drive is in Operation enabled again, at most
+    /// [`ENABLE_CYCLES`] of them. An exchange may fail while a SubDevice
+    /// that had left OP comes back (after a restored cable); that is waited
+    /// out within the same bound.
+    fn reset(&mut self) -> Result<(), HardwareError> {
+        let stage = HardwareStage::Reset;
+        self.reset_faults();
+        let mut last = None;
+        for _ in 0..ENABLE_CYCLES {
+            match self.exchange(stage, None) {
+                Ok(()) if self.all_in(State::OperationEnabled) => return Ok(()),
+                Ok(()) => {}
+                Err(e) => last = Some(e),
+            }
+        }
+        if let Some(e) = last.filter(|_| !self.all_in(State::OperationEnabled)) {
+            return Err(HardwareError::new(
+                stage,
+                format!(
+                    "drives not enabled after {ENABLE_CYCLES} cycles: {}",
+                    e.reason
+                ),
+            ));
+        }
+        Err(self.not_enabled(stage))
     }
 
     fn on_error(&mut self, _error: &HardwareError) -> Result<(), HardwareError> {

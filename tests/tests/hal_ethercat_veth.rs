@@ -6,27 +6,51 @@
 //! publish it, passes the generic HAL's rules, goes out in EtherCAT
 //! frames, moves the emulated drives, and comes back as the measured
 //! `etna/hal/platform_state`, which is not flagged simulated (the
-//! adapter does not know that its drives are emulated). Realtime, 4 s.
+//! adapter does not know that its drives are emulated). A drive fault
+//! injected into the emulator puts the HAL in its safe state (every state
+//! flagged `FAULT | SAFE_STATE`); a reset sample of another source than
+//! etna-deploy is ignored, and `etna-deploy set hal-reset` brings the
+//! drives back to following the commands. Realtime, 6 s.
 //!
 //! It needs root and iproute2 (see `VethRing`); without them it says why
 //! and passes without running.
 
-use etna_contracts::{flags, PlatformState, Sample, SourceId, SteeringCmd, WheelCmd};
+use etna_contracts::services::HAL_RESET;
+use etna_contracts::{flags, HalResetCmd, PlatformState, Sample, SourceId, SteeringCmd, WheelCmd};
 use etna_hal_ethercat::veth_ring::VethRing;
 use etna_runtime::ipc::{self, OutputPort};
 use etna_runtime::monotonic_ns;
 use etna_tests::{bin, unique_prefix, workspace, Guarded};
-use std::process::Command;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const WHEEL_SPEED: [f64; 4] = [1.0, 1.5, -1.0, 0.5];
 const STEERING: [f64; 4] = [0.1, -0.2, 0.3, -0.4];
+/// HAL tick at which the emulator's drive 2 (wheel_fr) faults.
+const FAULT_AT: u64 = 1_000;
+/// Ticks the HAL must hold its safe state after a reset of a foreign source.
+const HELD_AFTER_FOREIGN_RESET: u64 = 300;
+/// Commands stop at this tick, before the HAL's 6 s end.
+const LAST_COMMAND: u64 = 5_500;
+
+/// Where the fault-and-reset sequence of the test is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Following commands, fault not injected yet.
+    Healthy,
+    /// Fault injected; waiting for the safe state.
+    Injected,
+    /// In the safe state; a foreign reset sent at this tick.
+    ForeignReset(u64),
+    /// etna-deploy set hal-reset started at this tick.
+    OperatorReset(u64),
+}
 
 #[test]
 fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives() {
     let _realtime = etna_tests::realtime_slot();
     let bus = workspace().join("config/ethercat/lru2.toml");
-    let ring = match VethRing::new(&bin("ethercat_emulator"), &bus) {
+    let mut ring = match VethRing::new(&bin("ethercat_emulator"), &bus) {
         Ok(r) => r,
         Err(why) => {
             eprintln!("hal_ethercat veth test skipped: {why}");
@@ -59,7 +83,7 @@ fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives()
         .arg(&patient_bus)
         // As the graph runs the HAL: SCHED_FIFO (below the emulator's 50
         // would starve it; the runtime falls back where it is refused).
-        .args(["--duration", "4", "--no-mlock", "--priority", "40"])
+        .args(["--duration", "6", "--no-mlock", "--priority", "40"])
         .current_dir(workspace());
     let mut hal = Guarded::spawn(cmd, &prefix, &log);
 
@@ -67,48 +91,120 @@ fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives()
     let state = ipc::subscriber::<PlatformState>(&node, "etna/hal/platform_state").unwrap();
     let wheel = OutputPort::<WheelCmd>::new(&node, "etna/hal/wheel_cmd").unwrap();
     let steering = OutputPort::<SteeringCmd>::new(&node, "etna/hal/steering_cmd").unwrap();
+    let rogue_reset = OutputPort::<HalResetCmd>::new(&node, HAL_RESET).unwrap();
     let mut last: Option<PlatformState> = None;
     let mut states = 0u64;
     let mut seq = 0u64;
-    let end = Instant::now() + Duration::from_secs(20);
-    // Commands for 2.5 s of HAL ticks, one per tick seen, as the RTC loops send them.
-    while Instant::now() < end && last.is_none_or(|s| s.header.tick < 2_500) {
+    let mut phase = Phase::Healthy;
+    let mut safe_state_at = None;
+    let mut recovered_at = None;
+    let mut operator = None;
+    let end = Instant::now() + Duration::from_secs(30);
+    // Commands for 5.5 s of HAL ticks, one per tick seen, as the RTC loops send them.
+    while Instant::now() < end && last.is_none_or(|s| s.header.tick < LAST_COMMAND) {
         let mut fresh = false;
         while let Ok(Some(s)) = state.receive() {
-            last = Some(*s.payload());
+            let s = *s.payload();
+            if s.header.flags & flags::SAFE_STATE != 0 {
+                safe_state_at.get_or_insert(s.header.tick);
+            } else if matches!(phase, Phase::OperatorReset(_)) {
+                recovered_at.get_or_insert(s.header.tick);
+            }
+            last = Some(s);
             states += 1;
             fresh = true;
         }
-        if let (true, Some(s)) = (fresh, last) {
-            seq += 1;
-            let mut w = WheelCmd::zeroed();
-            w.speed = WHEEL_SPEED;
-            let mut st = SteeringCmd::zeroed();
-            st.angle = STEERING;
-            for (h, source) in [
-                (w.header_mut(), SourceId::WheelTorqueInterface),
-                (st.header_mut(), SourceId::SteeringPositionLoop),
-            ] {
-                h.flags = flags::VALID;
-                h.seq = seq;
-                h.tick = s.header.tick;
-                h.stamp_ns = monotonic_ns();
-                h.input_stamp_ns = s.header.stamp_ns;
-                h.source_id = source as u32;
+        let Some(s) = last.filter(|_| fresh) else {
+            std::thread::sleep(Duration::from_micros(200));
+            continue;
+        };
+        let tick = s.header.tick;
+        let safe = s.header.flags & flags::SAFE_STATE != 0;
+        phase = match phase {
+            Phase::Healthy if tick >= FAULT_AT => {
+                ring.inject("fault 2 0x2310");
+                Phase::Injected
             }
-            wheel.publish(&w).unwrap();
-            steering.publish(&st).unwrap();
+            Phase::Injected if safe => {
+                let mut r = HalResetCmd::zeroed();
+                r.header.flags = flags::VALID;
+                r.header.seq = 1;
+                r.header.source_id = SourceId::Lbmpc as u32;
+                rogue_reset.publish(&r).unwrap();
+                Phase::ForeignReset(tick)
+            }
+            Phase::ForeignReset(at) if tick >= at + HELD_AFTER_FOREIGN_RESET => {
+                assert!(
+                    safe,
+                    "the safe state left at tick {tick} without the operator's reset"
+                );
+                let mut set = Command::new(bin("etna-deploy"));
+                set.args(["set", "hal-reset"])
+                    .env(ipc::PREFIX_ENV, &prefix)
+                    .current_dir(workspace())
+                    .stdout(Stdio::piped())
+                    .stderr(Stdio::piped());
+                operator = Some(set.spawn().expect("etna-deploy set hal-reset starts"));
+                Phase::OperatorReset(tick)
+            }
+            p => p,
+        };
+        seq += 1;
+        let mut w = WheelCmd::zeroed();
+        w.speed = WHEEL_SPEED;
+        let mut st = SteeringCmd::zeroed();
+        st.angle = STEERING;
+        for (h, source) in [
+            (w.header_mut(), SourceId::WheelTorqueInterface),
+            (st.header_mut(), SourceId::SteeringPositionLoop),
+        ] {
+            h.flags = flags::VALID;
+            h.seq = seq;
+            h.tick = tick;
+            h.stamp_ns = monotonic_ns();
+            h.input_stamp_ns = s.header.stamp_ns;
+            h.source_id = source as u32;
         }
+        wheel.publish(&w).unwrap();
+        steering.publish(&st).unwrap();
         std::thread::sleep(Duration::from_micros(200));
     }
+    let reset = operator
+        .expect("the fault was never answered by the safe state")
+        .wait_with_output()
+        .unwrap();
+    assert!(
+        reset.status.success(),
+        "etna-deploy set hal-reset failed: {}",
+        String::from_utf8_lossy(&reset.stderr)
+    );
+    assert!(
+        matches!(phase, Phase::OperatorReset(_)),
+        "the test ended in {phase:?}"
+    );
+    let safe_at = safe_state_at.expect("a safe state");
+    let (Phase::OperatorReset(reset_at), Some(back_at)) = (phase, recovered_at) else {
+        panic!("no recovery after the operator's reset ({phase:?})");
+    };
+    assert!(
+        (FAULT_AT..FAULT_AT + 10).contains(&safe_at),
+        "fault injected at tick {FAULT_AT}, safe state from {safe_at}"
+    );
     let last = last.expect("no platform state from hal_ethercat");
     let status = hal
         .wait_timeout(Duration::from_secs(30))
         .expect("hal_ethercat did not end");
     let text = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "hal_ethercat failed:\n{text}");
+    for said in [
+        "faults reset, hardware active again",
+        "reset samples ignored (invalid, or not from etna-deploy): 1",
+        "operator resets that brought them back: 1",
+    ] {
+        assert!(text.contains(said), "the log lacks `{said}`:\n{text}");
+    }
     assert!(
-        last.header.tick >= 2_500 && states > 1_000,
+        last.header.tick >= LAST_COMMAND && states > 3_000,
         "{states} states, last tick {}",
         last.header.tick
     );
@@ -133,7 +229,10 @@ fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives()
         );
     }
     eprintln!(
-        "hal_ethercat over veth: {states} platform states to tick {}, wheels {:?} rad/s, steering {:?} rad",
+        "hal_ethercat over veth: {states} platform states to tick {}, safe state from tick \
+         {safe_at} (fault at {FAULT_AT}), etna-deploy set hal-reset started at tick {reset_at}, \
+         commands followed again from tick {back_at}; at the end wheels \
+         {:?} rad/s, steering {:?} rad",
         last.header.tick, last.wheel_speed, last.steering_angle
     );
 }

@@ -86,8 +86,12 @@ fn main() -> ExitCode {
     };
     let exit = etna_runtime::run_hal(&mut node, &args.service.common, &opts);
     if let Some(e) = node.last_error() {
-        // The samples from then on were flagged FAULT | SAFE_STATE.
-        eprintln!("hal_ethercat: the drives went to their safe state after a hardware error: {e}");
+        // The samples from then until a reset were flagged FAULT | SAFE_STATE.
+        eprintln!(
+            "hal_ethercat: the drives went to their safe state after a hardware error: {e}; \
+             operator resets that brought them back: {}",
+            node.resets()
+        );
     }
     etna_runtime::exit_code("hal_ethercat", exit)
 }

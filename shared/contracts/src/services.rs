@@ -92,6 +92,9 @@ pub const NN_REQUEST_EVENT: &str = "etna/obc/nn/request_event";
 pub const NN_RESPONSE_EVENT: &str = "etna/obc/nn/response_event";
 /// Reload command of dnn_inference (pub-sub, [`crate::NnReloadCmd`]).
 pub const NN_RELOAD: &str = "etna/obc/nn_reload";
+/// The operator's fault reset of the HAL (pub-sub, [`crate::HalResetCmd`],
+/// `etna-deploy set hal-reset`).
+pub const HAL_RESET: &str = "etna/hal/reset";
 /// Prefix of the per-process diagnostics services.
 pub const DIAG_PREFIX: &str = "etna/diag/";
 

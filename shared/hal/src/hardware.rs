@@ -140,6 +140,8 @@ pub enum HardwareStage {
     Deactivate,
     /// [`Hardware::on_error`] itself.
     OnError,
+    /// [`Hardware::reset`].
+    Reset,
 }
 
 /// A failed lifecycle call. In the cycle (read/write) the reason should be
@@ -191,4 +193,14 @@ pub trait Hardware: Send {
     /// A lifecycle call failed with `error`: bring every actuator into its
     /// safe state by the hardware's own means (brakes, drive quick stop).
     fn on_error(&mut self, error: &HardwareError) -> Result<(), HardwareError>;
+    /// Fault → active, on the operator's command: acknowledge the faults
+    /// (drive fault reset) and enable the drives again; `Ok` once they
+    /// follow commands. Hardware without a fault reset keeps the default,
+    /// which refuses: the HAL then stays in its safe state.
+    fn reset(&mut self) -> Result<(), HardwareError> {
+        Err(HardwareError::new(
+            HardwareStage::Reset,
+            "this hardware has no fault reset (restart the HAL)",
+        ))
+    }
 }

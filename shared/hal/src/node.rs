@@ -40,7 +40,10 @@ pub enum Lifecycle {
 /// is the graph's clock master: the graph keeps running on safe commands, the
 /// recorder keeps the measured state (flagged `FAULT | SAFE_STATE`) and the
 /// diagnostics show the fault counters. A tick whose read failed publishes no
-/// state, so consumers see it go stale. Recovery needs a restart.
+/// state, so consumers see it go stale. The operator's reset
+/// ([`Node::reset_faults`], `etna-deploy set hal-reset`) brings it back
+/// through [`Hardware::reset`] where the hardware has one; otherwise
+/// recovery needs a restart.
 pub struct HalNode<H: Hardware> {
     hardware: H,
     info: HardwareInfo,
@@ -54,6 +57,8 @@ pub struct HalNode<H: Hardware> {
     /// Steering angles of the last successful read: where a held steering stays.
     measured_steering: [f64; N_WHEELS],
     last_error: Option<HardwareError>,
+    /// Fault resets that brought the hardware back ([`Node::reset_faults`]).
+    resets: u64,
 }
 
 impl<H: Hardware> HalNode<H> {
@@ -84,6 +89,7 @@ impl<H: Hardware> HalNode<H> {
             state: HardwareState::default(),
             measured_steering: [0.0; N_WHEELS],
             last_error: None,
+            resets: 0,
         })
     }
 
@@ -110,6 +116,11 @@ impl<H: Hardware> HalNode<H> {
     /// The last hardware error, if any.
     pub fn last_error(&self) -> Option<&HardwareError> {
         self.last_error.as_ref()
+    }
+
+    /// Fault resets that brought the hardware back so far.
+    pub fn resets(&self) -> u64 {
+        self.resets
     }
 
     /// The command written at the last tick.
@@ -307,5 +318,25 @@ impl<H: Hardware> Node for HalNode<H> {
 
     fn finished(&self) -> bool {
         self.finished
+    }
+
+    /// Fault → active through [`Hardware::reset`]; the commands are the
+    /// bus's again from the next tick, under the same rules.
+    fn reset_faults(&mut self) -> Result<&'static str, String> {
+        if self.lifecycle != Lifecycle::Fault {
+            return Ok("not in fault: nothing to reset");
+        }
+        match self.hardware.reset() {
+            Ok(()) => {
+                self.lifecycle = Lifecycle::Active;
+                self.resets += 1;
+                Ok("faults reset, hardware active again")
+            }
+            Err(e) => {
+                let why = e.to_string();
+                self.last_error = Some(e);
+                Err(why)
+            }
+        }
     }
 }

@@ -25,6 +25,8 @@ struct MockHardware {
     fail_write_at: Option<u64>,
     fail_read_at: Option<u64>,
     simulated: bool,
+    /// `Some`: the mock has a fault reset that succeeds (true) or fails.
+    reset_succeeds: Option<bool>,
 }
 
 impl Hardware for MockHardware {
@@ -87,6 +89,17 @@ impl Hardware for MockHardware {
         self.calls.push("on_error".into());
         self.errors_seen.push(error.stage);
         Ok(())
+    }
+    fn reset(&mut self) -> Result<(), HardwareError> {
+        self.calls.push("reset".into());
+        match self.reset_succeeds {
+            Some(true) => Ok(()),
+            Some(false) => Err(HardwareError::new(
+                HardwareStage::Reset,
+                "drive 3 still in fault",
+            )),
+            None => Err(HardwareError::new(HardwareStage::Reset, "no reset")),
+        }
     }
 }
 
@@ -479,4 +492,59 @@ fn measurements_map_onto_the_hal_contract() {
     let out = step(&mut real, 0, &Bus::default());
     assert_eq!(out.platform_state.unwrap().header.flags, flags::VALID);
     assert_eq!(real.name(), "mock");
+}
+
+#[test]
+fn the_operators_reset_brings_a_latched_fault_back_to_the_commands_only_where_the_hardware_resets()
+{
+    // Without a fault reset (the trait's default answer), and with one that fails: safe state kept.
+    for reset_succeeds in [None, Some(false)] {
+        let mut hal = hal(
+            MockHardware {
+                fail_write_at: Some(2),
+                reset_succeeds,
+                ..MockHardware::default()
+            },
+            10,
+        );
+        for tick in 0..=3 {
+            step(&mut hal, tick, &commands(tick.saturating_sub(1)));
+        }
+        assert_eq!(hal.lifecycle(), Lifecycle::Fault);
+        assert!(hal.reset_faults().is_err(), "{reset_succeeds:?}");
+        assert_eq!((hal.lifecycle(), hal.resets()), (Lifecycle::Fault, 0));
+        let out = step(&mut hal, 4, &commands(3));
+        let faulted = flags::FAULT | flags::SAFE_STATE;
+        assert_eq!(out.platform_state.unwrap().header.flags & faulted, faulted);
+        assert_wheels_stopped(&last_written(&hal));
+    }
+    // A reset that succeeds: active again, the bus's commands written from the next tick.
+    let mut hal = hal(
+        MockHardware {
+            fail_write_at: Some(2),
+            reset_succeeds: Some(true),
+            ..MockHardware::default()
+        },
+        10,
+    );
+    // Not in fault: nothing to reset, the hardware is not asked.
+    assert!(hal.reset_faults().is_ok());
+    assert!(!hal.hardware().calls.iter().any(|c| c == "reset"));
+    for tick in 0..=3 {
+        step(&mut hal, tick, &commands(tick.saturating_sub(1)));
+    }
+    assert_eq!(hal.lifecycle(), Lifecycle::Fault);
+    assert!(hal.reset_faults().is_ok());
+    assert_eq!((hal.lifecycle(), hal.resets()), (Lifecycle::Active, 1));
+    let out = step(&mut hal, 4, &commands(3));
+    assert_eq!(
+        out.platform_state.unwrap().header.flags & (flags::FAULT | flags::SAFE_STATE),
+        0
+    );
+    assert_eq!(
+        last_written(&hal).wheel_speed,
+        commands(3).wheel_cmd.unwrap().speed
+    );
+    // The latched fault is still the last error the HAL reports.
+    assert_eq!(hal.last_error().unwrap().reason, "drive 3 lost");
 }

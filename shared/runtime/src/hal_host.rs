@@ -10,6 +10,7 @@ use crate::clock::{monotonic_ns, sleep_until_ns, ClockMode};
 use crate::ipc::{self, Visibility};
 use crate::lockstep::{names, Participants};
 use crate::node::{Node, StepContext};
+use crate::operator_reset::ResetIntake;
 use crate::process::{wait_event, Exit, HostedPorts, ProcessSetup, WAIT_SLICE};
 use etna_contracts::services::{HAL_TICK_EVENT, LOCKSTEP_ACK, LOCKSTEP_ACK_EVENT};
 use etna_contracts::{LockstepAck, TICK_NS};
@@ -104,6 +105,10 @@ fn run_hal_inner(
         );
     }
 
+    let mut resets = match args.clock {
+        ClockMode::Realtime => Some(ResetIntake::new(&c.node)?),
+        ClockMode::Lockstep => None,
+    };
     let start = monotonic_ns();
     let mut exit = Exit::Clean;
     let mut previous_state_stamp: Option<u64> = None;
@@ -152,6 +157,22 @@ fn run_hal_inner(
                 )
             }
             ClockMode::Realtime => {
+                if let Some(intake) = resets.as_mut() {
+                    if intake.take() {
+                        // Between two ticks: the hardware's reset may take
+                        // bus cycles of its own (drives enabled again); the
+                        // ticks it overran follow at once, as after any overrun.
+                        match node.reset_faults() {
+                            Ok(what) => {
+                                eprintln!("{}: operator reset at tick {tick}: {what}", node.name())
+                            }
+                            Err(why) => eprintln!(
+                                "{}: operator reset at tick {tick} refused: {why}",
+                                node.name()
+                            ),
+                        }
+                    }
+                }
                 sleep_until_ns(release);
                 let wake = monotonic_ns();
                 c.inputs.drain(&mut bus, Visibility::Newest);
@@ -203,6 +224,12 @@ fn run_hal_inner(
             wait_event(&ack_listener, WAIT_SLICE);
             participants.absorb(&ack_sub);
         }
+    }
+    if let Some(ignored) = resets.as_ref().map(ResetIntake::ignored).filter(|&n| n > 0) {
+        eprintln!(
+            "{}: reset samples ignored (invalid, or not from etna-deploy): {ignored}",
+            node.name()
+        );
     }
     let ctx = StepContext {
         tick: opts.ticks + 1,

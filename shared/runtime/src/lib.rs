@@ -15,6 +15,7 @@ pub mod lockstep;
 pub mod loop_stats;
 pub mod node;
 pub mod node_host;
+pub mod operator_reset;
 pub mod percentile;
 pub mod process;
 pub mod realtime_setup;

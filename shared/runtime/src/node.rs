@@ -75,4 +75,9 @@ pub trait Node: Send {
     fn finished(&self) -> bool {
         false
     }
+    /// The operator's fault reset (`etna/hal/reset`, HAL nodes only): what
+    /// was done, or why nothing could be. Called between steps, not in one.
+    fn reset_faults(&mut self) -> Result<&'static str, String> {
+        Err(format!("{} has no fault reset", self.name()))
+    }
 }

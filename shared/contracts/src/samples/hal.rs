@@ -165,6 +165,18 @@ fn within(
     }
 }
 
+sample! {
+    /// The operator's command to the HAL: acknowledge the hardware's faults
+    /// and bring it back from its latched safe state (drive fault reset,
+    /// drives enabled again). Accepted only from etna-deploy
+    /// (`SourceId::Deploy`); each new sequence number is applied once.
+    pub struct HalResetCmd = "etna.HalResetCmd", size 48 {
+        /// Reserved, zero.
+        reserved: u64 => "",
+    }
+}
+
+impl RangeCheck for HalResetCmd {}
 impl RangeCheck for PlatformState {}
 impl RangeCheck for Imu {}
 impl RangeCheck for VisualOdometry {}
