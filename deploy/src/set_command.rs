@@ -4,7 +4,8 @@
 
 use etna_contracts::services::HAL_RESET;
 use etna_contracts::{
-    arm_control_mode, flags, lbmpc_mode, ArmModeCmd, HalResetCmd, LbmpcModeCmd, Sample, SourceId,
+    arm_control_mode, flags, lbmpc_mode, ArmModeCmd, HalResetCmd, Header, LbmpcModeCmd, Sample,
+    SourceId,
 };
 use etna_runtime::ipc::{create_node, OutputPort};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -34,6 +35,17 @@ impl LbmpcModeName {
     }
 }
 
+/// A valid header of the operator (`SourceId::Deploy`) whose sequence
+/// number is the wall clock in ns, so that every invocation is new to the
+/// consumer, which applies each sequence number once.
+fn operator_header(h: &mut Header) {
+    h.flags = flags::VALID;
+    h.source_id = SourceId::Deploy as u32;
+    h.seq = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64);
+}
+
 /// How long the publisher stays after sending, so that a subscriber at
 /// the slowest OBC rate (10 Hz) has taken the sample before it goes away.
 const LINGER: Duration = Duration::from_millis(500);
@@ -45,11 +57,7 @@ pub fn send_lbmpc_mode(mode: LbmpcModeName) -> Result<(), String> {
     let node = create_node("etna_deploy_set")?;
     let port = OutputPort::<LbmpcModeCmd>::new(&node, "etna/obc/lbmpc_mode")?;
     let mut cmd = LbmpcModeCmd::zeroed();
-    cmd.header.flags = flags::VALID;
-    cmd.header.source_id = SourceId::Deploy as u32;
-    cmd.header.seq = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(1, |d| d.as_nanos() as u64);
+    operator_header(&mut cmd.header);
     cmd.mode = mode.code();
     port.publish(&cmd)?;
     std::thread::sleep(LINGER);
@@ -63,11 +71,7 @@ pub fn send_hal_reset() -> Result<(), String> {
     let node = create_node("etna_deploy_set")?;
     let port = OutputPort::<HalResetCmd>::new(&node, HAL_RESET)?;
     let mut cmd = HalResetCmd::zeroed();
-    cmd.header.flags = flags::VALID;
-    cmd.header.source_id = SourceId::Deploy as u32;
-    cmd.header.seq = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(1, |d| d.as_nanos() as u64);
+    operator_header(&mut cmd.header);
     port.publish(&cmd)?;
     std::thread::sleep(LINGER);
     Ok(())
@@ -106,13 +110,8 @@ pub fn send_arm_mode(mode: ArmModeName) -> Result<(), String> {
     let node = create_node("etna_deploy_set")?;
     let port = OutputPort::<ArmModeCmd>::new(&node, "etna/obc/arm_mode")?;
     let mut cmd = ArmModeCmd::zeroed();
-    cmd.header.flags = flags::VALID;
-    cmd.header.source_id = SourceId::Deploy as u32;
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(1, |d| d.as_nanos() as u64);
-    cmd.header.seq = nanos;
-    cmd.request_id = (nanos as u32) | 1;
+    operator_header(&mut cmd.header);
+    cmd.request_id = (cmd.header.seq as u32) | 1;
     cmd.mode = mode.code();
     port.publish(&cmd)?;
     std::thread::sleep(LINGER);
