@@ -32,6 +32,7 @@ use crate::cia402::{DriveSequencer, State, Target};
 use crate::emulator::{Emulator, IntegratingAxes, Plant};
 use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
 use crate::raw_socket::{RawSocket, RawSocketBus};
+use crate::sensor_link::SensorFeed;
 use ethercrab::subdevice_group::{DcConfiguration, HasDc, Op, SafeOp};
 use ethercrab::{
     DcSync, DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
@@ -85,7 +86,20 @@ pub trait Transport: Send {
     fn now_ns(&self) -> u64;
     /// The SubDevices are emulated (samples are then marked simulated).
     fn simulated(&self) -> bool;
+    /// Nothing moved: waits at most `at_most` for an answer to arrive.
+    /// The default gives the CPU to another thread of the same priority.
+    fn wait(&mut self, at_most: Duration) {
+        let _ = at_most;
+        std::thread::yield_now();
+    }
 }
+
+/// Longest [`Transport::wait`] between two polls of a MainDevice future:
+/// short enough for ethercrab's own timers during setup, long enough that
+/// a waiting adapter leaves its CPU to the kernel, which delivers its
+/// frames (a spinning SCHED_FIFO thread starved the veth receive softirq
+/// on its CPU for whole frame timeouts).
+const MAX_WAIT: Duration = Duration::from_micros(100);
 
 /// In process: ethercrab's PDU hooks wired to the SubDevice emulator.
 pub struct EmulatedBus<'sto, P: Plant = IntegratingAxes> {
@@ -188,6 +202,24 @@ const DRIVE_FAULT: [&str; DRIVES] = [
     "drive fault at ring position 7",
 ];
 
+/// Exchanges in a row whose answer may be lost (not back within the frame
+/// timeout) before the bus counts as lost: the inputs of the last answered
+/// one stand in for them, and the next one fails, so that a pulled cable
+/// puts the robot in its safe state at the third cycle. One frame late is a
+/// glitch of the wire (or of the machine), not a lost bus.
+pub const MAX_LOST_EXCHANGES: u32 = 2;
+
+/// Exchanges that went unanswered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LostExchanges {
+    /// Lost since the last answered one.
+    pub in_a_row: u32,
+    /// The longest run of lost ones.
+    pub most_in_a_row: u32,
+    /// Lost in all.
+    pub total: u64,
+}
+
 /// Cycles `activate` waits for every drive to be enabled.
 pub const ENABLE_CYCLES: usize = 100;
 
@@ -204,8 +236,13 @@ pub struct EtherCatHardware<T: Transport> {
     target: Target,
     inputs: [TxPdo; DRIVES],
     exchanges: u64,
+    /// Exchanges lost (no answer within the frame timeout): in a row now,
+    /// the most in a row, and in all.
+    lost: LostExchanges,
     /// `[bus] frame_timeout_us`.
     frame_timeout: Duration,
+    /// The sensors off the bus (IMU, VO, ground truth), if any.
+    sensors: Option<Box<dyn SensorFeed>>,
 }
 
 /// Runs `fut` (a MainDevice operation) to completion in lockstep with
@@ -223,7 +260,7 @@ pub fn lockstep<T: Transport, F: Future>(
             return v;
         }
         if !transport.carry() {
-            std::thread::yield_now();
+            transport.wait(MAX_WAIT);
         }
         clock.store(transport.now_ns(), Ordering::Relaxed);
     }
@@ -257,7 +294,8 @@ pub fn lockstep_until<T: Transport, F: Future>(
             };
         }
         if !moved {
-            std::thread::yield_now();
+            let left = deadline.saturating_duration_since(Instant::now());
+            transport.wait(left.min(MAX_WAIT));
         }
     }
 }
@@ -345,8 +383,21 @@ impl<T: Transport> EtherCatHardware<T> {
             target: Target::Disabled,
             inputs: [TxPdo::default(); DRIVES],
             exchanges: 0,
+            lost: LostExchanges::default(),
             frame_timeout: Duration::from_micros(u64::from(config_frame_timeout_us)),
+            sensors: None,
         }
+    }
+
+    /// Takes the off-bus sensors' samples from `feed` into every
+    /// [`Hardware::read`] (without one, a read has only the drives).
+    pub fn set_sensor_feed(&mut self, feed: Box<dyn SensorFeed>) {
+        self.sensors = Some(feed);
+    }
+
+    /// Off-bus sensor samples refused so far (0 without a feed).
+    pub fn sensor_samples_refused(&self) -> u64 {
+        self.sensors.as_ref().map_or(0, |f| f.refused())
     }
 
     /// The transport.
@@ -373,6 +424,11 @@ impl<T: Transport> EtherCatHardware<T> {
     /// PDO exchanges so far.
     pub fn exchanges(&self) -> u64 {
         self.exchanges
+    }
+
+    /// The exchanges lost so far, each within [`MAX_LOST_EXCHANGES`] in a row.
+    pub fn lost_exchanges(&self) -> LostExchanges {
+        self.lost
     }
 
     /// The name of the drive at ring position `p`.
@@ -474,19 +530,27 @@ impl<T: Transport> EtherCatHardware<T> {
             })?;
         }
         let deadline = Instant::now() + self.frame_timeout;
-        let r = lockstep_until(
+        let Some(r) = lockstep_until(
             &mut self.transport,
             &self.clock,
             group.tx_rx(&self.md),
             deadline,
-        )
-        .ok_or_else(|| {
-            HardwareError::new(
+        ) else {
+            let lost = &mut self.lost;
+            lost.in_a_row += 1;
+            lost.most_in_a_row = lost.most_in_a_row.max(lost.in_a_row);
+            lost.total += 1;
+            if lost.in_a_row <= MAX_LOST_EXCHANGES {
+                // The last answer's inputs stand in for this cycle's.
+                return Ok(());
+            }
+            return Err(HardwareError::new(
                 stage,
-                "no answer to the PDO exchange within the frame timeout (bus lost?)",
-            )
-        })?
-        .map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
+                "no answer to three PDO exchanges in a row within the frame timeout (bus lost?)",
+            ));
+        };
+        let r = r.map_err(|_| HardwareError::new(stage, "PDO exchange failed (bus lost?)"))?;
+        self.lost.in_a_row = 0;
         self.exchanges += 1;
         if usize::from(r.working_counter) != 3 * DRIVES {
             // Some drive did not see its outputs or answer its inputs:
@@ -611,6 +675,9 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
                     m.wheel_current[e.index] = u.current_from_per_mille(tx.current);
                 }
             }
+        }
+        if let Some(feed) = self.sensors.as_mut() {
+            feed.read(state);
         }
         if self.target == Target::OperationEnabled {
             if let Some(p) = (0..DRIVES).find(|&p| {

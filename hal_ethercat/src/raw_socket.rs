@@ -12,11 +12,12 @@
 
 use crate::hardware::Transport;
 use ethercrab::{PduRx, PduTx};
-use nix::poll::{poll, PollFd, PollFlags, PollTimeout};
+use nix::poll::{ppoll, PollFd, PollFlags};
 use nix::sys::socket::{
     bind, recvfrom, send, socket, AddressFamily, LinkAddr, MsgFlags, SockFlag, SockProtocol,
     SockType,
 };
+use nix::sys::time::TimeSpec;
 use std::io;
 use std::os::fd::{AsFd, AsRawFd, OwnedFd};
 use std::time::Duration;
@@ -114,11 +115,11 @@ impl RawSocket {
         }
     }
 
-    /// Waits until a frame may be read, at most `timeout`; whether one may.
+    /// Waits until a frame may be read, at most `timeout` (to the
+    /// microsecond: `ppoll`); whether one may.
     pub fn wait_readable(&self, timeout: Duration) -> io::Result<bool> {
-        let ms = u16::try_from(timeout.as_millis()).unwrap_or(u16::MAX);
         let mut fds = [PollFd::new(self.fd.as_fd(), PollFlags::POLLIN)];
-        match poll(&mut fds, PollTimeout::from(ms)) {
+        match ppoll(&mut fds, Some(TimeSpec::from_duration(timeout)), None) {
             Ok(n) => Ok(n > 0),
             Err(nix::Error::EINTR) => Ok(false),
             Err(e) => Err(io::Error::from(e)),
@@ -238,5 +239,11 @@ impl Transport for RawSocketBus<'_> {
 
     fn simulated(&self) -> bool {
         false
+    }
+
+    /// Blocks on the socket rather than spinning, so that the kernel's
+    /// receive path on this CPU runs.
+    fn wait(&mut self, at_most: Duration) {
+        let _ = self.socket.wait_readable(at_most);
     }
 }
