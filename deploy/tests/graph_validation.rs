@@ -332,9 +332,11 @@ fn bad_hosts_are_refused_at_their_line() {
 
 /// The default graph's processes with the shipped binary names, for graphs
 /// that name them.
-const SERVICES: [&str; 10] = [
+const SERVICES: [&str; 12] = [
     "recorder",
     "hal_sim",
+    "hal_ethercat",
+    "ethercat_emulator",
     "rtc_loops",
     "steering_position_loop",
     "wheel_torque_interface",
@@ -493,4 +495,27 @@ depends_on = [\"recorder\"]
         .unwrap();
     let names: Vec<&str> = g.processes.iter().map(|p| p.name.as_str()).collect();
     assert_eq!(names, ["recorder", "hal_sim"]);
+}
+
+#[test]
+fn a_tool_gets_the_graph_scenario_only_when_it_takes_it() {
+    let f = Fixture::new();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/figure_eight.toml");
+    let text = format!(
+        "[graph]\nname = \"t\"\nclock = \"realtime\"\nduration_s = 1.0\nscenario = {:?}\n\
+         [[process]]\nname = \"hal\"\nbinary = \"svc\"\nside = \"hal\"\n\
+         [[process]]\nname = \"emulator\"\nbinary = \"svc\"\nside = \"tool\"\ntakes_scenario = true\n\
+         [[process]]\nname = \"monitor\"\nbinary = \"svc\"\nside = \"tool\"\n\
+         [[process]]\nname = \"d\"\nbinary = \"svc\"\nside = \"obc\"\ntakes_scenario = false\n",
+        scenario.display().to_string()
+    );
+    let g = f.load(&text).unwrap();
+    let takes = |name| {
+        let args = etna_deploy::supervisor::command_line(&g, g.process(name).unwrap(), None);
+        args.contains(&"--scenario".to_string())
+    };
+    assert!(takes("hal"), "a HAL takes the scenario by default");
+    assert!(takes("emulator"), "a tool with takes_scenario = true");
+    assert!(!takes("monitor"), "a tool does not by default");
+    assert!(!takes("d"), "takes_scenario = false");
 }

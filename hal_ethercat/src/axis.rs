@@ -69,6 +69,16 @@ impl AxisUnits {
         f64::from(per_mille) * 1e-3 * self.rated_current_a
     }
 
+    /// Motor current, A → 0x6078 per mille of the rated current.
+    pub fn per_mille_from_current(&self, current_a: f64) -> Result<i16, OutOfRange> {
+        let v = 1000.0 * current_a / self.rated_current_a;
+        if v.is_finite() && (f64::from(i16::MIN)..=f64::from(i16::MAX)).contains(&v.round()) {
+            Ok(v.round() as i16)
+        } else {
+            Err(OutOfRange { value: v })
+        }
+    }
+
     /// Output angle, rad → 0x607A / 0x6064 counts.
     pub fn position_to_counts(&self, rad: f64) -> Result<i32, OutOfRange> {
         to_i32(rad * self.counts_per_radian())

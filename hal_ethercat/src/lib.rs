@@ -39,9 +39,14 @@
 //!   robot's NIC, or a veth end with `ethercat_emulator`, the emulator as a
 //!   process with fault injection on stdin, on the other).
 //!
-//! Not built yet: the graph files of the
-//! `hal_ethercat` process (`hal_ethercat/process`), and the coupling of
-//! the emulator's plant to hal_sim's simulator.
+//! - [`sensor_link`]: the sensors off the bus (IMU, VO, ground truth) on
+//!   `etna/sensors/*`, published by their drivers (or the emulator
+//!   process) and taken into the HAL's measurements of each tick.
+//!
+//! The `ethercat_emulator` process (`hal_ethercat/emulator`) moves the
+//! emulated axes by hal_sim's simulator; `deploy/graphs/hw_emulated.toml`
+//! runs the default mission through it, `deploy/graphs/hw.toml` on the
+//! robot.
 
 pub mod axis;
 pub mod bus_config;
@@ -50,4 +55,5 @@ pub mod emulator;
 pub mod hardware;
 pub mod pdo;
 pub mod raw_socket;
+pub mod sensor_link;
 pub mod veth_ring;

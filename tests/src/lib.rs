@@ -326,19 +326,30 @@ pub fn payloads_by_channel(
 /// scored after 3 s rather than 20 s, written into `dir`: the graph of the
 /// short realtime fault tests. Returns the graph file.
 pub fn default_graph_scored_after_3_s(dir: &Path) -> PathBuf {
+    graph_scored_after_3_s(dir, "sim")
+}
+
+/// `deploy/graphs/<name>.toml`, which runs the default figure-of-eight, with
+/// the figure-of-eight scored after 3 s, written into `dir` as
+/// `<name>.toml` (see [`default_graph_scored_after_3_s`]).
+pub fn graph_scored_after_3_s(dir: &Path, name: &str) -> PathBuf {
     let scenario = dir.join("figure_eight.toml");
     let text = std::fs::read_to_string(workspace().join("deploy/scenarios/figure_eight.toml"))
         .unwrap()
         .replace("settle_s = 20.0", "settle_s = 3.0");
     assert!(text.contains("settle_s = 3.0"));
     std::fs::write(&scenario, text).unwrap();
-    let graph = dir.join("sim.toml");
-    let text = std::fs::read_to_string(workspace().join("deploy/graphs/sim.toml"))
-        .unwrap()
-        .replace(
-            "\"../scenarios/figure_eight.toml\"",
-            &format!("\"{}\"", scenario.display()),
-        );
+    let graph = dir.join(format!("{name}.toml"));
+    let original =
+        std::fs::read_to_string(workspace().join(format!("deploy/graphs/{name}.toml"))).unwrap();
+    let text = original.replace(
+        "\"../scenarios/figure_eight.toml\"",
+        &format!("\"{}\"", scenario.display()),
+    );
+    assert_ne!(
+        text, original,
+        "{name}.toml does not run the figure-of-eight"
+    );
     std::fs::write(&graph, text).unwrap();
     graph
 }

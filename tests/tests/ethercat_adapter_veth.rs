@@ -18,12 +18,12 @@ use etna_hal_ethercat::cia402::State;
 use etna_hal_ethercat::hardware::EtherCatHardware;
 use etna_hal_ethercat::raw_socket::RawSocketBus;
 use etna_hal_ethercat::veth_ring::{ip, VethRing};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn bus_file() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/ethercat/lru2.toml")
+    etna_tests::workspace().join("config/ethercat/lru2.toml")
 }
 
 fn config() -> BusConfig {
@@ -77,10 +77,9 @@ fn all_enabled(hw: &Adapter) -> bool {
 
 #[test]
 fn over_a_veth_pair_the_drives_enable_a_fault_resets_and_a_pulled_link_fails_within_three_cycles() {
-    let mut ring = match VethRing::new(
-        Path::new(env!("CARGO_BIN_EXE_ethercat_emulator")),
-        &bus_file(),
-    ) {
+    // Its thread runs at SCHED_FIFO: not beside a realtime graph.
+    let _realtime = etna_tests::realtime_slot();
+    let mut ring = match VethRing::new(&etna_tests::bin("ethercat_emulator"), &bus_file()) {
         Ok(r) => r,
         Err(why) => {
             eprintln!("veth test skipped: {why}");

@@ -75,6 +75,10 @@ pub struct ProcessSpec {
     /// `host`: the `[[host]]` (computer) it runs on; `None` in a graph
     /// without hosts.
     pub host: Option<String>,
+    /// It is started with the graph's `--scenario` (and `--trajectory`):
+    /// every process but tools, and a tool whose entry sets
+    /// `takes_scenario = true` (the EtherCAT emulator's simulator).
+    pub takes_scenario: bool,
 }
 
 impl ProcessSpec {

@@ -142,6 +142,8 @@ pub(crate) struct ProcessEntry {
     pub inputs: Option<Vec<Spanned<String>>>,
     /// Services a binary etna does not know publishes.
     pub outputs: Option<Vec<Spanned<String>>>,
+    /// Start it with the graph's scenario (default: every side but tools).
+    pub takes_scenario: Option<Spanned<bool>>,
 }
 
 /// `readiness = { service = "etna/…", timeout_s = 5.0 }`.

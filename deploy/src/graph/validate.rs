@@ -411,5 +411,9 @@ fn validate_process(
         stop_timeout: Duration::from_secs_f64(stop_timeout_s),
         hosts,
         host: None,
+        takes_scenario: entry
+            .takes_scenario
+            .as_ref()
+            .map_or(*entry.side.get_ref() != Side::Tool, |t| *t.get_ref()),
     }
 }

@@ -17,7 +17,8 @@ use std::path::Path;
 /// 4. `--cpu N` and `--priority P` when the graph sets them (the child's
 ///    runtime applies them best effort);
 /// 5. `--scenario FILE` and `--trajectory FILE` (when given) for every
-///    process but tools, so that all of them run the same scenario.
+///    process but tools (and a tool with `takes_scenario = true`), so that
+///    all of them run the same scenario.
 pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>) -> Vec<String> {
     let participants: Vec<&str> = graph
         .processes
@@ -52,7 +53,7 @@ pub fn command_line(graph: &Graph, spec: &ProcessSpec, trajectory: Option<&Path>
     if spec.side == Side::Hal {
         args.extend(["--duration".to_string(), duration.clone()]);
     }
-    let takes_scenario = spec.side != Side::Tool;
+    let takes_scenario = spec.takes_scenario;
     if let Some(scenario) = graph.scenario.as_ref().filter(|_| takes_scenario) {
         args.extend(["--scenario".to_string(), scenario.display().to_string()]);
     }

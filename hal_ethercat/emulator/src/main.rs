@@ -11,13 +11,34 @@
 //! the first n SubDevices; `cut 8` restores it). It prints `ready` once
 //! its socket is bound and, on stdout, a line per command applied.
 //!
-//! It ends when killed, at end of `--duration-s`, or after `--idle-s`
-//! without a frame (an emulator left behind by a test ends by itself).
+//! With `--scenario FILE` the drives' axes are hal_sim's simulator of that
+//! scenario ([`simulated_axes`]), and the simulator's IMU, VO and
+//! ground truth are published on `etna/sensors/*` as the robot's off-bus
+//! sensor drivers would (`sensor_link`), each step's samples just before
+//! the frame that carries the same step's drive feedback; without it the
+//! axes are ideal integrators and no sensor is published.
+//!
+//! `--veth-peer NAME` makes the veth pair itself (`NAME`, the adapter's end,
+//! and `--interface`) in this network namespace and removes it at the end:
+//! what `deploy/graphs/hw_emulated.toml` uses. A pair left by an emulator
+//! that was killed is replaced; one of a running emulator is refused.
+//!
+//! It ends on SIGINT / SIGTERM, at end of `--duration-s`, or after
+//! `--idle-s` without a frame (an emulator left behind by a test ends by
+//! itself).
+
+mod simulated_axes;
 
 use clap::Parser;
+use etna_hal::HardwareState;
 use etna_hal_ethercat::bus_config::BusConfig;
-use etna_hal_ethercat::emulator::Emulator;
+use etna_hal_ethercat::emulator::{identities, Emulator, Plant};
 use etna_hal_ethercat::raw_socket::{RawSocket, MAX_FRAME};
+use etna_hal_ethercat::sensor_link::SensorPublisher;
+use etna_hal_ethercat::veth_ring::ip;
+use etna_runtime::realtime_setup::{self, RtRequest};
+use etna_runtime::shutdown::ShutdownFlag;
+use simulated_axes::SimulatedAxes;
 use std::io::BufRead;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,6 +64,22 @@ struct Args {
     /// Stop after this many seconds without a frame (0: never).
     #[arg(long, default_value_t = 30.0)]
     idle_s: f64,
+    /// Move the axes by hal_sim's simulator of this scenario and publish
+    /// its sensors on `etna/sensors/*` (ideal axes otherwise).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// The scenario's trajectory replaced by this CSV file (as for hal_sim).
+    #[arg(long, requires = "scenario")]
+    trajectory: Option<PathBuf>,
+    /// Make the veth pair `NAME` ↔ `--interface` here, removed at the end.
+    #[arg(long, value_name = "NAME")]
+    veth_peer: Option<String>,
+    /// CPU to pin to (best effort).
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// SCHED_FIFO priority (best effort).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: Option<u8>,
 }
 
 /// A fault-injection command of stdin.
@@ -108,11 +145,116 @@ fn stdin_lines() -> Receiver<String> {
     rx
 }
 
+/// The veth pair `peer` ↔ `interface`, removed on drop. Its alias names
+/// the emulator's pid, so that a pair left by a killed one is recognised.
+struct VethPair {
+    peer: String,
+}
+
+impl VethPair {
+    fn make(peer: &str, interface: &str) -> Result<Self, String> {
+        let alias = |name: &str| {
+            std::fs::read_to_string(format!("/sys/class/net/{name}/ifalias"))
+                .ok()
+                .map(|a| a.trim().to_string())
+        };
+        for name in [peer, interface] {
+            let Some(owner) = alias(name) else { continue };
+            let pid = owner.strip_prefix("etna-ecat-emulator-").unwrap_or("");
+            if !pid.is_empty() && !std::path::Path::new("/proc").join(pid).exists() {
+                // Left by an emulator that was killed before its cleanup.
+                let _ = ip(&["link", "del", name]);
+            } else {
+                return Err(format!(
+                    "interface `{name}` exists already ({}); is another emulated graph running?",
+                    if owner.is_empty() {
+                        "not ours".to_string()
+                    } else {
+                        owner
+                    }
+                ));
+            }
+        }
+        ip(&[
+            "link", "add", peer, "type", "veth", "peer", "name", interface,
+        ])?;
+        let pair = VethPair { peer: peer.into() };
+        let owner = format!("etna-ecat-emulator-{}", std::process::id());
+        for name in [peer, interface] {
+            ip(&["link", "set", name, "alias", &owner])?;
+            ip(&["link", "set", name, "up"])?;
+        }
+        Ok(pair)
+    }
+}
+
+impl Drop for VethPair {
+    fn drop(&mut self) {
+        // Deleting one end deletes the pair.
+        let _ = ip(&["link", "del", &self.peer]);
+    }
+}
+
 fn run(args: &Args) -> Result<(), String> {
     let text =
         std::fs::read_to_string(&args.bus).map_err(|e| format!("{}: {e}", args.bus.display()))?;
     let config = BusConfig::parse(&args.bus, &text).map_err(|e| e.to_string())?;
-    let mut emulator = Emulator::new(&config);
+    let stop = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
+    // Prints what was granted; a drive that answers late is what a busy
+    // machine makes of it, not an error.
+    realtime_setup::apply(
+        "ethercat_emulator",
+        &RtRequest {
+            priority: args.priority,
+            cpu: args.cpu,
+            mlock: true,
+        },
+    );
+    let _pair = match &args.veth_peer {
+        Some(peer) => Some(VethPair::make(peer, &args.interface)?),
+        None => None,
+    };
+    match &args.scenario {
+        None => serve(args, &stop, Emulator::new(&config), |_, _| Ok(())),
+        Some(file) => {
+            let scenario = etna_scenario::load_or_default(Some(file), args.trajectory.as_deref())
+                .map_err(|e| e.to_string())?;
+            let sim_config = etna_hal_sim::config::SimConfig::from_scenario(&scenario)
+                .map_err(|e| e.to_string())?;
+            let sim = etna_hal_sim::build_simulator(&scenario.platform, &sim_config)?;
+            let hardware = etna_hal_sim::SimHardware::new(sim, &sim_config);
+            let plant = SimulatedAxes::new(hardware, &config)?;
+            let emulator = Emulator::with_plant(
+                &identities(&config),
+                u64::from(config.bus.cycle_us) * 1000,
+                plant,
+            );
+            let mut sensors = SensorPublisher::new("ethercat_emulator")?;
+            // The step whose drive feedback the next answer carries.
+            let mut pending: Option<(u64, HardwareState)> = None;
+            let mut last_step = 0;
+            serve(args, &stop, emulator, |axes: &SimulatedAxes, _| {
+                if let Some((tick, state)) = pending.take() {
+                    sensors.publish(tick, &state)?;
+                }
+                if axes.steps() != last_step {
+                    last_step = axes.steps();
+                    pending = Some((last_step, *axes.state()));
+                }
+                Ok(())
+            })
+        }
+    }
+}
+
+/// Answers frames until a stop; `before_answer` runs after each frame was
+/// processed and before its answer is sent.
+fn serve<P: Plant>(
+    args: &Args,
+    stop: &ShutdownFlag,
+    mut emulator: Emulator<P>,
+    mut before_answer: impl FnMut(&P, u64) -> Result<(), String>,
+) -> Result<(), String> {
     let slaves = emulator.slaves().len();
     let socket = RawSocket::open(&args.interface).map_err(|e| e.to_string())?;
     let injections = stdin_lines();
@@ -125,7 +267,12 @@ fn run(args: &Args) -> Result<(), String> {
     let mut frame = vec![0u8; MAX_FRAME + 64];
     let mut answer = vec![0u8; MAX_FRAME + 64];
     let (mut frames, mut refused) = (0u64, 0u64);
-    loop {
+    // Receive → answer sent, the drives' (and the simulator's) share of
+    // the adapter's frame round trip.
+    let (mut answer_max_ns, mut answers_over_500us) = (0u64, 0u64);
+    // Longest time between two frames once the cyclic exchange runs.
+    let (mut gap_max_ns, mut gap_at, mut previous_ns) = (0u64, 0u64, 0u64);
+    while !stop.requested() {
         if args.duration_s > 0.0 && start.elapsed().as_secs_f64() >= args.duration_s {
             break;
         }
@@ -152,18 +299,28 @@ fn run(args: &Args) -> Result<(), String> {
                 Err(e) => println!("ethercat-emulator: refused `{line}`: {e}"),
             }
         }
-        // Bounded wait: the loop comes back for stdin and the time limits.
+        // Bounded wait: the loop comes back for stdin, signals and the time limits.
         socket
             .wait_readable(Duration::from_millis(50))
             .map_err(|e| e.to_string())?;
         while let Some(n) = socket.recv(&mut frame).map_err(|e| e.to_string())? {
             last_frame = Instant::now();
+            let received = etna_runtime::monotonic_ns();
+            if emulator.stats().cycles > 200 && received - previous_ns > gap_max_ns {
+                gap_max_ns = received - previous_ns;
+                gap_at = frames;
+            }
+            previous_ns = received;
             match emulator.process(&frame[..n], &mut answer) {
                 Ok(len) => {
                     frames += 1;
+                    before_answer(emulator.plant(), frames)?;
                     // The interface may be down (a test pulling the link):
                     // the frame is lost, as on a cut cable.
                     let _ = socket.send(&answer[..len]);
+                    let took = etna_runtime::monotonic_ns().saturating_sub(received);
+                    answer_max_ns = answer_max_ns.max(took);
+                    answers_over_500us += u64::from(took > 500_000);
                 }
                 Err(_) => refused += 1,
             }
@@ -171,8 +328,12 @@ fn run(args: &Args) -> Result<(), String> {
     }
     let stats = emulator.stats();
     println!(
-        "ethercat-emulator: answered {frames} frames ({refused} not EtherCAT to us), {} process-data cycles",
-        stats.cycles
+        "ethercat-emulator: answered {frames} frames ({refused} not EtherCAT to us), {} process-data cycles; \
+         answer time max {:.1} µs, {answers_over_500us} over 500 µs; \
+         longest time without a frame {:.1} µs (before frame {gap_at})",
+        stats.cycles,
+        answer_max_ns as f64 * 1e-3,
+        gap_max_ns as f64 * 1e-3
     );
     Ok(())
 }

@@ -4,12 +4,19 @@
 //! `EtherCatHardware` on the bus file's network interface, and the clock
 //! master of the graph at 1 kHz on CLOCK_MONOTONIC. Realtime only: a bus
 //! of real drives has no lockstep.
+//!
+//! The sensors that are not on the bus (IMU, visual odometry, ground
+//! truth) come from their driver processes on `etna/sensors/*`
+//! (`etna_hal_ethercat::sensor_link`; the emulator of
+//! `deploy/graphs/hw_emulated.toml` publishes its simulator's): the newest
+//! of each goes out on `etna/hal/*` at the next tick, as hal_sim's do.
 
 use clap::Parser;
 use etna_hal::limits::CommandLimits;
 use etna_hal::node::HalNode;
 use etna_hal_ethercat::bus_config::BusConfig;
 use etna_hal_ethercat::hardware::EtherCatHardware;
+use etna_hal_ethercat::sensor_link::SensorSubscriber;
 use etna_runtime::service::{ServiceArgs, BAD_INPUT};
 use etna_runtime::{ClockMode, HalOptions};
 use std::path::PathBuf;
@@ -27,6 +34,10 @@ struct Args {
     /// The network interface, instead of the bus file's `[bus] interface`.
     #[arg(long)]
     interface: Option<String>,
+    /// A frame not back by then is lost, µs, instead of the bus file's
+    /// `[bus] frame_timeout_us` (100 … 1 000 000).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(100..=1_000_000))]
+    frame_timeout_us: Option<u32>,
     /// Run for this many seconds (the scenario's duration otherwise).
     #[arg(long)]
     duration: Option<f64>,
@@ -63,13 +74,23 @@ fn main() -> ExitCode {
         return bad_input(format!("--duration must be > 0, got {duration}"));
     }
     let ticks = etna_contracts::ticks_from_seconds(duration);
-    let hardware = match EtherCatHardware::raw_socket(config, args.interface.as_deref()) {
+    let mut hardware = match EtherCatHardware::raw_socket(config, args.interface.as_deref()) {
         Ok(h) => h,
         Err(e) => {
             eprintln!("hal_ethercat: {e}");
             return ExitCode::FAILURE;
         }
     };
+    if let Some(us) = args.frame_timeout_us {
+        hardware.set_frame_timeout(std::time::Duration::from_micros(u64::from(us)));
+    }
+    match SensorSubscriber::new("hal_ethercat_sensors") {
+        Ok(feed) => hardware.set_sensor_feed(Box::new(feed)),
+        Err(e) => {
+            eprintln!("hal_ethercat: the off-bus sensors: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
     // The LRU2's arm is not on this bus: no arm joints, no arm limits.
     let limits = CommandLimits::new(&scenario.platform, &[]);
     let mut node = match HalNode::new(hardware, limits, ticks) {
@@ -92,6 +113,20 @@ fn main() -> ExitCode {
              operator resets that brought them back: {}",
             node.resets()
         );
+    }
+    let lost = node.hardware().lost_exchanges();
+    if lost.total > 0 {
+        eprintln!(
+            "hal_ethercat: {} PDO exchanges unanswered within the frame timeout, at most {} in a row \
+             (the bus counts as lost at {})",
+            lost.total,
+            lost.most_in_a_row,
+            etna_hal_ethercat::hardware::MAX_LOST_EXCHANGES + 1
+        );
+    }
+    let refused = node.hardware().sensor_samples_refused();
+    if refused > 0 {
+        eprintln!("hal_ethercat: {refused} invalid samples of the off-bus sensors refused");
     }
     etna_runtime::exit_code("hal_ethercat", exit)
 }

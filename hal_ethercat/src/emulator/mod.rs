@@ -19,6 +19,9 @@
 //! - [`drive`]: the CiA402 drive and the axis [`Plant`] behind it;
 //! - [`slave`]: one SubDevice, all of the above together.
 //!
+//! The `ethercat_emulator` process (`hal_ethercat/emulator`) puts hal_sim's
+//! simulator behind the drives as their [`Plant`].
+//!
 //! A process-data cycle runs after every frame that wrote a SubDevice's
 //! outputs (SyncManager-2-event synchronisation): each drive in SAFE-OP or
 //! OP steps its state machine on the outputs, the plant moves the axes by

@@ -78,6 +78,16 @@ pub const COMMAND_SERVICES: [&str; 9] = [
     "etna/obc/lbmpc_mode",
 ];
 
+/// IMU samples of a sensor off the EtherCAT bus (its driver, or the EtherCAT
+/// emulator), which the EtherCAT HAL republishes on `etna/hal/imu` at its
+/// tick. Outside the bus: no consumer but a HAL reads it.
+pub const SENSOR_IMU: &str = "etna/sensors/imu";
+/// Visual-odometry increments for the EtherCAT HAL (see [`SENSOR_IMU`]).
+pub const SENSOR_VO: &str = "etna/sensors/vo";
+/// Ground truth (motion capture, or the emulator's simulator) for the
+/// EtherCAT HAL (see [`SENSOR_IMU`]).
+pub const SENSOR_GROUND_TRUTH: &str = "etna/sensors/ground_truth";
+
 /// Event service the HAL notifies after publishing the state of each tick.
 pub const HAL_TICK_EVENT: &str = "etna/hal/tick";
 /// Lockstep acknowledgements (pub-sub, [`crate::LockstepAck`]).
