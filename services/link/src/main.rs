@@ -1,0 +1,293 @@
+//! etna-link: the link between the RTC and the OBC host (§2.1.3: the LRU's
+//! real-time computer and on-board computer), iceoryx2's own cross-host
+//! link — the tunnel of `iceoryx2-link` over the zenoh carrier — between
+//! this host's iceoryx2 domain and the other hosts'.
+//!
+//! It forwards exactly the services named by `--allow` (the graph's
+//! `[[host]] exports`, which etna-deploy passes), both ways: a service
+//! published here is offered to the peers, one published there is mirrored
+//! here. Samples cross as the bytes iceoryx2 holds, with no re-encoding.
+//!
+//! The loop wakes on the tunnel's own wake (the peers have data), on each
+//! `--wake-on` event service (the HAL's tick on the RTC host, so that its
+//! state leaves at once), and every `--poll-us` otherwise; each wake
+//! propagates, and every `--discover-ms` it also discovers (services
+//! appearing or going). It ends on SIGINT / SIGTERM, or after
+//! `--duration-s`, and prints what it carried.
+
+use clap::Parser;
+use etna_contracts::services::DIAG_PREFIX;
+use etna_runtime::shutdown::ShutdownFlag;
+use iceoryx2::prelude::*;
+use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
+use iceoryx2_link::Link;
+use iceoryx2_link_tunnel::Tunnel;
+use std::collections::BTreeSet;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Command line of etna-link.
+#[derive(Debug, Parser)]
+#[command(
+    name = "etna-link",
+    about = "Forward the graph's exported iceoryx2 services between hosts over zenoh"
+)]
+struct Args {
+    /// This host's name (for its readiness service `etna/diag/link_<host>`).
+    #[arg(long)]
+    host: String,
+    /// Zenoh endpoint to listen on, e.g. tcp/10.23.0.1:7447.
+    #[arg(long)]
+    listen: String,
+    /// Zenoh endpoints of the other hosts' links (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// A service to forward (repeatable; at least one).
+    #[arg(long, required = true)]
+    allow: Vec<String>,
+    /// An event service whose notifications wake the link (repeatable).
+    #[arg(long)]
+    wake_on: Vec<String>,
+    /// Wake at least this often, µs.
+    #[arg(long, default_value_t = 1000)]
+    poll_us: u64,
+    /// Discover services at least this often, ms.
+    #[arg(long, default_value_t = 100)]
+    discover_ms: u64,
+    /// SCHED_FIFO priority (best effort): a link starved of its CPU drops
+    /// what arrives meanwhile (the zenoh carrier's inbox holds 64 samples
+    /// per service, 64 ms of a 1 kHz stream).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    priority: Option<u8>,
+    /// CPU to pin to (best effort).
+    #[arg(long)]
+    cpu: Option<usize>,
+    /// Stop after this many seconds (0: until SIGINT / SIGTERM).
+    #[arg(long, default_value_t = 0.0)]
+    duration_s: f64,
+}
+
+type ZenohLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
+
+/// `endpoint` as a zenoh endpoint of etna's form (`tcp/<ip>:<port>` or
+/// `udp/…`), else why not.
+fn check_endpoint(endpoint: &str) -> Result<(), String> {
+    match endpoint.split_once('/') {
+        Some(("tcp" | "udp", address)) if address.parse::<std::net::SocketAddr>().is_ok() => Ok(()),
+        _ => Err(format!(
+            "endpoint {endpoint:?} is not `tcp/<ip>:<port>` or `udp/<ip>:<port>`"
+        )),
+    }
+}
+
+/// The zenoh session of the link: a peer that listens on `listen`,
+/// connects to `connect`, and does not scout (the graph names its hosts).
+fn zenoh_config(args: &Args) -> Result<zenoh::Config, String> {
+    check_endpoint(&args.listen)?;
+    for c in &args.connect {
+        check_endpoint(c)?;
+    }
+    let json = |v: &[String]| {
+        let quoted: Vec<String> = v.iter().map(|s| format!("{s:?}")).collect();
+        format!("[{}]", quoted.join(","))
+    };
+    let mut config = zenoh::Config::default();
+    for (key, value) in [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", json(std::slice::from_ref(&args.listen))),
+        ("connect/endpoints", json(&args.connect)),
+        ("scouting/multicast/enabled", "false".to_string()),
+        // Room for a burst of the 1 kHz streams while this process is off
+        // its CPU: a full queue drops a sample after `wait_before_drop`
+        // (zenoh's defaults: 2 batches, 1 ms).
+        ("transport/link/tx/queue/size/data", "16".to_string()),
+        (
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+            "20000".to_string(),
+        ),
+    ] {
+        config
+            .insert_json5(key, &value)
+            .map_err(|e| format!("zenoh config `{key}` = {value}: {e}"))?;
+    }
+    Ok(config)
+}
+
+/// `config` with etna's quality of service as its defaults: the tunnel
+/// creates the mirror of a service the peers offer with the local defaults,
+/// and a process of this host that then opens it asks for etna's (16
+/// subscribers, 16 nodes, …), which iceoryx2's defaults (8, 20) refuse.
+fn mirror_defaults(mut config: iceoryx2::config::Config) -> iceoryx2::config::Config {
+    use etna_contracts::services::qos;
+    let p = &mut config.defaults.publish_subscribe;
+    p.max_subscribers = qos::MAX_SUBSCRIBERS;
+    p.max_publishers = qos::MAX_PUBLISHERS;
+    p.max_nodes = qos::MAX_NODES;
+    p.subscriber_max_buffer_size = qos::SUBSCRIBER_BUFFER;
+    p.subscriber_max_borrowed_samples = qos::MAX_BORROWED;
+    p.publisher_history_size = 0;
+    p.enable_safe_overflow = true;
+    let e = &mut config.defaults.event;
+    e.max_listeners = qos::MAX_EVENT_PORTS;
+    e.max_notifiers = qos::MAX_EVENT_PORTS;
+    e.max_nodes = qos::MAX_NODES;
+    config
+}
+
+fn open_link(args: &Args, allowed: BTreeSet<String>) -> Result<ZenohLink, String> {
+    let config = etna_runtime::ipc::ipc_config()?;
+    let name: NodeName = format!("etna_link_{}", args.host)
+        .as_str()
+        .try_into()
+        .map_err(|e| format!("invalid node name for host `{}`: {e:?}", args.host))?;
+    let node = NodeBuilder::new()
+        .name(&name)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("cannot create the link's iceoryx2 node: {e:?}"))?;
+    let carrier = ZenohCarrier::create(zenoh_config(args)?)
+        .map_err(|e| format!("cannot open the zenoh session on {}: {e:?}", args.listen))?;
+    Ok(
+        Link::new(node, Tunnel::new(carrier, &mirror_defaults(config)))
+            .with_filter(move |s: &ServiceName| allowed.contains(s.as_str())),
+    )
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    for s in args.allow.iter().chain(&args.wake_on) {
+        ServiceName::new(s).map_err(|e| format!("`{s}` is not a service name: {e:?}"))?;
+    }
+    let stop = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
+    etna_runtime::realtime_setup::apply(
+        &format!("etna-link {}", args.host),
+        &etna_runtime::realtime_setup::RtRequest {
+            priority: args.priority,
+            cpu: args.cpu,
+            mlock: true,
+        },
+    );
+    let allowed: BTreeSet<String> = args.allow.iter().cloned().collect();
+    let mut link = open_link(args, allowed)?;
+    let tunnel_wake = link
+        .listener()
+        .map_err(|e| format!("cannot create the link's wake listener: {e:?}"))?;
+    let node = link.node();
+    let mut wake_on = Vec::with_capacity(args.wake_on.len());
+    for name in &args.wake_on {
+        let service = node
+            .service_builder(&ServiceName::new(name).map_err(|e| format!("{e:?}"))?)
+            .event()
+            .open_or_create()
+            .map_err(|e| format!("cannot open event `{name}`: {e:?}"))?;
+        wake_on.push(
+            service
+                .listener_builder()
+                .create()
+                .map_err(|e| format!("cannot listen on `{name}`: {e:?}"))?,
+        );
+    }
+    // Ready once it exists: what etna-deploy waits for before starting the
+    // processes that read what the link brings.
+    let ready_name = format!("{DIAG_PREFIX}link_{}", args.host);
+    let _ready = node
+        .service_builder(
+            &ServiceName::new(&ready_name).map_err(|e| format!("`{ready_name}`: {e:?}"))?,
+        )
+        .event()
+        .open_or_create()
+        .map_err(|e| format!("cannot create `{ready_name}`: {e:?}"))?;
+    // Signals are the shutdown flag's; iceoryx2's own handler would take
+    // SIGTERM from it.
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("cannot create the wait set: {e:?}"))?;
+    let _interval = waitset
+        .attach_interval(Duration::from_micros(args.poll_us.max(50)))
+        .map_err(|e| format!("wait set interval: {e:?}"))?;
+    let _tunnel_guard = waitset
+        .attach_notification(&tunnel_wake)
+        .map_err(|e| format!("wait set: {e:?}"))?;
+    let mut guards = Vec::with_capacity(wake_on.len());
+    for l in &wake_on {
+        guards.push(
+            waitset
+                .attach_notification(l)
+                .map_err(|e| format!("wait set: {e:?}"))?,
+        );
+    }
+    println!(
+        "etna-link {}: listening on {}, peers {:?}, forwarding {} services",
+        args.host,
+        args.listen,
+        args.connect,
+        args.allow.len()
+    );
+    let start = Instant::now();
+    let discover_every = Duration::from_millis(args.discover_ms.max(1));
+    let mut last_discovery: Option<Instant> = None;
+    let (mut wakes, mut discovery_errors, mut propagate_errors) = (0u64, 0u64, 0u64);
+    while !stop.requested() {
+        if args.duration_s > 0.0 && start.elapsed().as_secs_f64() >= args.duration_s {
+            break;
+        }
+        // Bounded: the interval wakes it within poll_us; the timeout is a
+        // second guard for the signal check.
+        let _ = waitset.wait_and_process_once_with_timeout(
+            |_| CallbackProgression::Continue,
+            Duration::from_millis(100),
+        );
+        let _ = tunnel_wake.try_wait(|_| {});
+        for l in &wake_on {
+            let _ = l.try_wait(|_| {});
+        }
+        wakes += 1;
+        if last_discovery.is_none_or(|t| t.elapsed() >= discover_every) {
+            if link.discover().is_err() {
+                discovery_errors += 1;
+            }
+            last_discovery = Some(Instant::now());
+        }
+        if link.propagate().is_err() {
+            propagate_errors += 1;
+        }
+    }
+    println!(
+        "etna-link {}: {wakes} wakes in {:.1} s, bridges open: {}; errors: {discovery_errors} discovery, {propagate_errors} propagation",
+        args.host,
+        start.elapsed().as_secs_f64(),
+        !link.bridges().empty()
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("etna-link {}: {e}", args.host);
+            ExitCode::from(etna_runtime::service::BAD_INPUT)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints_are_etna_zenoh_endpoints() {
+        assert!(check_endpoint("tcp/10.23.0.1:7447").is_ok());
+        assert!(check_endpoint("udp/[::1]:7447").is_ok());
+        for bad in [
+            "10.23.0.1:7447",
+            "quic/10.0.0.1:1",
+            "tcp/host:1",
+            "tcp/10.0.0.1",
+        ] {
+            assert!(check_endpoint(bad).unwrap_err().contains(bad), "{bad}");
+        }
+    }
+}
