@@ -294,6 +294,9 @@ fn run(args: RunArgs) -> ExitCode {
         graph.out_dir = out;
     }
     if let Some(host) = &args.host {
+        let link = LoadOptions::for_this_machine()
+            .ok()
+            .and_then(|o| graph.link_process(host, &o.bin_dir));
         graph = match graph.part_on(host) {
             Ok(part) => part,
             Err(e) => {
@@ -301,6 +304,11 @@ fn run(args: RunArgs) -> ExitCode {
                 return ExitCode::from(2);
             }
         };
+        // The host's link starts first and stops last: what it brings in
+        // is there before the processes that read it.
+        if let Some(link) = link {
+            graph.processes.insert(0, link);
+        }
         if graph.clock == ClockName::Lockstep {
             // The lockstep handshake counts the participants of one
             // iceoryx2 domain; the link does not carry it (docs/architecture.md).

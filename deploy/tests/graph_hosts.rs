@@ -214,8 +214,10 @@ fn run_host_starts_only_that_hosts_part_and_refuses_an_unknown_host() {
 
     let (code, out, err) = run(&["--host", "obc"]);
     assert_eq!(code, Some(0), "{out}\n{err}");
-    assert!(out.contains("1 processes"), "{out}");
-    assert!(out.contains("1. ekf [obc] on obc"), "{out}");
+    // The host's link first, then its own processes.
+    assert!(out.contains("2 processes"), "{out}");
+    assert!(out.contains("1. link [tool] on obc"), "{out}");
+    assert!(out.contains("2. ekf [obc] on obc"), "{out}");
     assert!(!out.contains("hal_sim ["), "{out}");
     assert!(
         out.contains("host rtc: link on tcp/10.23.0.1:7447, exports etna/hal/platform_state"),
@@ -232,4 +234,51 @@ fn run_host_starts_only_that_hosts_part_and_refuses_an_unknown_host() {
     let (code, _, err) = run(&["--host", "rtc", "--clock", "lockstep"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("lockstep runs on one host only"), "{err}");
+}
+
+#[test]
+fn each_host_gets_a_link_to_the_others_forwarding_every_export() {
+    let f = Fixture::new();
+    let g = f
+        .load(&format!(
+            "{}\n[[process]]\nname = \"mpc\"\nbinary = \"svc\"\nside = \"obc\"\nhost = \"obc\"\n\
+             outputs = [\"etna/obc/velocity_cmd\"]\n",
+            two_hosts(HAL_TO_EKF).replace(
+                "link_endpoint = \"tcp/10.23.0.2:7447\"\n",
+                "link_endpoint = \"tcp/10.23.0.2:7447\"\nexports = [\"etna/obc/velocity_cmd\"]\n"
+            )
+        ))
+        .unwrap();
+    let bin = std::path::Path::new("/opt/etna/bin");
+    let rtc = g.link_process("rtc", bin).unwrap();
+    assert_eq!(rtc.binary, bin.join("etna-link"));
+    assert_eq!(rtc.host.as_deref(), Some("rtc"));
+    let args = rtc.args.join(" ");
+    assert!(
+        args.starts_with("--host rtc --listen tcp/10.23.0.1:7447 --connect tcp/10.23.0.2:7447"),
+        "{args}"
+    );
+    // Both directions: the RTC's exports and the OBC's, on every host.
+    for s in [
+        "etna/hal/platform_state",
+        "etna/hal/imu",
+        "etna/hal/vo",
+        "etna/hal/ground_truth",
+        "etna/obc/velocity_cmd",
+    ] {
+        assert!(args.contains(&format!("--allow {s}")), "{s}: {args}");
+    }
+    assert!(
+        args.ends_with("--wake-on etna/hal/tick"),
+        "the HAL's host: {args}"
+    );
+    assert_eq!(
+        rtc.readiness.as_ref().unwrap().service,
+        "etna/diag/link_rtc"
+    );
+    let obc = g.link_process("obc", bin).unwrap();
+    let args = obc.args.join(" ");
+    assert!(args.contains("--connect tcp/10.23.0.1:7447"), "{args}");
+    assert!(!args.contains("--wake-on"), "no HAL on the OBC: {args}");
+    assert!(g.link_process("gpu", bin).is_none());
 }

@@ -24,4 +24,5 @@ mod replay;
 mod rogue_publishers;
 mod sample_drop;
 mod sigint;
+mod two_hosts;
 mod whole_body_experiments;

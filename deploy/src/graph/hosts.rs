@@ -293,3 +293,76 @@ pub(super) fn check_forwarding(errors: &mut Errors, file: &GraphFile, ports: &[O
         }
     }
 }
+
+/// SCHED_FIFO priority of the link processes.
+pub const LINK_PRIORITY: u8 = 60;
+
+/// Name of the link process etna-deploy adds to each host's part.
+pub const LINK_PROCESS: &str = "link";
+
+impl super::Graph {
+    /// The link of host `name` (`etna-link`, in `bin_dir`): it listens on
+    /// the host's endpoint, connects to every other host's, forwards every
+    /// host's exports (what this host exports goes out, what the others
+    /// export comes in), and on the host of the HAL wakes on its tick, so
+    /// that the state of each tick leaves at once. Ready once
+    /// `etna/diag/link_<name>` exists; a tool, started before the host's
+    /// processes and stopped after them. `None` for a host the graph does
+    /// not declare.
+    pub fn link_process(
+        &self,
+        name: &str,
+        bin_dir: &std::path::Path,
+    ) -> Option<super::ProcessSpec> {
+        let here = self.hosts.iter().find(|h| h.name == name)?;
+        let mut args = vec![
+            "--host".to_string(),
+            name.to_string(),
+            "--listen".to_string(),
+            here.link_endpoint.clone(),
+        ];
+        for other in self.hosts.iter().filter(|h| h.name != name) {
+            args.extend(["--connect".to_string(), other.link_endpoint.clone()]);
+        }
+        let mut allowed: Vec<&str> = self
+            .hosts
+            .iter()
+            .flat_map(|h| h.exports.iter().map(String::as_str))
+            .collect();
+        allowed.sort_unstable();
+        allowed.dedup();
+        for s in allowed {
+            args.extend(["--allow".to_string(), s.to_string()]);
+        }
+        let has_hal = self
+            .processes
+            .iter()
+            .any(|p| p.side == Side::Hal && p.host.as_deref() == Some(name));
+        if has_hal {
+            args.extend([
+                "--wake-on".to_string(),
+                etna_contracts::services::HAL_TICK_EVENT.to_string(),
+            ]);
+        }
+        Some(super::ProcessSpec {
+            name: LINK_PROCESS.to_string(),
+            binary: bin_dir.join("etna-link"),
+            args,
+            side: Side::Tool,
+            cpu: None,
+            // Above the OBC's best-effort processes, below the RTC loops: a
+            // link kept off its CPU drops what arrives meanwhile.
+            priority: Some(LINK_PRIORITY),
+            depends_on: Vec::new(),
+            readiness: Some(super::Readiness {
+                service: format!("etna/diag/link_{name}"),
+                timeout: std::time::Duration::from_secs(10),
+            }),
+            restart: super::RestartPolicy::Never,
+            stop_timeout: std::time::Duration::from_secs(3),
+            hosts: None,
+            host: Some(name.to_string()),
+            takes_scenario: false,
+        })
+    }
+}

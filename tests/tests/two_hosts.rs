@@ -1,0 +1,268 @@
+//! The RTC and the OBC on two "hosts" (issue 15): two network namespaces
+//! joined by a veth pair (10.23.0.1 and 10.23.0.2, the endpoints of
+//! deploy/graphs/sim_two_hosts.toml), each process of a host in a mount
+//! namespace of its own with a private /dev/shm and iceoryx2 root, so that
+//! no shared memory leaks between them: what crosses, crosses on
+//! etna-link (iceoryx2's link over zenoh).
+//!
+//! - The link carries a 1 kHz stream of platform states from one host to
+//!   the other with no sample lost or changed once the mirror is up, and
+//!   its one-way latency is measured (both namespaces share the machine's
+//!   CLOCK_MONOTONIC).
+//! - The default mission on two hosts (`etna-deploy run --host rtc` and
+//!   `--host obc`, realtime, 10 s scored after 3 s) tracks as the same
+//!   mission on one host, and the OBC's recording lost nothing.
+//!
+//! They need root, iproute2 and util-linux's unshare; without them they
+//! say why and pass without running.
+
+use etna_tests::{bin, graph_scored_after_3_s, read_metrics, workspace, Guarded};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+/// Two network namespaces `etna_2h_<pid>_<tag>_{rtc,obc}` and the veth pair
+/// between them; removed on drop, also when a test fails.
+struct TwoHosts {
+    rtc: String,
+    obc: String,
+}
+
+fn ip(args: &[&str]) -> Result<(), String> {
+    etna_hal_ethercat::veth_ring::ip(args)
+}
+
+impl TwoHosts {
+    fn new(tag: &str) -> Result<Self, String> {
+        let id = format!("etna_2h_{}_{tag}", std::process::id());
+        let hosts = TwoHosts {
+            rtc: format!("{id}_rtc"),
+            obc: format!("{id}_obc"),
+        };
+        let (rtc_end, obc_end) = (
+            format!("r{}{tag}", std::process::id()),
+            format!("o{}{tag}", std::process::id()),
+        );
+        ip(&["netns", "add", &hosts.rtc])?;
+        ip(&["netns", "add", &hosts.obc])?;
+        ip(&[
+            "link", "add", &rtc_end, "type", "veth", "peer", "name", &obc_end,
+        ])?;
+        for (ns, end, addr) in [
+            (&hosts.rtc, &rtc_end, "10.23.0.1/24"),
+            (&hosts.obc, &obc_end, "10.23.0.2/24"),
+        ] {
+            ip(&["link", "set", end, "netns", ns])?;
+            ip(&["-n", ns, "addr", "add", addr, "dev", end])?;
+            ip(&["-n", ns, "link", "set", "lo", "up"])?;
+            ip(&["-n", ns, "link", "set", end, "up"])?;
+        }
+        let unshare = Command::new("unshare").arg("--version").output();
+        if !unshare.is_ok_and(|o| o.status.success()) {
+            return Err("no `unshare` (util-linux)".into());
+        }
+        Ok(hosts)
+    }
+
+    /// `script` (sh) on host `ns`, in a mount namespace of its own with a
+    /// private /dev/shm and /tmp/iceoryx2, from the workspace root.
+    fn on(&self, ns: &str, script: &str) -> Command {
+        let mut cmd = Command::new("ip");
+        cmd.args([
+            "netns",
+            "exec",
+            ns,
+            "unshare",
+            "-m",
+            "--propagation",
+            "private",
+            "sh",
+            "-c",
+        ])
+        .arg(format!(
+            "mount -t tmpfs tmpfs /dev/shm && mkdir -p /tmp/iceoryx2 && \
+                 mount -t tmpfs tmpfs /tmp/iceoryx2 && {script}"
+        ))
+        .current_dir(workspace());
+        cmd
+    }
+}
+
+impl Drop for TwoHosts {
+    fn drop(&mut self) {
+        // Deleting a namespace deletes its veth end, and with it the pair.
+        let _ = ip(&["netns", "del", &self.rtc]);
+        let _ = ip(&["netns", "del", &self.obc]);
+    }
+}
+
+fn json_line(text: &str) -> serde_json::Value {
+    let line = text
+        .lines()
+        .rfind(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON line in:\n{text}"));
+    serde_json::from_str(line).unwrap()
+}
+
+#[test]
+fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
+    // Its links run at SCHED_FIFO: not beside a realtime graph.
+    let _realtime = etna_tests::realtime_slot();
+    let hosts = match TwoHosts::new("p") {
+        Ok(h) => h,
+        Err(why) => {
+            eprintln!("two-host link test skipped: {why}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (link, probe) = (bin("etna-link"), bin("etna-link-probe"));
+    const SERVICE: &str = "etna/hal/platform_state";
+    const COUNT: u64 = 3000;
+    let link_args = |host: &str, listen: &str, connect: &str| {
+        format!(
+            "{} --host {host} --listen tcp/{listen}:7447 --connect tcp/{connect}:7447 \
+             --allow {SERVICE} --priority 60 --duration-s 20",
+            link.display()
+        )
+    };
+    let rtc = hosts.on(
+        &hosts.rtc,
+        &format!(
+            "{} & L=$!; sleep 1; {} pub --service {SERVICE} --count {COUNT} --period-us 1000 --wait-s 10; \
+             sleep 1; kill $L; wait",
+            link_args("rtc", "10.23.0.1", "10.23.0.2"),
+            probe.display()
+        ),
+    );
+    let obc = hosts.on(
+        &hosts.obc,
+        &format!(
+            "{} & L=$!; sleep 1; {} sub --service {SERVICE} --count {COUNT} --timeout-s 16; kill $L; wait",
+            link_args("obc", "10.23.0.2", "10.23.0.1"),
+            probe.display()
+        ),
+    );
+    let (rtc_log, obc_log) = (dir.path().join("rtc.log"), dir.path().join("obc.log"));
+    let mut rtc = Guarded::spawn(rtc, "etna_2h_probe", &rtc_log);
+    let mut obc = Guarded::spawn(obc, "etna_2h_probe", &obc_log);
+    let obc_status = obc.wait_timeout(Duration::from_secs(40));
+    let rtc_status = rtc.wait_timeout(Duration::from_secs(40));
+    let (rtc_text, obc_text) = (
+        std::fs::read_to_string(&rtc_log).unwrap(),
+        std::fs::read_to_string(&obc_log).unwrap(),
+    );
+    assert!(
+        obc_status.is_some() && rtc_status.is_some(),
+        "did not end:\nrtc:\n{rtc_text}\nobc:\n{obc_text}"
+    );
+    let r = json_line(&obc_text);
+    let received = r["received"].as_u64().unwrap();
+    let last = r["last_seq"].as_u64().unwrap();
+    assert_eq!(r["corrupt"].as_u64(), Some(0), "{r}");
+    assert_eq!(
+        last, COUNT,
+        "the last sample did not arrive: {r}\n{obc_text}"
+    );
+    // Only samples before the mirror's subscriber was connected may be
+    // missing: the publisher starts when the local link subscribes.
+    let missing = COUNT - received;
+    assert!(
+        missing <= 50,
+        "{missing} samples missing: {r}\n{rtc_text}\n{obc_text}"
+    );
+    eprintln!(
+        "two hosts, etna/hal/platform_state at 1 kHz: {received} of {COUNT} received, \
+         0 corrupt, one-way latency p50 {} µs, p99 {} µs, max {} µs",
+        r["p50_us"], r["p99_us"], r["max_us"]
+    );
+}
+
+#[test]
+fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
+    let _realtime = etna_tests::realtime_slot();
+    let hosts = match TwoHosts::new("m") {
+        Ok(h) => h,
+        Err(why) => {
+            eprintln!("two-host mission test skipped: {why}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // One host first, on the machine's own namespaces.
+    let one = graph_scored_after_3_s(dir.path(), "sim");
+    let one_out = dir.path().join("one");
+    let mut g = Guarded::spawn(
+        etna_tests::deploy_run_command(&one, "10", &one_out),
+        &etna_tests::unique_prefix("two_hosts_one"),
+        &dir.path().join("one.log"),
+    );
+    let status = g
+        .wait_timeout(Duration::from_secs(90))
+        .expect("one-host run did not end");
+    assert!(
+        status.success(),
+        "{}",
+        std::fs::read_to_string(dir.path().join("one.log")).unwrap()
+    );
+    let rmse_one = read_metrics(&one_out)["rmse_translation_m"]
+        .as_f64()
+        .unwrap();
+
+    let two = graph_scored_after_3_s(dir.path(), "sim_two_hosts");
+    let deploy = bin("etna-deploy");
+    let run_on = |host: &str, duration: &str, out: &Path| {
+        format!(
+            "exec {} run {} --host {host} --duration {duration} --no-cyclictest --progress off --out {}",
+            deploy.display(),
+            two.display(),
+            out.display()
+        )
+    };
+    let (obc_out, rtc_out) = (dir.path().join("obc"), dir.path().join("rtc"));
+    let (obc_log, rtc_log) = (dir.path().join("obc.log"), dir.path().join("rtc.log"));
+    // The OBC (with the recorder) first, and a little longer, so that it
+    // records the RTC's whole run.
+    let mut obc = Guarded::spawn(
+        hosts.on(&hosts.obc, &run_on("obc", "14", &obc_out)),
+        "etna_2h",
+        &obc_log,
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    let mut rtc = Guarded::spawn(
+        hosts.on(&hosts.rtc, &run_on("rtc", "10", &rtc_out)),
+        "etna_2h",
+        &rtc_log,
+    );
+    let rtc_status = rtc.wait_timeout(Duration::from_secs(90));
+    let obc_status = obc.wait_timeout(Duration::from_secs(90));
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap_or_default();
+    assert!(
+        rtc_status.is_some_and(|s| s.success()) && obc_status.is_some_and(|s| s.success()),
+        "rtc:\n{}\nobc:\n{}",
+        text(&rtc_log),
+        text(&obc_log)
+    );
+    let m = read_metrics(&obc_out);
+    let rmse_two = m["rmse_translation_m"].as_f64().unwrap();
+    assert!(m["samples"].as_u64().unwrap() > 300, "{m}");
+    let losses = etna_deploy::run_report::recorder_losses(&obc_out.join("recording.mcap")).unwrap();
+    let lost: Vec<_> = losses.iter().filter(|(_, (_, l))| *l > 0).collect();
+    assert!(lost.is_empty(), "samples lost on the OBC: {lost:?}");
+    // The RTC's 1 kHz state reached the OBC's recorder, every tick of it.
+    let state = losses.get("etna/hal/platform_state").map_or(0, |v| v.0);
+    assert!(state > 9_000, "{state} platform states recorded on the OBC");
+    // Realtime runs of one host alone vary from 1.2 to 11 mm here (see
+    // docs/architecture.md): the bound is the larger of 1.2× this run's
+    // one-host RMSE and 5 mm.
+    let bound = (1.2 * rmse_one).max(0.005);
+    assert!(
+        rmse_two <= bound,
+        "RMSE on two hosts {rmse_two:.4} m, on one {rmse_one:.4} m (bound {bound:.4} m)"
+    );
+    eprintln!(
+        "two hosts: RMSE {rmse_two:.4} m, one host {rmse_one:.4} m; {state} platform states and \
+         0 lost on {} channels at the OBC",
+        losses.len()
+    );
+}
