@@ -21,79 +21,13 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-/// Two network namespaces `etna_2h_<pid>_<tag>_{rtc,obc}` and the veth pair
-/// between them; removed on drop, also when a test fails.
-struct TwoHosts {
-    rtc: String,
-    obc: String,
-}
+use etna_netns::{ip, TwoHosts};
 
-fn ip(args: &[&str]) -> Result<(), String> {
-    etna_hal_ethercat::veth_ring::ip(args)
-}
-
-impl TwoHosts {
-    fn new(tag: &str) -> Result<Self, String> {
-        let id = format!("etna_2h_{}_{tag}", std::process::id());
-        let hosts = TwoHosts {
-            rtc: format!("{id}_rtc"),
-            obc: format!("{id}_obc"),
-        };
-        let (rtc_end, obc_end) = (
-            format!("r{}{tag}", std::process::id()),
-            format!("o{}{tag}", std::process::id()),
-        );
-        ip(&["netns", "add", &hosts.rtc])?;
-        ip(&["netns", "add", &hosts.obc])?;
-        ip(&[
-            "link", "add", &rtc_end, "type", "veth", "peer", "name", &obc_end,
-        ])?;
-        for (ns, end, addr) in [
-            (&hosts.rtc, &rtc_end, "10.23.0.1/24"),
-            (&hosts.obc, &obc_end, "10.23.0.2/24"),
-        ] {
-            ip(&["link", "set", end, "netns", ns])?;
-            ip(&["-n", ns, "addr", "add", addr, "dev", end])?;
-            ip(&["-n", ns, "link", "set", "lo", "up"])?;
-            ip(&["-n", ns, "link", "set", end, "up"])?;
-        }
-        let unshare = Command::new("unshare").arg("--version").output();
-        if !unshare.is_ok_and(|o| o.status.success()) {
-            return Err("no `unshare` (util-linux)".into());
-        }
-        Ok(hosts)
-    }
-
-    /// `script` (sh) on host `ns`, in a mount namespace of its own with a
-    /// private /dev/shm and /tmp/iceoryx2, from the workspace root.
-    fn on(&self, ns: &str, script: &str) -> Command {
-        let mut cmd = Command::new("ip");
-        cmd.args([
-            "netns",
-            "exec",
-            ns,
-            "unshare",
-            "-m",
-            "--propagation",
-            "private",
-            "sh",
-            "-c",
-        ])
-        .arg(format!(
-            "mount -t tmpfs tmpfs /dev/shm && mkdir -p /tmp/iceoryx2 && \
-                 mount -t tmpfs tmpfs /tmp/iceoryx2 && {script}"
-        ))
-        .current_dir(workspace());
-        cmd
-    }
-}
-
-impl Drop for TwoHosts {
-    fn drop(&mut self) {
-        // Deleting a namespace deletes its veth end, and with it the pair.
-        let _ = ip(&["netns", "del", &self.rtc]);
-        let _ = ip(&["netns", "del", &self.obc]);
-    }
+/// `script` on host `ns` of `hosts`, from the workspace root.
+fn on(hosts: &TwoHosts, ns: &str, script: &str) -> Command {
+    let mut cmd = hosts.on(ns, script);
+    cmd.current_dir(workspace());
+    cmd
 }
 
 fn json_line(text: &str) -> serde_json::Value {
@@ -126,7 +60,8 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
             link.display()
         )
     };
-    let rtc = hosts.on(
+    let rtc = on(
+        &hosts,
         &hosts.rtc,
         &format!(
             "{} & L=$!; sleep 1; {} pub --service {SERVICE} --count {COUNT} --period-us 1000 --wait-s 10; \
@@ -135,7 +70,8 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
             probe.display()
         ),
     );
-    let obc = hosts.on(
+    let obc = on(
+        &hosts,
         &hosts.obc,
         &format!(
             "{} & L=$!; sleep 1; {} sub --service {SERVICE} --count {COUNT} --timeout-s 16; kill $L; wait",
@@ -224,13 +160,13 @@ fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
     // The OBC (with the recorder) first, and a little longer, so that it
     // records the RTC's whole run.
     let mut obc = Guarded::spawn(
-        hosts.on(&hosts.obc, &run_on("obc", "14", &obc_out)),
+        on(&hosts, &hosts.obc, &run_on("obc", "14", &obc_out)),
         "etna_2h",
         &obc_log,
     );
     std::thread::sleep(Duration::from_secs(2));
     let mut rtc = Guarded::spawn(
-        hosts.on(&hosts.rtc, &run_on("rtc", "10", &rtc_out)),
+        on(&hosts, &hosts.rtc, &run_on("rtc", "10", &rtc_out)),
         "etna_2h",
         &rtc_log,
     );
@@ -264,5 +200,150 @@ fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
         "two hosts: RMSE {rmse_two:.4} m, one host {rmse_one:.4} m; {state} platform states and \
          0 lost on {} channels at the OBC",
         losses.len()
+    );
+}
+
+const SAFE_STATE: u64 = 1 << 2;
+const STALE_INPUT: u64 = 1 << 3;
+/// The wheels' command watchdog of the default scenario (40 ms), ticks.
+const COMMAND_TIMEOUT_TICKS: u64 = 40;
+
+/// sim_two_hosts.toml (scored after 3 s) with a second recorder on the RTC,
+/// which records what the RTC loops do while the link is cut.
+fn two_hosts_with_an_rtc_recorder(dir: &Path) -> std::path::PathBuf {
+    let graph = graph_scored_after_3_s(dir, "sim_two_hosts");
+    let text = std::fs::read_to_string(&graph).unwrap();
+    let rtc_recorder = "[[process]]\nname = \"recorder_rtc\"\nbinary = \"recorder\"\n\
+        args = [\"--out\", \"{out_dir}/recording.mcap\", \"--clock\", \"{clock}\"]\n\
+        side = \"tool\"\nhost = \"rtc\"\n\
+        readiness = { service = \"etna/diag/recorder\", timeout_s = 10.0 }\nstop_timeout_s = 5.0\n\n";
+    let at = text.find("[[process]]").unwrap();
+    std::fs::write(
+        &graph,
+        format!("{}{rtc_recorder}{}", &text[..at], &text[at..]),
+    )
+    .unwrap();
+    graph
+}
+
+#[test]
+fn a_cut_link_puts_the_rtc_in_its_safe_state_and_a_restored_one_recovers_without_restarts() {
+    let _realtime = etna_tests::realtime_slot();
+    let hosts = match TwoHosts::new("c") {
+        Ok(h) => h,
+        Err(why) => {
+            eprintln!("two-host cut test skipped: {why}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let graph = two_hosts_with_an_rtc_recorder(dir.path());
+    let deploy = bin("etna-deploy");
+    let run_on = |host: &str, duration: &str, out: &Path| {
+        format!(
+            "exec {} run {} --host {host} --duration {duration} --no-cyclictest --progress off --out {}",
+            deploy.display(),
+            graph.display(),
+            out.display()
+        )
+    };
+    let (obc_out, rtc_out) = (dir.path().join("obc"), dir.path().join("rtc"));
+    let (obc_log, rtc_log) = (dir.path().join("obc.log"), dir.path().join("rtc.log"));
+    let mut obc = Guarded::spawn(
+        on(&hosts, &hosts.obc, &run_on("obc", "14", &obc_out)),
+        "etna_2h",
+        &obc_log,
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    let mut rtc = Guarded::spawn(
+        on(&hosts, &hosts.rtc, &run_on("rtc", "10", &rtc_out)),
+        "etna_2h",
+        &rtc_log,
+    );
+    // Mid-run, the cable between the computers is pulled for 1 s (early
+    // enough for TCP's retransmission backoff to bring the link back well
+    // before the end).
+    std::thread::sleep(Duration::from_secs(4));
+    ip(&["-n", &hosts.rtc, "link", "set", &hosts.rtc_end, "down"]).unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    ip(&["-n", &hosts.rtc, "link", "set", &hosts.rtc_end, "up"]).unwrap();
+    let rtc_status = rtc.wait_timeout(Duration::from_secs(90));
+    let obc_status = obc.wait_timeout(Duration::from_secs(90));
+    let text = |p: &Path| std::fs::read_to_string(p).unwrap_or_default();
+    let (rtc_text, obc_text) = (text(&rtc_log), text(&obc_log));
+    assert!(
+        rtc_status.is_some_and(|s| s.success()) && obc_status.is_some_and(|s| s.success()),
+        "rtc:\n{rtc_text}\nobc:\n{obc_text}"
+    );
+    for (host, log) in [("rtc", &rtc_text), ("obc", &obc_text)] {
+        assert!(
+            !log.contains("restarting") && !log.contains("died"),
+            "{host}: a process died or was restarted:\n{log}"
+        );
+    }
+
+    let rec = etna_telemetry::read_recording(rtc_out.join("recording.mcap")).unwrap();
+    let commands = etna_tests::recorded_samples(&rec, "etna/obc/velocity_cmd");
+    let wheels = etna_tests::recorded_samples(&rec, "etna/hal/wheel_cmd");
+    // The cut: the longest gap between two velocity commands at the RTC.
+    let (before, after) = commands
+        .windows(2)
+        .map(|w| (w[0].tick, w[1].tick))
+        .max_by_key(|(a, b)| b - a)
+        .unwrap();
+    assert!(
+        after - before >= 500,
+        "no cut seen in the commands: {before}..{after}"
+    );
+    let safe = |r: &&etna_tests::Recorded| {
+        r.flags & (SAFE_STATE | STALE_INPUT) == SAFE_STATE | STALE_INPUT
+    };
+    let onset = wheels
+        .iter()
+        .filter(|r| r.tick > before)
+        .find(safe)
+        .map(|r| r.tick)
+        .expect("the wheels never went to their safe state during the cut");
+    assert!(
+        onset <= before + COMMAND_TIMEOUT_TICKS + 2,
+        "safe state at tick {onset}, the last command before the cut at {before}"
+    );
+    // Restored: the commands come back and the wheels follow them again.
+    // In the last 1.5 s (before the stop's own safe outputs) a safe tick
+    // may only be the watchdog's answer to a command that came late (as on
+    // one host; a command stamped in time may also arrive late across the
+    // link), in short runs, never a link still down.
+    let end = wheels.last().unwrap().tick;
+    let tail = (end - 1_500)..(end - 50);
+    assert!(
+        after < tail.start,
+        "commands back only at tick {after} of {end}"
+    );
+    let in_tail: Vec<u64> = wheels
+        .iter()
+        .filter(|r| tail.contains(&r.tick))
+        .filter(safe)
+        .map(|r| r.tick)
+        .collect();
+    let mut runs: Vec<(u64, u64)> = Vec::new();
+    for &t in &in_tail {
+        match runs.last_mut() {
+            Some((_, last)) if *last + 1 == t => *last = t,
+            _ => runs.push((t, t)),
+        }
+    }
+    assert!(
+        in_tail.len() <= 45 && runs.iter().all(|(a, b)| b - a < 20),
+        "the wheels do not follow the commands again: safe runs {runs:?} in {tail:?} \
+         (commands back at {after})"
+    );
+    let m = read_metrics(&obc_out);
+    eprintln!(
+        "two hosts, link cut for 1 s: last command before the cut at tick {before}, wheels safe \
+         from tick {onset} ({} ticks later), commands back at tick {after}; {} safe ticks in \
+         the last 1.5 s (runs {runs:?}); no restarts; OBC RMSE {:.4} m",
+        onset - before,
+        in_tail.len(),
+        m["rmse_translation_m"].as_f64().unwrap_or(f64::NAN)
     );
 }

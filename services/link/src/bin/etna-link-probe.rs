@@ -5,7 +5,9 @@
 //! line, how many came, how many sequence numbers are missing, how many
 //! were corrupt (not what `pub` sent), and the one-way latency (receive −
 //! stamp: meaningful where both ends share a clock, as two network
-//! namespaces of one machine do).
+//! namespaces of one machine do). `ping` and `echo` measure round trips
+//! through two links (perf/src/bin/link_bench.rs), where no shared clock is
+//! needed.
 
 use clap::{Parser, Subcommand};
 use etna_contracts::{flags, PlatformState, Sample, SourceId};
@@ -35,6 +37,35 @@ enum Role {
         /// Wait this long for a subscriber (the link's mirror) first, s.
         #[arg(long, default_value_t = 10.0)]
         wait_s: f64,
+    },
+    /// Round trips: publish on `--out`, wait for the echo on `--in`, `--count`
+    /// times, one every `--period-us`; prints the round-trip percentiles.
+    Ping {
+        #[arg(long)]
+        out: String,
+        #[arg(long = "in")]
+        input: String,
+        #[arg(long)]
+        count: u64,
+        #[arg(long, default_value_t = 1000)]
+        period_us: u64,
+        /// Notify this event service after each publish (the link's wake).
+        #[arg(long)]
+        notify: Option<String>,
+        /// Give up on one echo after this long, ms (counted as lost).
+        #[arg(long, default_value_t = 100)]
+        echo_timeout_ms: u64,
+    },
+    /// Republish every sample of `--in` on `--out` until `--timeout-s`.
+    Echo {
+        #[arg(long = "in")]
+        input: String,
+        #[arg(long)]
+        out: String,
+        #[arg(long)]
+        notify: Option<String>,
+        #[arg(long, default_value_t = 30.0)]
+        timeout_s: f64,
     },
     /// Receive until `--count` samples came or `--timeout-s` passed.
     Sub {
@@ -86,6 +117,120 @@ fn publish(service: &str, count: u64, period_us: u64, wait_s: f64) -> Result<(),
     // The last samples still in flight to the link.
     std::thread::sleep(Duration::from_millis(500));
     println!("{{\"published\":{count}}}");
+    Ok(())
+}
+
+fn notifier(
+    node: &etna_runtime::ipc::IpcNode,
+    name: Option<&str>,
+) -> Result<Option<etna_runtime::ipc::IpcNotifier>, String> {
+    name.map(|n| ipc::notifier(node, n)).transpose()
+}
+
+/// Waits (polling every 20 µs, at most `timeout`) for the next sample on `sub`.
+fn next_sample(
+    sub: &etna_runtime::ipc::Sub<PlatformState>,
+    timeout: Duration,
+) -> Result<Option<PlatformState>, String> {
+    let end = Instant::now() + timeout;
+    loop {
+        match sub.receive() {
+            Ok(Some(s)) => return Ok(Some(*s.payload())),
+            Ok(None) if Instant::now() >= end => return Ok(None),
+            Ok(None) => std::thread::sleep(Duration::from_micros(20)),
+            Err(e) => return Err(format!("receive: {e:?}")),
+        }
+    }
+}
+
+fn ping(
+    out: &str,
+    input: &str,
+    count: u64,
+    period_us: u64,
+    notify: Option<&str>,
+    echo_timeout_ms: u64,
+) -> Result<(), String> {
+    let node = create_node("etna_link_probe_ping")?;
+    let port = ipc::publisher::<PlatformState>(&node, out)?;
+    let sub = ipc::subscriber::<PlatformState>(&node, input)?;
+    let wake = notifier(&node, notify)?;
+    // Until the far end echoes: the links have mirrored both services.
+    let ready_until = Instant::now() + Duration::from_secs(15);
+    let mut ready = false;
+    while !ready && Instant::now() < ready_until {
+        ipc::send(&port, payload(0))?;
+        if let Some(w) = &wake {
+            let _ = w.notify();
+        }
+        ready = next_sample(&sub, Duration::from_millis(100))?.is_some();
+    }
+    if !ready {
+        return Err(format!("no echo on `{input}` within 15 s"));
+    }
+    while next_sample(&sub, Duration::from_millis(50))?.is_some() {}
+    let period = Duration::from_micros(period_us);
+    let (mut rtt_ns, mut lost, mut corrupt) = (Vec::with_capacity(count as usize), 0u64, 0u64);
+    let start = Instant::now();
+    for seq in 1..=count {
+        let sent = payload(seq);
+        let t0 = monotonic_ns();
+        ipc::send(&port, sent)?;
+        if let Some(w) = &wake {
+            let _ = w.notify();
+        }
+        let deadline = Instant::now() + Duration::from_millis(echo_timeout_ms);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match next_sample(&sub, left)? {
+                Some(s) if s.header.seq == seq => {
+                    rtt_ns.push(monotonic_ns() - t0);
+                    if s != sent {
+                        corrupt += 1;
+                    }
+                    break;
+                }
+                // A late echo of an earlier round trip.
+                Some(_) => continue,
+                None => {
+                    lost += 1;
+                    break;
+                }
+            }
+        }
+        let next = start + period * seq as u32;
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    rtt_ns.sort_unstable();
+    println!(
+        "{{\"round_trips\":{},\"lost\":{lost},\"corrupt\":{corrupt},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
+        rtt_ns.len(),
+        percentile(&rtt_ns, 0.5),
+        percentile(&rtt_ns, 0.99),
+        percentile(&rtt_ns, 1.0)
+    );
+    Ok(())
+}
+
+fn echo(input: &str, out: &str, notify: Option<&str>, timeout_s: f64) -> Result<(), String> {
+    let node = create_node("etna_link_probe_echo")?;
+    let sub = ipc::subscriber::<PlatformState>(&node, input)?;
+    let port = ipc::publisher::<PlatformState>(&node, out)?;
+    let wake = notifier(&node, notify)?;
+    let end = Instant::now() + Duration::from_secs_f64(timeout_s);
+    let mut echoed = 0u64;
+    while Instant::now() < end {
+        if let Some(s) = next_sample(&sub, Duration::from_millis(100))? {
+            ipc::send(&port, s)?;
+            if let Some(w) = &wake {
+                let _ = w.notify();
+            }
+            echoed += 1;
+        }
+    }
+    println!("{{\"echoed\":{echoed}}}");
     Ok(())
 }
 
@@ -149,6 +294,27 @@ fn main() -> ExitCode {
             count,
             timeout_s,
         } => subscribe(&service, count, timeout_s),
+        Role::Ping {
+            out,
+            input,
+            count,
+            period_us,
+            notify,
+            echo_timeout_ms,
+        } => ping(
+            &out,
+            &input,
+            count,
+            period_us,
+            notify.as_deref(),
+            echo_timeout_ms,
+        ),
+        Role::Echo {
+            input,
+            out,
+            notify,
+            timeout_s,
+        } => echo(&input, &out, notify.as_deref(), timeout_s),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,422 @@
+//! RTC ↔ OBC round trips on one veth link between two network namespaces
+//! (`etna_netns::TwoHosts`, each "host" with a private /dev/shm), three
+//! ways in the same run:
+//!
+//! 1. **etna-link**: a 256-byte `etna.PlatformState` published on the RTC,
+//!    carried by the RTC's link to the OBC's, echoed there by a process on
+//!    another service, carried back (`etna-link-probe ping` / `echo`; each
+//!    wakes its host's link by an event, as the HAL's tick does);
+//! 2. **raw zenoh**: the same 256 bytes put and echoed by two zenoh peers
+//!    (this binary's `zenoh-ping` / `zenoh-echo` roles), no iceoryx2;
+//! 3. **UDP**: the same 256 bytes sent and echoed over a UDP socket
+//!    (`udp-ping` / `udp-echo`).
+//!
+//! One round trip per ms; 5000 of them (full), 2000 (`--quick`), 200
+//! (`--smoke`). The budget: the link's p50 and p99 at most 1.5 × raw
+//! zenoh's. Without namespaces here (not root, no iproute2) it says why and
+//! reports nothing measured.
+
+use clap::{Parser, Subcommand};
+use etna_netns::{TwoHosts, OBC_ADDRESS, RTC_ADDRESS};
+use etna_perf::bench_line::{last_json_line, print_result};
+use serde_json::{json, Value};
+use std::net::UdpSocket;
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(
+    about = "RTC↔OBC round trip through etna-link, against raw zenoh and UDP, on one veth link"
+)]
+struct Args {
+    #[command(flatten)]
+    mode: etna_perf::bench_mode::BenchMode,
+    /// A side of one measurement, run inside a namespace (internal).
+    #[command(subcommand)]
+    role: Option<Role>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Role {
+    ZenohPing {
+        #[arg(long)]
+        listen: String,
+        #[arg(long)]
+        connect: String,
+        #[arg(long)]
+        count: u64,
+    },
+    ZenohEcho {
+        #[arg(long)]
+        listen: String,
+        #[arg(long)]
+        connect: String,
+        #[arg(long)]
+        timeout_s: f64,
+    },
+    UdpPing {
+        #[arg(long)]
+        to: String,
+        #[arg(long)]
+        count: u64,
+    },
+    UdpEcho {
+        #[arg(long)]
+        bind: String,
+        #[arg(long)]
+        timeout_s: f64,
+    },
+}
+
+const PAYLOAD: usize = 256;
+const PERIOD: Duration = Duration::from_millis(1);
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    let r = match &args.role {
+        Some(role) => run_role(role),
+        None => run(&args),
+    };
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("link_bench: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn percentiles(mut ns: Vec<u64>, lost: u64) -> String {
+    ns.sort_unstable();
+    let q = |q: f64| {
+        if ns.is_empty() {
+            0.0
+        } else {
+            ns[((ns.len() - 1) as f64 * q).round() as usize] as f64 / 1e3
+        }
+    };
+    format!(
+        "{{\"round_trips\":{},\"lost\":{lost},\"corrupt\":0,\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
+        ns.len(),
+        q(0.5),
+        q(0.99),
+        q(1.0)
+    )
+}
+
+fn zenoh_session(listen: &str, connect: &str) -> Result<zenoh::Session, String> {
+    use zenoh::Wait;
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", format!("[{listen:?}]")),
+        ("connect/endpoints", format!("[{connect:?}]")),
+        ("scouting/multicast/enabled", "false".to_string()),
+    ] {
+        c.insert_json5(k, &v)
+            .map_err(|e| format!("zenoh config {k}: {e}"))?;
+    }
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| format!("zenoh session: {e}"))
+}
+
+fn run_role(role: &Role) -> Result<(), String> {
+    use zenoh::Wait;
+    match role {
+        Role::ZenohPing {
+            listen,
+            connect,
+            count,
+        } => {
+            let s = zenoh_session(listen, connect)?;
+            let publisher = s
+                .declare_publisher("etna/bench/ping")
+                .wait()
+                .map_err(|e| e.to_string())?;
+            let sub = s
+                .declare_subscriber("etna/bench/pong")
+                .wait()
+                .map_err(|e| e.to_string())?;
+            let mut buf = [0u8; PAYLOAD];
+            // Until the echo answers.
+            let ready = Instant::now() + Duration::from_secs(15);
+            loop {
+                publisher
+                    .put(buf.to_vec())
+                    .wait()
+                    .map_err(|e| e.to_string())?;
+                if sub
+                    .recv_timeout(Duration::from_millis(100))
+                    .ok()
+                    .flatten()
+                    .is_some()
+                {
+                    break;
+                }
+                if Instant::now() > ready {
+                    return Err("no zenoh echo within 15 s".into());
+                }
+            }
+            while sub.try_recv().ok().flatten().is_some() {}
+            let (mut rtt, mut lost) = (Vec::with_capacity(*count as usize), 0u64);
+            let start = Instant::now();
+            for seq in 1..=*count {
+                buf[..8].copy_from_slice(&seq.to_le_bytes());
+                let t0 = Instant::now();
+                publisher
+                    .put(buf.to_vec())
+                    .wait()
+                    .map_err(|e| e.to_string())?;
+                loop {
+                    match sub.recv_timeout(Duration::from_millis(100)) {
+                        Ok(Some(sample)) => {
+                            let bytes = sample.payload().to_bytes();
+                            if bytes.len() >= 8 && bytes[..8] == seq.to_le_bytes() {
+                                rtt.push(t0.elapsed().as_nanos() as u64);
+                                break;
+                            }
+                        }
+                        _ => {
+                            lost += 1;
+                            break;
+                        }
+                    }
+                }
+                if let Some(d) =
+                    (start + PERIOD * seq as u32).checked_duration_since(Instant::now())
+                {
+                    std::thread::sleep(d);
+                }
+            }
+            println!("{}", percentiles(rtt, lost));
+            Ok(())
+        }
+        Role::ZenohEcho {
+            listen,
+            connect,
+            timeout_s,
+        } => {
+            let s = zenoh_session(listen, connect)?;
+            let publisher = s
+                .declare_publisher("etna/bench/pong")
+                .wait()
+                .map_err(|e| e.to_string())?;
+            let sub = s
+                .declare_subscriber("etna/bench/ping")
+                .wait()
+                .map_err(|e| e.to_string())?;
+            let end = Instant::now() + Duration::from_secs_f64(*timeout_s);
+            while Instant::now() < end {
+                if let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(100)) {
+                    let bytes = sample.payload().to_bytes().into_owned();
+                    publisher.put(bytes).wait().map_err(|e| e.to_string())?;
+                }
+            }
+            Ok(())
+        }
+        Role::UdpPing { to, count } => {
+            let socket = UdpSocket::bind(format!("{RTC_ADDRESS}:0")).map_err(|e| e.to_string())?;
+            socket.connect(to).map_err(|e| e.to_string())?;
+            socket
+                .set_read_timeout(Some(Duration::from_millis(100)))
+                .map_err(|e| e.to_string())?;
+            let (mut buf, mut back) = ([0u8; PAYLOAD], [0u8; PAYLOAD]);
+            let (mut rtt, mut lost) = (Vec::with_capacity(*count as usize), 0u64);
+            let start = Instant::now();
+            for seq in 1..=*count {
+                buf[..8].copy_from_slice(&seq.to_le_bytes());
+                let t0 = Instant::now();
+                let _ = socket.send(&buf);
+                match socket.recv(&mut back) {
+                    Ok(n) if n >= 8 && back[..8] == seq.to_le_bytes() => {
+                        rtt.push(t0.elapsed().as_nanos() as u64)
+                    }
+                    _ => lost += 1,
+                }
+                if let Some(d) =
+                    (start + PERIOD * seq as u32).checked_duration_since(Instant::now())
+                {
+                    std::thread::sleep(d);
+                }
+            }
+            println!("{}", percentiles(rtt, lost));
+            Ok(())
+        }
+        Role::UdpEcho { bind, timeout_s } => {
+            let socket = UdpSocket::bind(bind).map_err(|e| format!("bind {bind}: {e}"))?;
+            socket
+                .set_read_timeout(Some(Duration::from_millis(100)))
+                .map_err(|e| e.to_string())?;
+            let end = Instant::now() + Duration::from_secs_f64(*timeout_s);
+            let mut buf = [0u8; 2048];
+            while Instant::now() < end {
+                if let Ok((n, from)) = socket.recv_from(&mut buf) {
+                    let _ = socket.send_to(&buf[..n], from);
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Runs `ping` on the RTC and `echo` on the OBC (started first); the
+/// ping's JSON line.
+fn pair(hosts: &TwoHosts, echo: &str, ping: &str, what: &str) -> Result<Value, String> {
+    let spawn = |ns: &str, script: &str| {
+        let mut c = hosts.on(ns, script);
+        // A group of its own: the host's link goes with it.
+        c.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .process_group(0);
+        c.spawn().map_err(|e| format!("{what}: {e}"))
+    };
+    let kill_group = |child: &std::process::Child| {
+        let _ = nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(-(child.id() as i32)),
+            nix::sys::signal::Signal::SIGKILL,
+        );
+    };
+    let mut echo = spawn(&hosts.obc, echo)?;
+    std::thread::sleep(Duration::from_millis(500));
+    let ping = spawn(&hosts.rtc, ping)?;
+    let ping_id = ping.id();
+    let out = ping
+        .wait_with_output()
+        .map_err(|e| format!("{what}: {e}"))?;
+    let _ = nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(-(ping_id as i32)),
+        nix::sys::signal::Signal::SIGKILL,
+    );
+    kill_group(&echo);
+    let _ = echo.wait();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    last_json_line(&stdout).ok_or_else(|| {
+        format!(
+            "{what}: no result ({}):\n{stdout}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let count: u64 = args.mode.pick(5000, 2000, 200);
+    let timeout_s = count as f64 / 1000.0 + 25.0;
+    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+    let sibling = |name: &str| -> PathBuf { me.with_file_name(name) };
+    let (link, probe) = (sibling("etna-link"), sibling("etna-link-probe"));
+    let hosts = match TwoHosts::new("lb") {
+        Ok(h) => h,
+        Err(why) => {
+            let v = json!({
+                "bench": "link",
+                "title": "RTC↔OBC round trip: etna-link vs raw zenoh vs UDP",
+                "markdown": format!("Not measured: no two network namespaces here ({why}).\n"),
+            });
+            if args.mode.json {
+                print_result(&v);
+            } else {
+                println!("{}", v["markdown"].as_str().unwrap_or(""));
+            }
+            return Ok(());
+        }
+    };
+    let link_on = |host: &str, me_at: &str, peer: &str, wake: &str| {
+        format!(
+            "{} --host {host} --listen tcp/{me_at}:7447 --connect tcp/{peer}:7447 \
+             --allow etna/bench/ping --allow etna/bench/pong --wake-on {wake} --priority 60 \
+             --duration-s {timeout_s} > /dev/null 2>&1 &",
+            link.display()
+        )
+    };
+    let link_v = pair(
+        &hosts,
+        &format!(
+            "{} sleep 1; exec {} echo --in etna/bench/ping --out etna/bench/pong --notify etna/bench/wake --timeout-s {timeout_s}",
+            link_on("obc", OBC_ADDRESS, RTC_ADDRESS, "etna/bench/wake"),
+            probe.display()
+        ),
+        &format!(
+            "{} sleep 1; {} ping --out etna/bench/ping --in etna/bench/pong --notify etna/bench/wake --count {count}",
+            link_on("rtc", RTC_ADDRESS, OBC_ADDRESS, "etna/bench/wake"),
+            probe.display()
+        ),
+        "etna-link",
+    )?;
+    let zenoh_v = pair(
+        &hosts,
+        &format!(
+            "exec {} zenoh-echo --listen tcp/{OBC_ADDRESS}:7448 --connect tcp/{RTC_ADDRESS}:7448 --timeout-s {timeout_s}",
+            me.display()
+        ),
+        &format!(
+            "exec {} zenoh-ping --listen tcp/{RTC_ADDRESS}:7448 --connect tcp/{OBC_ADDRESS}:7448 --count {count}",
+            me.display()
+        ),
+        "raw zenoh",
+    )?;
+    let udp_v = pair(
+        &hosts,
+        &format!(
+            "exec {} udp-echo --bind {OBC_ADDRESS}:7449 --timeout-s {timeout_s}",
+            me.display()
+        ),
+        &format!(
+            "exec {} udp-ping --to {OBC_ADDRESS}:7449 --count {count}",
+            me.display()
+        ),
+        "UDP",
+    )?;
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let ratio = |k: &str| f(&link_v, k) / f(&zenoh_v, k);
+    let mut md = format!(
+        "Two network namespaces on one veth link, each host with a private /dev/shm; {count} round trips of 256 bytes, one per ms ({}).\n\n\
+         | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|\n",
+        if args.mode.smoke { "smoke: debug build, zenoh unoptimised" } else { "release build" }
+    );
+    for (name, v) in [
+        (
+            "etna-link (iceoryx2 → link → zenoh → link → iceoryx2, twice)",
+            &link_v,
+        ),
+        ("raw zenoh pub/sub", &zenoh_v),
+        ("UDP", &udp_v),
+    ] {
+        md.push_str(&format!(
+            "| {name} | {} | {} | {:.0} | {:.0} | {:.0} |\n",
+            v["round_trips"],
+            v["lost"],
+            f(v, "p50_us"),
+            f(v, "p99_us"),
+            f(v, "max_us")
+        ));
+    }
+    let (r50, r99) = (ratio("p50_us"), ratio("p99_us"));
+    md.push_str(&format!(
+        "\nLink / raw zenoh: p50 {r50:.2}, p99 {r99:.2} (budget ≤ 1.5); link / UDP p50 {:.2}.\n",
+        f(&link_v, "p50_us") / f(&udp_v, "p50_us")
+    ));
+    let v = json!({
+        "bench": "link",
+        "title": "RTC↔OBC round trip: etna-link vs raw zenoh vs UDP",
+        "markdown": md,
+        "link": link_v,
+        "zenoh": zenoh_v,
+        "udp": udp_v,
+        "budgets": [
+            {"what": "link round trip p50 / raw zenoh", "value": r50, "budget": 1.5, "met": r50 <= 1.5},
+            {"what": "link round trip p99 / raw zenoh", "value": r99, "budget": 1.5, "met": r99 <= 1.5},
+        ],
+    });
+    drop(hosts);
+    if args.mode.json {
+        print_result(&v);
+    } else {
+        println!("{md}");
+    }
+    Ok(())
+}
