@@ -228,6 +228,11 @@ fn run(args: &Args) -> Result<(), String> {
     let discover_every = Duration::from_millis(args.discover_ms.max(1));
     let mut last_discovery: Option<Instant> = None;
     let (mut wakes, mut discovery_errors, mut propagate_errors) = (0u64, 0u64, 0u64);
+    // The longest discovery and propagation: while either runs, arrivals
+    // wait in the carrier's inbox (64 per service).
+    let (mut discover_max, mut propagate_max) = (Duration::ZERO, Duration::ZERO);
+    // Discoveries over 50 ms, and when the last one was (s since start).
+    let (mut slow_discoveries, mut last_slow_s) = (0u64, 0.0f64);
     while !stop.requested() {
         if args.duration_s > 0.0 && start.elapsed().as_secs_f64() >= args.duration_s {
             break;
@@ -244,20 +249,37 @@ fn run(args: &Args) -> Result<(), String> {
         }
         wakes += 1;
         if last_discovery.is_none_or(|t| t.elapsed() >= discover_every) {
+            // What arrived goes out first: a discovery that opens bridges
+            // takes up to ~0.2 s (debug build), meanwhile arrivals queue.
+            if link.propagate().is_err() {
+                propagate_errors += 1;
+            }
+            let t = Instant::now();
             if link.discover().is_err() {
                 discovery_errors += 1;
             }
+            let took = t.elapsed();
+            discover_max = discover_max.max(took);
+            if took > Duration::from_millis(50) {
+                slow_discoveries += 1;
+                last_slow_s = start.elapsed().as_secs_f64();
+            }
             last_discovery = Some(Instant::now());
         }
+        let t = Instant::now();
         if link.propagate().is_err() {
             propagate_errors += 1;
         }
+        propagate_max = propagate_max.max(t.elapsed());
     }
     println!(
-        "etna-link {}: {wakes} wakes in {:.1} s, bridges open: {}; errors: {discovery_errors} discovery, {propagate_errors} propagation",
+        "etna-link {}: {wakes} wakes in {:.1} s, bridges open: {}; longest discovery {:.1} ms \
+         ({slow_discoveries} over 50 ms, the last at {last_slow_s:.1} s), propagation {:.1} ms; errors: {discovery_errors} discovery, {propagate_errors} propagation",
         args.host,
         start.elapsed().as_secs_f64(),
-        !link.bridges().empty()
+        !link.bridges().empty(),
+        discover_max.as_secs_f64() * 1e3,
+        propagate_max.as_secs_f64() * 1e3
     );
     Ok(())
 }
