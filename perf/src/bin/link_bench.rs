@@ -11,9 +11,10 @@
 //! 3. **UDP**: the same 256 bytes sent and echoed over a UDP socket
 //!    (`udp-ping` / `udp-echo`).
 //!
-//! One round trip per ms; 5000 of them (full), 2000 (`--quick`), 200
-//! (`--smoke`). The budget: the link's p50 and p99 at most 1.5 × raw
-//! zenoh's. Without namespaces here (not root, no iproute2) it says why and
+//! One round trip per ms, every side at SCHED_FIFO 60 (the links'
+//! priority); rounds of the three in turn: 5 × 2000 round trips (full),
+//! 3 × 1000 (`--quick`), 1 × 200 (`--smoke`). The budget: the link's p50
+//! and p99 at most 1.5 × raw zenoh's, the median of the rounds' ratios. Without namespaces here (not root, no iproute2) it says why and
 //! reports nothing measured.
 
 use clap::{Parser, Subcommand};
@@ -303,8 +304,25 @@ fn pair(hosts: &TwoHosts, echo: &str, ping: &str, what: &str) -> Result<Value, S
     })
 }
 
+/// SCHED_FIFO priority of every side of every measurement: the links'
+/// own (etna-deploy's `LINK_PRIORITY`), so that neither path competes with
+/// the machine's other work and the comparison is between the paths only.
+const BENCH_PRIORITY: u8 = 60;
+
+/// The median of `v` (NaN for none).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 fn run(args: &Args) -> Result<(), String> {
-    let count: u64 = args.mode.pick(5000, 2000, 200);
+    // Rounds of link, zenoh and UDP in turn, so that a slow phase of the
+    // machine falls on all three; the ratios are the rounds' median.
+    let (rounds, count): (usize, u64) = args.mode.pick((5, 2000), (3, 1000), (1, 200));
     let timeout_s = count as f64 / 1000.0 + 25.0;
     let me = std::env::current_exe().map_err(|e| e.to_string())?;
     let sibling = |name: &str| -> PathBuf { me.with_file_name(name) };
@@ -325,88 +343,109 @@ fn run(args: &Args) -> Result<(), String> {
             return Ok(());
         }
     };
+    let fifo = format!("chrt -f {BENCH_PRIORITY}");
     let link_on = |host: &str, me_at: &str, peer: &str, wake: &str| {
         format!(
             "{} --host {host} --listen tcp/{me_at}:7447 --connect tcp/{peer}:7447 \
-             --allow etna/bench/ping --allow etna/bench/pong --wake-on {wake} --priority 60 \
+             --allow etna/bench/ping --allow etna/bench/pong --wake-on {wake} --priority {BENCH_PRIORITY} \
              --duration-s {timeout_s} > /dev/null 2>&1 &",
             link.display()
         )
     };
-    let link_v = pair(
-        &hosts,
-        &format!(
-            "{} sleep 1; exec {} echo --in etna/bench/ping --out etna/bench/pong --notify etna/bench/wake --timeout-s {timeout_s}",
-            link_on("obc", OBC_ADDRESS, RTC_ADDRESS, "etna/bench/wake"),
-            probe.display()
-        ),
-        &format!(
-            "{} sleep 1; {} ping --out etna/bench/ping --in etna/bench/pong --notify etna/bench/wake --count {count}",
-            link_on("rtc", RTC_ADDRESS, OBC_ADDRESS, "etna/bench/wake"),
-            probe.display()
-        ),
-        "etna-link",
-    )?;
-    let zenoh_v = pair(
-        &hosts,
-        &format!(
-            "exec {} zenoh-echo --listen tcp/{OBC_ADDRESS}:7448 --connect tcp/{RTC_ADDRESS}:7448 --timeout-s {timeout_s}",
-            me.display()
-        ),
-        &format!(
-            "exec {} zenoh-ping --listen tcp/{RTC_ADDRESS}:7448 --connect tcp/{OBC_ADDRESS}:7448 --count {count}",
-            me.display()
-        ),
-        "raw zenoh",
-    )?;
-    let udp_v = pair(
-        &hosts,
-        &format!(
-            "exec {} udp-echo --bind {OBC_ADDRESS}:7449 --timeout-s {timeout_s}",
-            me.display()
-        ),
-        &format!(
-            "exec {} udp-ping --to {OBC_ADDRESS}:7449 --count {count}",
-            me.display()
-        ),
-        "UDP",
-    )?;
+    let one_round = || -> Result<[Value; 3], String> {
+        let link_v = pair(
+            &hosts,
+            &format!(
+                "{} sleep 1; exec {fifo} {} echo --in etna/bench/ping --out etna/bench/pong --notify etna/bench/wake --timeout-s {timeout_s}",
+                link_on("obc", OBC_ADDRESS, RTC_ADDRESS, "etna/bench/wake"),
+                probe.display()
+            ),
+            &format!(
+                "{} sleep 1; {fifo} {} ping --out etna/bench/ping --in etna/bench/pong --notify etna/bench/wake --count {count}",
+                link_on("rtc", RTC_ADDRESS, OBC_ADDRESS, "etna/bench/wake"),
+                probe.display()
+            ),
+            "etna-link",
+        )?;
+        let zenoh_v = pair(
+            &hosts,
+            &format!(
+                "exec {fifo} {} zenoh-echo --listen tcp/{OBC_ADDRESS}:7448 --connect tcp/{RTC_ADDRESS}:7448 --timeout-s {timeout_s}",
+                me.display()
+            ),
+            &format!(
+                "exec {fifo} {} zenoh-ping --listen tcp/{RTC_ADDRESS}:7448 --connect tcp/{OBC_ADDRESS}:7448 --count {count}",
+                me.display()
+            ),
+            "raw zenoh",
+        )?;
+        let udp_v = pair(
+            &hosts,
+            &format!(
+                "exec {fifo} {} udp-echo --bind {OBC_ADDRESS}:7449 --timeout-s {timeout_s}",
+                me.display()
+            ),
+            &format!(
+                "exec {fifo} {} udp-ping --to {OBC_ADDRESS}:7449 --count {count}",
+                me.display()
+            ),
+            "UDP",
+        )?;
+        Ok([link_v, zenoh_v, udp_v])
+    };
+    let mut measured = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        measured.push(one_round()?);
+    }
     let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-    let ratio = |k: &str| f(&link_v, k) / f(&zenoh_v, k);
     let mut md = format!(
-        "Two network namespaces on one veth link, each host with a private /dev/shm; {count} round trips of 256 bytes, one per ms ({}).\n\n\
-         | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|\n",
+        "Two network namespaces on one veth link, each host with a private /dev/shm; {rounds} round(s) of \
+         link, raw zenoh and UDP in turn, each {count} round trips of 256 bytes, one per ms, every side at \
+         SCHED_FIFO {BENCH_PRIORITY} ({}).\n\n\
+         | round | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|---|\n",
         if args.mode.smoke { "smoke: debug build, zenoh unoptimised" } else { "release build" }
     );
-    for (name, v) in [
-        (
+    for (i, round) in measured.iter().enumerate() {
+        for (name, v) in [
             "etna-link (iceoryx2 → link → zenoh → link → iceoryx2, twice)",
-            &link_v,
-        ),
-        ("raw zenoh pub/sub", &zenoh_v),
-        ("UDP", &udp_v),
-    ] {
-        md.push_str(&format!(
-            "| {name} | {} | {} | {:.0} | {:.0} | {:.0} |\n",
-            v["round_trips"],
-            v["lost"],
-            f(v, "p50_us"),
-            f(v, "p99_us"),
-            f(v, "max_us")
-        ));
+            "raw zenoh pub/sub",
+            "UDP",
+        ]
+        .iter()
+        .zip(round)
+        {
+            md.push_str(&format!(
+                "| {} | {name} | {} | {} | {:.0} | {:.0} | {:.0} |\n",
+                i + 1,
+                v["round_trips"],
+                v["lost"],
+                f(v, "p50_us"),
+                f(v, "p99_us"),
+                f(v, "max_us")
+            ));
+        }
     }
-    let (r50, r99) = (ratio("p50_us"), ratio("p99_us"));
+    let ratio = |over: usize, k: &str| {
+        median(
+            measured
+                .iter()
+                .map(|r| f(&r[0], k) / f(&r[over], k))
+                .collect(),
+        )
+    };
+    let (r50, r99) = (ratio(1, "p50_us"), ratio(1, "p99_us"));
     md.push_str(&format!(
-        "\nLink / raw zenoh: p50 {r50:.2}, p99 {r99:.2} (budget ≤ 1.5); link / UDP p50 {:.2}.\n",
-        f(&link_v, "p50_us") / f(&udp_v, "p50_us")
+        "\nLink / raw zenoh, median of the rounds: p50 {r50:.2}, p99 {r99:.2} (budget ≤ 1.5); link / UDP p50 {:.2}.\n",
+        ratio(2, "p50_us")
     ));
+    let path = |i: usize| Value::Array(measured.iter().map(|r| r[i].clone()).collect());
     let v = json!({
         "bench": "link",
         "title": "RTC↔OBC round trip: etna-link vs raw zenoh vs UDP",
         "markdown": md,
-        "link": link_v,
-        "zenoh": zenoh_v,
-        "udp": udp_v,
+        "link": path(0),
+        "zenoh": path(1),
+        "udp": path(2),
         "budgets": [
             {"what": "link round trip p50 / raw zenoh", "value": r50, "budget": 1.5, "met": r50 <= 1.5},
             {"what": "link round trip p99 / raw zenoh", "value": r99, "budget": 1.5, "met": r99 <= 1.5},

@@ -12,13 +12,17 @@
 //! `--wake-on` event service (the HAL's tick on the RTC host, so that its
 //! state leaves at once), and every `--poll-us` otherwise; each wake
 //! propagates, and every `--discover-ms` it also discovers (services
-//! appearing or going). It ends on SIGINT / SIGTERM, or after
-//! `--duration-s`, and prints what it carried.
+//! appearing or going) until every `--allow` service is bridged, then every
+//! `--settled-discover-ms`: a discovery lists every service of the domain,
+//! and while it runs nothing is propagated (at 100 ms it was 1 % of the
+//! round trips of a 1 kHz stream, and the link's whole p99). It ends on
+//! SIGINT / SIGTERM, or after `--duration-s`, and prints what it carried.
 
 use clap::Parser;
 use etna_contracts::services::DIAG_PREFIX;
 use etna_runtime::shutdown::ShutdownFlag;
 use iceoryx2::prelude::*;
+use iceoryx2::service::service_hash::ServiceHash;
 use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
 use iceoryx2_link::Link;
 use iceoryx2_link_tunnel::Tunnel;
@@ -51,9 +55,15 @@ struct Args {
     /// Wake at least this often, µs.
     #[arg(long, default_value_t = 1000)]
     poll_us: u64,
-    /// Discover services at least this often, ms.
+    /// Discover services this often while an `--allow` service has no
+    /// bridge yet, ms.
     #[arg(long, default_value_t = 100)]
     discover_ms: u64,
+    /// Discover services this often once every `--allow` service is
+    /// bridged, ms: a service that goes and comes back (its process
+    /// restarted after the others left it) is bridged again within this.
+    #[arg(long, default_value_t = 1000)]
+    settled_discover_ms: u64,
     /// SCHED_FIFO priority (best effort): a link starved of its CPU drops
     /// what arrives meanwhile (the zenoh carrier's inbox holds 64 samples
     /// per service, 64 ms of a 1 kHz stream).
@@ -68,6 +78,23 @@ struct Args {
 }
 
 type ZenohLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
+
+/// The hashes a bridge of service `name` is known by: its publish-subscribe
+/// and its event service (the link bridges either).
+fn bridge_hashes(name: &ServiceName) -> [ServiceHash; 2] {
+    use iceoryx2::service::messaging_pattern::MessagingPattern;
+    type Hasher = <ipc::Service as iceoryx2::service::Service>::ServiceNameHasher;
+    [
+        ServiceHash::new::<Hasher>(name, MessagingPattern::PublishSubscribe),
+        ServiceHash::new::<Hasher>(name, MessagingPattern::Event),
+    ]
+}
+
+/// Whether every service of `wanted` (see [`bridge_hashes`]) is bridged.
+fn all_bridged(link: &ZenohLink, wanted: &[[ServiceHash; 2]]) -> bool {
+    let bridges = link.bridges();
+    wanted.iter().all(|h| h.iter().any(|h| bridges.contains(h)))
+}
 
 /// `endpoint` as a zenoh endpoint of etna's form (`tcp/<ip>:<port>` or
 /// `udp/…`), else why not.
@@ -225,7 +252,20 @@ fn run(args: &Args) -> Result<(), String> {
         args.allow.len()
     );
     let start = Instant::now();
-    let discover_every = Duration::from_millis(args.discover_ms.max(1));
+    let wanted: Vec<[ServiceHash; 2]> = args
+        .allow
+        .iter()
+        .map(|s| ServiceName::new(s).map(|n| bridge_hashes(&n)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{e:?}"))?;
+    let (discover_every, settled_every) = (
+        Duration::from_millis(args.discover_ms.max(1)),
+        Duration::from_millis(args.settled_discover_ms.max(1)),
+    );
+    // Seconds since start when every allowed service was first bridged.
+    let mut settled_at: Option<f64> = None;
+    // Discoveries once settled, and the longest of them.
+    let (mut settled_discoveries, mut settled_discover_max) = (0u64, Duration::ZERO);
     let mut last_discovery: Option<Instant> = None;
     let (mut wakes, mut discovery_errors, mut propagate_errors) = (0u64, 0u64, 0u64);
     // The longest discovery and propagation: while either runs, arrivals
@@ -248,7 +288,12 @@ fn run(args: &Args) -> Result<(), String> {
             let _ = l.try_wait(|_| {});
         }
         wakes += 1;
-        if last_discovery.is_none_or(|t| t.elapsed() >= discover_every) {
+        let every = if settled_at.is_some() && all_bridged(&link, &wanted) {
+            settled_every
+        } else {
+            discover_every
+        };
+        if last_discovery.is_none_or(|t| t.elapsed() >= every) {
             // What arrived goes out first: a discovery that opens bridges
             // takes up to ~0.2 s (debug build), meanwhile arrivals queue.
             if link.propagate().is_err() {
@@ -260,11 +305,18 @@ fn run(args: &Args) -> Result<(), String> {
             }
             let took = t.elapsed();
             discover_max = discover_max.max(took);
+            if settled_at.is_some() {
+                settled_discoveries += 1;
+                settled_discover_max = settled_discover_max.max(took);
+            }
             if took > Duration::from_millis(50) {
                 slow_discoveries += 1;
                 last_slow_s = start.elapsed().as_secs_f64();
             }
             last_discovery = Some(Instant::now());
+            if settled_at.is_none() && all_bridged(&link, &wanted) {
+                settled_at = Some(start.elapsed().as_secs_f64());
+            }
         }
         let t = Instant::now();
         if link.propagate().is_err() {
@@ -272,12 +324,27 @@ fn run(args: &Args) -> Result<(), String> {
         }
         propagate_max = propagate_max.max(t.elapsed());
     }
+    let settled = match settled_at {
+        Some(s) => format!(
+            "all {} services bridged at {s:.2} s, then {settled_discoveries} discoveries \
+             (longest {:.2} ms)",
+            wanted.len(),
+            settled_discover_max.as_secs_f64() * 1e3
+        ),
+        None => format!(
+            "not all {} services bridged ({} are)",
+            wanted.len(),
+            wanted
+                .iter()
+                .filter(|h| h.iter().any(|h| link.bridges().contains(h)))
+                .count()
+        ),
+    };
     println!(
-        "etna-link {}: {wakes} wakes in {:.1} s, bridges open: {}; longest discovery {:.1} ms \
+        "etna-link {}: {wakes} wakes in {:.1} s, {settled}; longest discovery {:.1} ms \
          ({slow_discoveries} over 50 ms, the last at {last_slow_s:.1} s), propagation {:.1} ms; errors: {discovery_errors} discovery, {propagate_errors} propagation",
         args.host,
         start.elapsed().as_secs_f64(),
-        !link.bridges().empty(),
         discover_max.as_secs_f64() * 1e3,
         propagate_max.as_secs_f64() * 1e3
     );
