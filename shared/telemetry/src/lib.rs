@@ -6,6 +6,8 @@
 //! - [`foxglove`] holds the Foxglove well-known schemas and encoders so
 //!   that the 3D panel of Foxglove/Lichtblick shows the rover;
 //! - [`report`] writes the latency/jitter report (Markdown + PNG histograms);
+//! - [`publish_latency`] measures publish → record latency per channel of a
+//!   recording whose log times are receive times;
 //! - [`plots`] draws path and time-series PNGs.
 //!
 //! No IPC here: processes hand their samples to these functions.
@@ -15,6 +17,7 @@ pub mod foxglove;
 pub mod mcap_reader;
 pub mod mcap_writer;
 pub mod plots;
+pub mod publish_latency;
 pub mod report;
 
 pub use mcap_reader::{
@@ -22,3 +25,4 @@ pub use mcap_reader::{
     SegmentSummary,
 };
 pub use mcap_writer::{ChannelId, McapRecorder, RecorderOptions};
+pub use publish_latency::{publish_to_log_latencies, LatencySummary};

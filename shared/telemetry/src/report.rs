@@ -13,6 +13,7 @@
 //!   period to finish within it.
 
 use crate::plots::{plot_log_histogram, HistogramBar, Marker, PlotError};
+use crate::publish_latency::LatencySummary;
 use etna_contracts::samples::diag::{hist_bin_lower_ns, HIST_BINS};
 use etna_contracts::Diag;
 use std::collections::BTreeMap;
@@ -101,6 +102,9 @@ pub struct ReportInput {
     /// Cycle period of each process by its diagnostics name, ns (the
     /// budget of a SCHED_OTHER process; without it its lateness is n/a).
     pub periods_ns: BTreeMap<String, u64>,
+    /// Publish → record latency per service of a realtime recording
+    /// (`None`: not measured, e.g. lockstep, where log time is the stamp).
+    pub publish_to_record: Option<BTreeMap<String, LatencySummary>>,
     /// Further results as key/value lines (tracking RMSE, recorder losses, ...).
     pub extra: Vec<(String, String)>,
 }
@@ -145,6 +149,29 @@ impl BudgetStatus {
 
 fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1000.0)
+}
+
+fn signed_us(ns: i64) -> String {
+    format!("{:.1}", ns as f64 / 1000.0)
+}
+
+/// The publish → record latency table in Markdown, µs, one row per service.
+pub fn publish_to_record_table(latencies: &BTreeMap<String, LatencySummary>) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "| service | messages | min | p50 | p99 | max |");
+    let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|");
+    for (service, l) in latencies {
+        let _ = writeln!(
+            md,
+            "| {service} | {} | {} | {} | {} | {} |",
+            l.count,
+            signed_us(l.min_ns),
+            signed_us(l.p50_ns),
+            signed_us(l.p99_ns),
+            signed_us(l.max_ns),
+        );
+    }
+    md
 }
 
 /// Process name usable in a file name.
@@ -426,6 +453,17 @@ pub fn render_markdown(input: &ReportInput, budgets: &LatencyBudgets) -> String 
         );
     }
 
+    if let Some(latencies) = &input.publish_to_record {
+        let _ = writeln!(md, "\n## Publish → record latency [µs]\n");
+        let _ = writeln!(
+            md,
+            "Per bus service: MCAP log time (the recorder took the sample off the bus) − \
+             publish time (the publisher's stamp), both CLOCK_MONOTONIC; it includes the \
+             recorder's own wake-up, and across hosts the link (clocks synchronised).\n"
+        );
+        md.push_str(&publish_to_record_table(latencies));
+    }
+
     if !input.extra.is_empty() {
         let _ = writeln!(md, "\n## Results\n");
         let _ = writeln!(md, "| quantity | value |");
@@ -644,6 +682,7 @@ mod tests {
                 histogram: vec![(0, 3), (1, 50), (4, 9_000), (22, 90), (75, 1)],
             }),
             periods_ns: BTreeMap::new(),
+            publish_to_record: None,
             extra: vec![
                 ("tracking RMSE (translation)".into(), "0.031 m".into()),
                 ("recorder losses etna/hal/state".into(), "0".into()),
@@ -792,6 +831,29 @@ mod tests {
         );
         let md = render_markdown(&input, &b);
         assert!(md.contains("PASS: 0 budget(s) exceeded."), "{md}");
+    }
+
+    #[test]
+    fn publish_to_record_latency_is_a_table_in_microseconds_only_when_measured() {
+        let mut input = input();
+        let md = render_markdown(&input, &LatencyBudgets::default());
+        assert!(!md.contains("Publish → record"), "{md}");
+        input.publish_to_record = Some(BTreeMap::from([(
+            "etna/hal/platform_state".to_string(),
+            LatencySummary {
+                count: 9_990,
+                min_ns: -1_500,
+                p50_ns: 612_340,
+                p99_ns: 1_830_000,
+                max_ns: 4_210_000,
+            },
+        )]));
+        let md = render_markdown(&input, &LatencyBudgets::default());
+        assert!(md.contains("## Publish → record latency [µs]"), "{md}");
+        assert!(
+            md.contains("| etna/hal/platform_state | 9990 | -1.5 | 612.3 | 1830.0 | 4210.0 |"),
+            "{md}"
+        );
     }
 
     #[test]
