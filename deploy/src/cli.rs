@@ -403,7 +403,7 @@ fn run(args: RunArgs) -> ExitCode {
         graph.clock.as_str(),
         graph.duration_s
     );
-    match crate::run_report::write_run_results(
+    match crate::run_report::write_run_report(
         &graph.out_dir,
         &title,
         &scenario,
@@ -411,11 +411,17 @@ fn run(args: RunArgs) -> ExitCode {
         &outcome.cyclictest,
         &outcome.incidents,
     ) {
-        Ok(Some(r)) => {
+        Ok(crate::run_report::RunResults {
+            scenario: Some(r),
+            latencies,
+        }) => {
             crate::sim::print_results(&r, &graph.out_dir);
+            if let Some(l) = latencies.filter(|l| !l.is_empty()) {
+                print!("{}", crate::run_report::latency_table(&l));
+            }
             println!("report: {}", graph.out_dir.join("report.md").display());
         }
-        Ok(None) => println!(
+        Ok(crate::run_report::RunResults { scenario: None, .. }) => println!(
             "no recording: report without tracking metrics in {}",
             graph.out_dir.display()
         ),

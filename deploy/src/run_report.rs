@@ -1,13 +1,17 @@
 //! What `etna-deploy run` writes after the graph stopped: tracking metrics
-//! and plots from the recording, recorder losses, and the latency/jitter
-//! report with the machine floor beside it.
+//! and plots from the recording, recorder losses, the publish → record
+//! latency of every bus service (realtime recordings), and the
+//! latency/jitter report with the machine floor beside it.
 
 use crate::cyclictest::MachineFloor;
 use crate::supervisor::Incident;
 use etna_contracts::{Diag, TICK_NS};
 use etna_evaluation::{evaluate, ScenarioResults};
+use etna_recorder::LogTime;
+use etna_runtime::Topic;
 use etna_scenario::Scenario;
 use etna_telemetry::report::{write_report, CyclictestResult, LatencyBudgets, ReportInput};
+use etna_telemetry::{LatencySummary, Recording};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -15,6 +19,11 @@ use std::path::Path;
 /// sequence counts up by one per sample of its single publisher).
 pub fn recorder_losses(recording: &Path) -> Result<BTreeMap<String, (u64, u64)>, String> {
     let rec = etna_telemetry::read_recording(recording).map_err(|e| e.to_string())?;
+    Ok(losses_of(&rec))
+}
+
+/// [`recorder_losses`] of a recording read already.
+fn losses_of(rec: &Recording) -> BTreeMap<String, (u64, u64)> {
     let mut last: BTreeMap<String, u32> = BTreeMap::new();
     let mut out: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     let mut sorted: Vec<_> = rec
@@ -32,7 +41,53 @@ pub fn recorder_losses(recording: &Path) -> Result<BTreeMap<String, (u64, u64)>,
             }
         }
     }
-    Ok(out)
+    out
+}
+
+/// Publish → record latency of every bus service in a realtime recording
+/// (MCAP log − publish time, see [`etna_telemetry::publish_latency`]); an
+/// error for a recording whose log times are the samples' stamps (lockstep,
+/// in-process), where there is none to measure.
+///
+/// Only the bus services: the Foxglove views (`/tf`, `/rover/*`) carry the
+/// times of the sample they show, so they would repeat its row, and the
+/// diagnostics (`etna/diag/*`, 1 Hz) are no part of the data flow.
+pub fn recorder_latencies(recording: &Path) -> Result<BTreeMap<String, LatencySummary>, String> {
+    let rec = etna_telemetry::read_recording(recording).map_err(|e| e.to_string())?;
+    latencies_of(&rec).ok_or_else(|| {
+        format!(
+            "{}: its log times are the samples' stamps (a lockstep or in-process recording), \
+             there is no publish → record latency in it",
+            recording.display()
+        )
+    })
+}
+
+/// [`recorder_latencies`] of a recording read already; `None` for stamped log times.
+fn latencies_of(rec: &Recording) -> Option<BTreeMap<String, LatencySummary>> {
+    (LogTime::of(rec) == LogTime::Receive).then(|| {
+        etna_telemetry::publish_to_log_latencies(rec, |t| Topic::from_service_name(t).is_some())
+    })
+}
+
+/// The publish → record latency table as etna-deploy prints it, µs.
+pub fn latency_table(latencies: &BTreeMap<String, LatencySummary>) -> String {
+    let width = latencies.keys().map(|k| k.len()).max().unwrap_or(0);
+    let mut out = format!(
+        "{:width$}  {:>8}  {:>9}  {:>9}  {:>9}\n",
+        "publish → record [µs]", "messages", "p50", "p99", "max"
+    );
+    let us = |ns: i64| format!("{:.1}", ns as f64 / 1000.0);
+    for (service, l) in latencies {
+        out.push_str(&format!(
+            "{service:width$}  {:>8}  {:>9}  {:>9}  {:>9}\n",
+            l.count,
+            us(l.p50_ns),
+            us(l.p99_ns),
+            us(l.max_ns)
+        ));
+    }
+    out
 }
 
 fn floor(c: &MachineFloor) -> Option<CyclictestResult> {
@@ -66,6 +121,16 @@ pub fn node_periods_ns(scenario: &Scenario) -> Result<BTreeMap<String, u64>, Str
         .collect())
 }
 
+/// What [`write_run_report`] found in the run's recording.
+#[derive(Debug, Clone)]
+pub struct RunResults {
+    /// Tracking (and arm, whole-body) results; `None` without a recording.
+    pub scenario: Option<ScenarioResults>,
+    /// Publish → record latency per bus service ([`recorder_latencies`]);
+    /// `None` without a recording or for a lockstep one.
+    pub latencies: Option<BTreeMap<String, LatencySummary>>,
+}
+
 /// Writes metrics, plots and `report.md` into `out_dir`; returns the scenario results if a recording exists.
 pub fn write_run_results(
     out_dir: &Path,
@@ -75,7 +140,20 @@ pub fn write_run_results(
     machine_floor: &MachineFloor,
     incidents: &[Incident],
 ) -> Result<Option<ScenarioResults>, String> {
+    write_run_report(out_dir, title, scenario, diags, machine_floor, incidents).map(|r| r.scenario)
+}
+
+/// [`write_run_results`], also returning the recording's publish → record latencies.
+pub fn write_run_report(
+    out_dir: &Path,
+    title: &str,
+    scenario: &Scenario,
+    diags: Vec<Diag>,
+    machine_floor: &MachineFloor,
+    incidents: &[Incident],
+) -> Result<RunResults, String> {
     let recording = out_dir.join("recording.mcap");
+    let mut latencies = None;
     let mut extra = Vec::new();
     // Samples the recorder received but could not write (disk full, a
     // file-size limit): a loss the recording itself cannot show.
@@ -130,7 +208,16 @@ pub fn write_run_results(
                 m.max_translation_error_m
             ),
         ));
-        let losses = recorder_losses(&recording)?;
+        let rec = etna_telemetry::read_recording(&recording).map_err(|e| e.to_string())?;
+        let losses = losses_of(&rec);
+        latencies = latencies_of(&rec);
+        if latencies.is_none() {
+            extra.push((
+                "publish → record latency".into(),
+                "not applicable: log time = the samples' stamp (lockstep)".into(),
+            ));
+        }
+        drop(rec);
         let total: u64 = losses.values().map(|v| v.0).sum();
         let lost: u64 = losses.values().map(|v| v.1).sum();
         extra.push((
@@ -179,8 +266,138 @@ pub fn write_run_results(
         processes: diags,
         cyclictest: floor(machine_floor),
         periods_ns: node_periods_ns(scenario)?,
+        publish_to_record: latencies.clone(),
         extra,
     };
     write_report(out_dir, &input, &LatencyBudgets::default()).map_err(|e| e.to_string())?;
-    Ok(results)
+    Ok(RunResults {
+        scenario: results,
+        latencies,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_contracts::{GroundTruth, Sample};
+    use etna_recorder::{RecordingSink, LOG_TIME_METADATA};
+    use etna_runtime::SampleVisitor;
+    use etna_telemetry::McapRecorder;
+
+    #[test]
+    fn latencies_are_per_bus_service_with_nearest_rank_percentiles() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("recording.mcap");
+        let mut rec = McapRecorder::create(&path).unwrap();
+        rec.write_metadata(LOG_TIME_METADATA, &LogTime::metadata())
+            .unwrap();
+        let schema = r#"{"type":"object"}"#;
+        let state = rec
+            .add_channel("etna/hal/platform_state", "etna.PlatformState", schema)
+            .unwrap();
+        let cmd = rec
+            .add_channel("etna/obc/velocity_cmd", "etna.VelocityCmd", schema)
+            .unwrap();
+        let tf = rec
+            .add_channel("/tf", "foxglove.FrameTransform", schema)
+            .unwrap();
+        let diag = rec
+            .add_channel("etna/diag/ekf", "etna.Diag", schema)
+            .unwrap();
+        // platform_state, 1 ms apart: 300, 900, 100, 700, 500 µs late.
+        for (i, us) in [300u64, 900, 100, 700, 500].into_iter().enumerate() {
+            let publish = 5_000_000_000 + i as u64 * 1_000_000;
+            let log = publish + us * 1_000;
+            rec.write(state, log, publish, b"{}", i as u32).unwrap();
+            // The view repeats its sample's times; the diagnostics are no
+            // data flow: neither is listed.
+            rec.write(tf, log, publish, b"{}", i as u32).unwrap();
+            rec.write(diag, log + 50_000_000, publish, b"{}", i as u32)
+                .unwrap();
+        }
+        // velocity_cmd: 2 ms and 4 ms.
+        rec.write(cmd, 6_002_000_000, 6_000_000_000, b"{}", 0)
+            .unwrap();
+        rec.write(cmd, 6_024_000_000, 6_020_000_000, b"{}", 1)
+            .unwrap();
+        rec.finish().unwrap();
+
+        let l = recorder_latencies(&path).unwrap();
+        assert_eq!(
+            l.keys().map(String::as_str).collect::<Vec<_>>(),
+            ["etna/hal/platform_state", "etna/obc/velocity_cmd"]
+        );
+        // Sorted 100 300 500 700 900 µs: p50 → ⌈2.5⌉ = 3rd, p99 → ⌈4.95⌉ = 5th.
+        assert_eq!(
+            l["etna/hal/platform_state"],
+            LatencySummary {
+                count: 5,
+                min_ns: 100_000,
+                p50_ns: 500_000,
+                p99_ns: 900_000,
+                max_ns: 900_000
+            }
+        );
+        // Two values: p50 → 1st, p99 → 2nd.
+        let c = l["etna/obc/velocity_cmd"];
+        assert_eq!((c.count, c.p50_ns, c.p99_ns), (2, 2_000_000, 4_000_000));
+        let table = latency_table(&l);
+        assert!(
+            table.contains("etna/hal/platform_state         5      500.0      900.0      900.0"),
+            "{table}"
+        );
+    }
+
+    /// A ground-truth sample and a diagnostics sample, recorded through `sink`.
+    fn record_samples(mut sink: RecordingSink) {
+        for seq in 1..=3u64 {
+            let mut gt = GroundTruth::zeroed();
+            gt.header.seq = seq;
+            gt.header.tick = seq;
+            gt.header.stamp_ns = etna_runtime::clock::monotonic_ns();
+            sink.visit(Topic::ground_truth, &gt);
+        }
+        let mut d = Diag::default();
+        d.header.stamp_ns = etna_runtime::clock::monotonic_ns();
+        sink.record_diag("ekf", &d).unwrap();
+        sink.finish().unwrap();
+    }
+
+    const GT: &str = "etna/hal/ground_truth";
+
+    #[test]
+    fn realtime_recordings_log_the_receive_time_and_lockstep_ones_the_stamp() {
+        let dir = tempfile::tempdir().unwrap();
+        let realtime = dir.path().join("realtime.mcap");
+        record_samples(RecordingSink::create_with(&realtime, LogTime::Receive).unwrap());
+        let rec = etna_telemetry::read_recording(&realtime).unwrap();
+        assert_eq!(LogTime::of(&rec), LogTime::Receive);
+        // Received after it was stamped, the Foxglove views at their
+        // sample's times.
+        for m in &rec.messages {
+            assert!(m.log_time_ns >= m.publish_time_ns, "{}", m.topic);
+        }
+        let times = |topic: &str| -> Vec<(u64, u64)> {
+            rec.on_topic(topic)
+                .map(|m| (m.log_time_ns, m.publish_time_ns))
+                .collect()
+        };
+        assert_eq!(times("/tf"), times(GT));
+        assert_eq!(times("/rover/ground_truth_pose"), times("/tf"));
+        let l = recorder_latencies(&realtime).unwrap();
+        assert_eq!(l.keys().collect::<Vec<_>>(), [GT]);
+        assert_eq!(l[GT].count, 3);
+
+        let lockstep = dir.path().join("lockstep.mcap");
+        record_samples(RecordingSink::create(&lockstep).unwrap());
+        let rec = etna_telemetry::read_recording(&lockstep).unwrap();
+        assert_eq!(LogTime::of(&rec), LogTime::Stamp);
+        assert!(rec.metadata.is_empty());
+        assert!(rec
+            .messages
+            .iter()
+            .all(|m| m.log_time_ns == m.publish_time_ns));
+        let err = recorder_latencies(&lockstep).unwrap_err();
+        assert!(err.contains("log times are the samples' stamps"), "{err}");
+    }
 }

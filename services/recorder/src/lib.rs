@@ -3,4 +3,4 @@
 
 pub mod sink;
 
-pub use sink::{ChannelStats, RecordingSink};
+pub use sink::{ChannelStats, LogTime, RecordingSink, LOG_TIME_METADATA};

@@ -1,11 +1,13 @@
 //! recorder: subscribes to every etna service and writes one MCAP file.
 //! In lockstep it is a participant (period 1) so that the HAL cannot outrun
 //! it; after SIGINT/SIGTERM it drains what is queued and writes the footer.
+//! In realtime a message's log time is when the recorder received it, its
+//! publish time the sample's stamp ([`LogTime`]).
 
 use clap::Parser;
 use etna_contracts::services::{DIAG_PREFIX, HAL_TICK_EVENT};
 use etna_contracts::{Diag, Sample, SourceId};
-use etna_recorder::RecordingSink;
+use etna_recorder::{LogTime, RecordingSink};
 use etna_runtime::clock::monotonic_ns;
 use etna_runtime::diagnostics::DiagPublisher;
 use etna_runtime::ipc::{self, RecordingPorts, Sub};
@@ -164,7 +166,14 @@ fn run(args: &Args) -> Result<(), String> {
             args.out.clone()
         }
     };
-    let mut sink = RecordingSink::create(&out).map_err(|e| e.to_string())?;
+    // Realtime: log time = when the sample was taken off the bus, so that
+    // the recording holds each sample's publish → record latency. Lockstep:
+    // = its stamp, simulated time, so that every run writes the same file.
+    let log_time = match args.clock {
+        ClockMode::Realtime => LogTime::Receive,
+        ClockMode::Lockstep => LogTime::Stamp,
+    };
+    let mut sink = RecordingSink::create_with(&out, log_time).map_err(|e| e.to_string())?;
     let mut diag_subs: BTreeMap<String, Sub<Diag>> = BTreeMap::new();
     eprintln!("recorder: writing {}", out.display());
 
