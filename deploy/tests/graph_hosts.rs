@@ -282,3 +282,39 @@ fn each_host_gets_a_link_to_the_others_forwarding_every_export() {
     assert!(!args.contains("--wake-on"), "no HAL on the OBC: {args}");
     assert!(g.link_process("gpu", bin).is_none());
 }
+
+#[test]
+fn the_hals_tick_event_may_be_exported_by_the_hals_host_only() {
+    let f = Fixture::new();
+    let g = f
+        .load(&two_hosts(&format!("{HAL_TO_EKF}, \"etna/hal/tick\"")))
+        .unwrap();
+    assert!(g.hosts[0].exports.iter().any(|e| e == "etna/hal/tick"));
+    // Both links forward it: the RTC's offers it, the OBC's mirrors it.
+    let bin = std::path::Path::new("/opt/etna/bin");
+    for host in ["rtc", "obc"] {
+        let args = g.link_process(host, bin).unwrap().args.join(" ");
+        assert!(args.contains("--allow etna/hal/tick"), "{host}: {args}");
+    }
+    // The OBC has no HAL that notifies it.
+    let err = f.refuse(&two_hosts(HAL_TO_EKF).replace(
+        "link_endpoint = \"tcp/10.23.0.2:7447\"\n",
+        "link_endpoint = \"tcp/10.23.0.2:7447\"\nexports = [\"etna/hal/tick\"]\n",
+    ));
+    assert_error(
+        &err,
+        14,
+        "host `obc` exports `etna/hal/tick`, but no process on `obc` publishes it \
+         (it is published by `hal_sim` on host `rtc`)",
+    );
+    // Other event services are not forwarded.
+    let err = f.refuse(&two_hosts(&format!(
+        "{HAL_TO_EKF}, \"etna/sync/ack_event\""
+    )));
+    assert_error(
+        &err,
+        9,
+        "host `rtc`: exports `etna/sync/ack_event`, which is not a service of the etna bus \
+         nor an event a host exports (etna/hal/tick)",
+    );
+}

@@ -9,7 +9,10 @@
 //! - every service a process reads from another host is in that host's
 //!   `exports`: its link forwards exactly those, so a service that nothing
 //!   forwards is refused here, at load, and not discovered as a silent
-//!   staleness on the robot.
+//!   staleness on the robot;
+//! - an export is a service of the etna bus, or one of the
+//!   [`EXPORTABLE_EVENTS`] (the HAL's tick, which wakes the other host's
+//!   recorder per tick), published on the exporting host.
 //!
 //! `etna-deploy run --host NAME` then starts the part of one host
 //! ([`crate::graph::Graph::part_on`]).
@@ -30,6 +33,21 @@ pub struct HostSpec {
     pub link_endpoint: String,
     /// Services its link forwards to the other hosts.
     pub exports: Vec<String>,
+}
+
+/// Event services a host may export, each with the side of the process
+/// that notifies it: the HAL's tick (the link forwards a notification
+/// after the samples that went out before it, so a recorder on another
+/// host woken by it finds the tick's state there).
+pub const EXPORTABLE_EVENTS: [(&str, Side); 1] =
+    [(etna_contracts::services::HAL_TICK_EVENT, Side::Hal)];
+
+/// The side whose process notifies `service`, if it is an [`EXPORTABLE_EVENTS`] one.
+fn event_notifier(service: &str) -> Option<Side> {
+    EXPORTABLE_EVENTS
+        .iter()
+        .find(|(name, _)| *name == service)
+        .map(|(_, side)| *side)
 }
 
 /// Transports a link endpoint may use: what zenoh's TCP and UDP links accept.
@@ -95,10 +113,15 @@ pub(super) fn validate_hosts(errors: &mut Errors, file: &GraphFile) -> Vec<HostS
         let mut exports: Vec<String> = Vec::with_capacity(host.exports.len());
         for e in &host.exports {
             let service = e.get_ref();
-            if Topic::from_service_name(service).is_none() {
+            if Topic::from_service_name(service).is_none() && event_notifier(service).is_none() {
+                let events: Vec<&str> = EXPORTABLE_EVENTS.iter().map(|(n, _)| *n).collect();
                 errors.at(
                     e.span(),
-                    format!("host `{name}`: exports `{service}`, which is not a service of the etna bus"),
+                    format!(
+                        "host `{name}`: exports `{service}`, which is not a service of the etna bus \
+                         nor an event a host exports ({})",
+                        events.join(", ")
+                    ),
                 );
             } else if exports.contains(service) {
                 errors.at(
@@ -219,12 +242,22 @@ pub(super) fn check_forwarding(errors: &mut Errors, file: &GraphFile, ports: &[O
     for host in &file.hosts {
         let hname = host.name.get_ref().as_str();
         for e in &host.exports {
-            let Some(t) = Topic::from_service_name(e.get_ref()) else {
-                continue;
+            // An event is published by the process of its side, a sample
+            // service by the processes with it among their outputs.
+            let publishers: Vec<(usize, Option<&str>)> = match (
+                Topic::from_service_name(e.get_ref()),
+                event_notifier(e.get_ref()),
+            ) {
+                (Some(t), _) => producers(t).collect(),
+                (None, Some(side)) => (0..file.processes.len())
+                    .filter(|&i| *file.processes[i].side.get_ref() == side)
+                    .map(|i| (i, host_of(i)))
+                    .collect(),
+                (None, None) => continue,
             };
             let mut elsewhere: Vec<String> = Vec::new();
             let mut here = false;
-            for (i, h) in producers(t) {
+            for (i, h) in publishers {
                 if h == Some(hname) {
                     here = true;
                 } else {
