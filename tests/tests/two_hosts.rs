@@ -11,11 +11,13 @@
 //!   CLOCK_MONOTONIC).
 //! - The default mission on two hosts (`etna-deploy run --host rtc` and
 //!   `--host obc`, realtime, 10 s scored after 3 s) tracks as the same
-//!   mission on one host, and the OBC's recording lost nothing.
+//!   mission on one host, and the OBC's recording lost nothing; its report
+//!   gives the RTC services' publish → record latency across the link.
 //!
 //! They need root, iproute2 and util-linux's unshare; without them they
 //! say why and pass without running.
 
+use etna_deploy::run_report::{latency_table, recorder_latencies};
 use etna_tests::{bin, graph_scored_after_3_s, read_metrics, workspace, Guarded};
 use std::path::Path;
 use std::process::Command;
@@ -188,6 +190,7 @@ fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
     let rmse_one = read_metrics(&one_out)["rmse_translation_m"]
         .as_f64()
         .unwrap();
+    let latency_one = recorder_latencies(&one_out.join("recording.mcap")).unwrap();
 
     let two = graph_scored_after_3_s(dir.path(), "sim_two_hosts");
     let ([obc_out, _], _) = run_on_two_hosts(&hosts, &two, dir.path(), || {});
@@ -239,6 +242,25 @@ fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
          in those first 0.5 s)",
         losses.len()
     );
+    // The OBC's recorder, woken by the HAL's tick across the link, records
+    // the RTC's samples with their publish → record latency (both
+    // namespaces share CLOCK_MONOTONIC). 20 ms is the recorder's own
+    // timeout: a p50 above it would mean it is not woken per tick.
+    let latency_two = recorder_latencies(&obc_out.join("recording.mcap")).unwrap();
+    eprintln!(
+        "publish → record latency, one host:\n{}\ntwo hosts, at the OBC:\n{}",
+        latency_table(&latency_one),
+        latency_table(&latency_two)
+    );
+    for service in ["etna/hal/platform_state", "etna/hal/ground_truth"] {
+        let l = latency_two
+            .get(service)
+            .unwrap_or_else(|| panic!("no latency of {service} at the OBC: {latency_two:?}"));
+        assert!(
+            l.count > 0 && l.min_ns > 0 && l.p50_ns < 20_000_000,
+            "{service} across the link: {l:?}"
+        );
+    }
 }
 
 const SAFE_STATE: u64 = 1 << 2;
