@@ -519,3 +519,81 @@ fn distributed_clocks_are_set_up_and_sync0_runs_the_drives_at_1_khz() {
     );
     assert!(waits.iter().all(|w| *w <= period), "{:?}", &waits[..5]);
 }
+
+/// Drifts of the emulated drives' clocks, ppb: up to ±70 ppm, the
+/// reference (ring position 0) among them.
+const DRIFTS_PPB: [i64; 8] = [30_000, -70_000, 55_000, 0, -20_000, 70_000, -45_000, 10_000];
+
+/// The spread of the eight drives' DC system times (latest − earliest, at
+/// the same instant), ns, after each of `cycles` exchanges of a bus at
+/// OP whose clocks drift by [`DRIFTS_PPB`]: with `tx_rx_dc` (the
+/// reference's time handed to the others each cycle) or `tx_rx`.
+fn clock_spread(cycles: usize, dc: bool) -> Vec<u64> {
+    use ethercrab::subdevice_group::DcConfiguration;
+    use ethercrab::DcSync;
+    let c = config();
+    let mut e = Emulator::new(&c);
+    for (i, d) in DRIFTS_PPB.iter().enumerate() {
+        e.set_clock_drift(i, *d);
+    }
+    let storage = PduStorage::<MAX_FRAMES, MAX_PDU_DATA>::new();
+    let clock = AtomicU64::new(0);
+    let (md, mut link) = connect(&storage, &clock, e);
+    let mut group = link
+        .run(md.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(|| clock.load(Ordering::Relaxed)))
+        .expect("init");
+    for mut sd in group.iter_mut(&md) {
+        sd.set_dc_sync(DcSync::Sync0);
+    }
+    let group = link.run(group.into_pre_op_pdi(&md)).expect("PDI");
+    let group = link
+        .run(group.configure_dc_sync(
+            &md,
+            DcConfiguration {
+                start_delay: Duration::from_millis(10),
+                sync0_period: Duration::from_millis(1),
+                sync0_shift: Duration::ZERO,
+            },
+        ))
+        .expect("DC sync");
+    let group = link.run(group.into_safe_op(&md)).expect("SAFE-OP");
+    let group = link.run(group.into_op(&md)).expect("OP");
+    let mut spread = Vec::with_capacity(cycles);
+    for _ in 0..cycles {
+        let wkc = if dc {
+            link.run(group.tx_rx_dc(&md))
+                .expect("tx/rx")
+                .working_counter
+        } else {
+            link.run(group.tx_rx(&md)).expect("tx/rx").working_counter
+        };
+        assert_eq!(wkc, 24);
+        let e = link.emulator();
+        let times: Vec<u64> = (0..8).map(|i| e.system_time(i)).collect();
+        spread.push(times.iter().max().unwrap() - times.iter().min().unwrap());
+    }
+    spread
+}
+
+#[test]
+fn tx_rx_dc_keeps_drifting_clocks_together_and_tx_rx_lets_them_drift_apart() {
+    // 2 s of 1 kHz exchanges.
+    let n = 2000;
+    let with = clock_spread(n, true);
+    let without = clock_spread(n, false);
+    println!(
+        "clock spread with tx_rx_dc: first {} ns, max after 100 cycles {} ns; with tx_rx: first {} ns, last {} ns",
+        with[0],
+        with[100..].iter().max().unwrap(),
+        without[0],
+        without[n - 1]
+    );
+    // Each follower slews away what it drifted in one cycle against the
+    // reference (at most 140 ppm · 1 ms = 140 ns) once the setup's
+    // offsets are gone.
+    assert!(with[100..].iter().all(|s| *s < 300), "{:?}", &with[95..110]);
+    // Without, the fastest and the slowest clock part at 140 ppm: 280 µs
+    // in 2 s, still growing.
+    assert!(without[n - 1] > 250_000, "{}", without[n - 1]);
+    assert!(without[n - 1] > without[n / 2] + 100_000);
+}

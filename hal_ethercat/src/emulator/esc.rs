@@ -53,6 +53,9 @@ pub mod reg {
     pub const DC_SYSTEM_TIME_DELAY: u16 = 0x0928;
     /// DC system time difference (u32).
     pub const DC_SYSTEM_TIME_DIFFERENCE: u16 = 0x092C;
+    /// DC speed counter start (u16): a write resets the time control
+    /// loop (ETG.1000.4 Table 60, "control loop parameter 1").
+    pub const DC_SPEED_COUNTER_START: u16 = 0x0930;
     /// DC cyclic unit control (u8).
     pub const DC_CYCLIC_UNIT_CONTROL: u16 = 0x0980;
     /// DC activation (u8): bit 0 cyclic operation, bit 1 SYNC0, bit 2 SYNC1.
@@ -150,8 +153,9 @@ impl EscMemory {
 
 /// Whether the MainDevice may write the byte at `addr` (the read-only
 /// registers of ETG.1000.4 §6: identification, DL status, AL status and
-/// code, SyncManager status, DC receive times, SII status bits are set by
-/// the ESC alone).
+/// code, SyncManager status, the DC system time (a write to it goes to
+/// the time control loop, [`super::dc`]) and receive times, SII status
+/// bits are set by the ESC alone).
 pub fn writable(addr: u16) -> bool {
     use reg::*;
     let sm_status = (SM0..SM0 + 8 * SMS as u16).contains(&addr) && (addr - SM0) % 8 == 5;
@@ -159,7 +163,7 @@ pub fn writable(addr: u16) -> bool {
         || (DL_STATUS..DL_STATUS + 2).contains(&addr)
         || (AL_STATUS..AL_STATUS + 6).contains(&addr)
         || sm_status
-        || (DC_RECEIVE_TIME..DC_RECEIVE_TIME + 8).contains(&addr)
+        || (DC_SYSTEM_TIME..DC_RECEIVE_TIME + 8).contains(&addr)
         || (DC_PORT0_TIME + 4..DC_PORT0_TIME + 16).contains(&addr))
 }
 
@@ -176,6 +180,8 @@ mod tests {
             reg::AL_STATUS,
             reg::AL_STATUS_CODE,
             0x080D,
+            reg::DC_SYSTEM_TIME,
+            reg::DC_SYSTEM_TIME + 7,
         ] {
             assert!(!writable(a), "{a:#06x}");
         }

@@ -28,6 +28,16 @@
 //! one bus cycle (the SYNC0 cycle when DC is active, else the configured
 //! cycle), and the inputs are refreshed for the next frame — the inputs a
 //! frame reads are those of the previous cycle, as on a real bus.
+//!
+//! Time: by default the emulator's own, stepped by what it answers — a
+//! frame takes its round trip (two hops per SubDevice), a process-data
+//! cycle ends a bus cycle after the previous one (or with its frame, if
+//! that came later) — so that a MainDevice in lockstep with it exchanges
+//! once per bus cycle of emulator time. [`Emulator::follow_clock`] puts it
+//! on an outside clock instead (the `ethercat_emulator` process: the
+//! machine's CLOCK_MONOTONIC, against which the MainDevice's frames come).
+//! Each SubDevice's distributed clock runs on that time at its own drift
+//! ([`Emulator::set_clock_drift`], none by default; see [`dc`]).
 
 pub mod al;
 pub mod coe;
@@ -92,6 +102,11 @@ pub struct Emulator<P: Plant = IntegratingAxes> {
     stats: Stats,
     /// SubDevices the frames reach (a cable pulled after the last).
     reachable: usize,
+    /// Time follows an outside clock ([`Emulator::follow_clock`]) instead
+    /// of the frames and cycles.
+    external_clock: bool,
+    /// When the last process-data cycle ended.
+    last_cycle_ns: Option<u64>,
 }
 
 impl Emulator<IntegratingAxes> {
@@ -130,6 +145,8 @@ impl<P: Plant> Emulator<P> {
             active: vec![false; n],
             stats: Stats::default(),
             reachable: n,
+            external_clock: false,
+            last_cycle_ns: None,
         }
     }
 
@@ -167,6 +184,26 @@ impl<P: Plant> Emulator<P> {
     /// Lets `ns` pass (between frames).
     pub fn advance(&mut self, ns: u64) {
         self.now_ns += ns;
+    }
+
+    /// Puts the emulator on an outside clock, now at `now_ns` (never
+    /// backwards): from then on only this call moves its time, frames and
+    /// cycles take none of their own.
+    pub fn follow_clock(&mut self, now_ns: u64) {
+        self.external_clock = true;
+        self.now_ns = self.now_ns.max(now_ns);
+    }
+
+    /// From now on SubDevice `slave`'s distributed clock runs `drift_ppb`
+    /// fast (negative: slow) against the emulator's time.
+    pub fn set_clock_drift(&mut self, slave: usize, drift_ppb: i64) {
+        let now = self.now_ns;
+        self.slaves[slave].set_clock_drift(now, drift_ppb);
+    }
+
+    /// SubDevice `slave`'s DC system time now.
+    pub fn system_time(&self, slave: usize) -> u64 {
+        self.slaves[slave].system_time(self.now_ns)
     }
 
     /// Puts drive `slave` into Fault with `error_code` (0x603F) through
@@ -221,8 +258,9 @@ impl<P: Plant> Emulator<P> {
         let payload = &mut out[range];
         let n = self.slaves.len();
         for i in 0..self.reachable {
+            // The frame reaches SubDevice i after i hops.
             let ctx = Ctx {
-                now_ns: self.now_ns + 2 * dc::HOP_NS * i as u64,
+                now_ns: self.now_ns + dc::HOP_NS * i as u64,
                 index: i,
                 count: n,
             };
@@ -234,7 +272,9 @@ impl<P: Plant> Emulator<P> {
         }
         self.stats.frames += 1;
         self.stats.datagrams += self.datagrams.len() as u64;
-        self.now_ns += 2 * dc::HOP_NS * n as u64;
+        if !self.external_clock {
+            self.now_ns += 2 * dc::HOP_NS * n as u64;
+        }
         if self.slaves.iter().any(Slave::outputs_written) {
             self.cycle();
         }
@@ -341,7 +381,14 @@ impl<P: Plant> Emulator<P> {
         }
         self.plant
             .step(dt_ns as f64 * 1e-9, &self.commands, &mut self.feedback);
-        self.now_ns += dt_ns;
+        if !self.external_clock {
+            // A bus cycle after the previous one, or with this frame.
+            let end = self
+                .last_cycle_ns
+                .map_or(self.now_ns + dt_ns, |t| t + dt_ns);
+            self.now_ns = self.now_ns.max(end);
+        }
+        self.last_cycle_ns = Some(self.now_ns);
         for (i, s) in self.slaves.iter_mut().enumerate() {
             if self.active[i] {
                 s.cycle_answer(&self.feedback[i]);

@@ -35,8 +35,8 @@ pub struct Slave {
     drive: Drive,
     /// SM1 holds an answer the MainDevice has not read yet.
     mailbox_answer: bool,
-    /// The power-up of the local clock, ns after the emulator's epoch.
-    clock_start_ns: u64,
+    /// The local clock of its distributed clocks.
+    clock: dc::LocalClock,
     /// Outputs were written since the last cycle.
     outputs_written: bool,
     mbx_request: Vec<u8>,
@@ -74,7 +74,7 @@ impl Slave {
             esm,
             drive: Drive::new(identity, 2, 2),
             mailbox_answer: false,
-            clock_start_ns,
+            clock: dc::LocalClock::new(clock_start_ns, 0),
             outputs_written: false,
             mbx_request: vec![0; usize::from(layout::MBX_SIZE)],
             mbx_answer: vec![0; usize::from(layout::MBX_SIZE)],
@@ -117,7 +117,23 @@ impl Slave {
     }
 
     fn local_time(&self, ctx: &Ctx) -> u64 {
-        dc::local_time(ctx.now_ns, self.clock_start_ns)
+        self.clock.time(ctx.now_ns)
+    }
+
+    /// The local clock.
+    pub fn clock(&self) -> &dc::LocalClock {
+        &self.clock
+    }
+
+    /// From emulator time `now_ns` on, the local clock runs `drift_ppb`
+    /// fast (negative: slow).
+    pub fn set_clock_drift(&mut self, now_ns: u64, drift_ppb: i64) {
+        self.clock.set_drift(now_ns, drift_ppb);
+    }
+
+    /// The system time at emulator time `now_ns`.
+    pub fn system_time(&self, now_ns: u64) -> u64 {
+        dc::system_time(&self.mem, self.clock.time(now_ns))
     }
 
     /// Refreshes the registers that change with time as the frame
@@ -174,11 +190,18 @@ impl Slave {
             let local = self.local_time(ctx);
             dc::latch(&mut self.mem, local, ctx.index, ctx.count);
         }
-        if addr == reg::DC_SYSTEM_TIME && len == 8 {
+        if addr == reg::DC_SYSTEM_TIME && (len == 4 || len == 8) {
+            // The time control loop (see `dc`): the written time is not
+            // stored, the clock slews towards it.
             let mut b = [0u8; 8];
-            b.copy_from_slice(data);
+            b[..len].copy_from_slice(data);
             let local = self.local_time(ctx);
-            dc::record_difference(&mut self.mem, u64::from_le_bytes(b), local);
+            let d = dc::difference(&mut self.mem, u64::from_le_bytes(b), len, local);
+            self.clock.slew(ctx.now_ns, d);
+        }
+        if hits(reg::DC_SPEED_COUNTER_START, 2) {
+            // The time control loop starts afresh: nothing left to slew.
+            self.clock.slew(ctx.now_ns, 0);
         }
         if hits(reg::SM0, 8 * SMS as u32) {
             self.refresh_sm_status();
