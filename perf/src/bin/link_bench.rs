@@ -115,6 +115,13 @@ fn zenoh_session(listen: &str, connect: &str) -> Result<zenoh::Session, String> 
         ("listen/endpoints", format!("[{listen:?}]")),
         ("connect/endpoints", format!("[{connect:?}]")),
         ("scouting/multicast/enabled", "false".to_string()),
+        // etna-link's own transmit queue (services/link/src/main.rs), so
+        // that the two zenoh sessions differ in nothing but the link.
+        ("transport/link/tx/queue/size/data", "16".to_string()),
+        (
+            "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+            "20000".to_string(),
+        ),
     ] {
         c.insert_json5(k, &v)
             .map_err(|e| format!("zenoh config {k}: {e}"))?;
@@ -343,6 +350,14 @@ fn run(args: &Args) -> Result<(), String> {
             return Ok(());
         }
     };
+    // The links hold it as SCHED_FIFO processes do; held here, it holds for
+    // the zenoh and UDP rounds too (a halted CPU costs tens of µs a wake).
+    let wake_latency = match etna_runtime::realtime_setup::hold_zero_wake_latency() {
+        Ok(()) => {
+            "CPUs kept out of deep idle states (/dev/cpu_dma_latency 0) throughout".to_string()
+        }
+        Err(e) => format!("CPUs' idle states not held: {e}"),
+    };
     let fifo = format!("chrt -f {BENCH_PRIORITY}");
     let link_on = |host: &str, me_at: &str, peer: &str, wake: &str| {
         format!(
@@ -401,7 +416,7 @@ fn run(args: &Args) -> Result<(), String> {
     let mut md = format!(
         "Two network namespaces on one veth link, each host with a private /dev/shm; {rounds} round(s) of \
          link, raw zenoh and UDP in turn, each {count} round trips of 256 bytes, one per ms, every side at \
-         SCHED_FIFO {BENCH_PRIORITY} ({}).\n\n\
+         SCHED_FIFO {BENCH_PRIORITY}, {wake_latency} ({}).\n\n\
          | round | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|---|\n",
         if args.mode.smoke { "smoke: debug build, zenoh unoptimised" } else { "release build" }
     );

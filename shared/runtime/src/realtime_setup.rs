@@ -42,8 +42,10 @@ static WAKE_LATENCY_REQUEST: OnceLock<std::fs::File> = OnceLock::new();
 /// Asks the kernel to keep every CPU out of deep idle states, as cyclictest
 /// does by default: waking from a halted (virtual) CPU costs tens of µs
 /// before the thread runs, which made the executor's lateness p50 about
-/// twice cyclictest's on the 2-core VM. Held for the process' lifetime.
-fn hold_zero_wake_latency() -> Result<(), String> {
+/// twice cyclictest's on the 2-core VM. Held for the process' lifetime
+/// (the machine's, not only this process': a benchmark holds it for all the
+/// paths it compares).
+pub fn hold_zero_wake_latency() -> Result<(), String> {
     if WAKE_LATENCY_REQUEST.get().is_some() {
         return Ok(());
     }
