@@ -4,7 +4,10 @@
 //! In realtime a message's log time is when the recorder received it, its
 //! publish time the sample's stamp ([`LogTime`]).
 
+mod diag_discovery;
+
 use clap::Parser;
+use diag_discovery::{diag_services, DiagDiscovery};
 use etna_contracts::services::{DIAG_PREFIX, HAL_TICK_EVENT};
 use etna_contracts::{Diag, Sample, SourceId};
 use etna_recorder::{LogTime, RecordingSink};
@@ -15,7 +18,6 @@ use etna_runtime::lockstep::Acknowledger;
 use etna_runtime::loop_stats::LoopStats;
 use etna_runtime::shutdown::ShutdownFlag;
 use etna_runtime::{ClockMode, SampleVisitor, Topic};
-use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -78,22 +80,13 @@ impl SampleVisitor for TickWatch<'_> {
     }
 }
 
-fn discover_diag(node: &ipc::IpcNode, subs: &mut BTreeMap<String, Sub<Diag>>) {
-    let mut names = Vec::new();
-    let _ = <ipc::IpcService as iceoryx2::prelude::Service>::list(node.config(), |s| {
-        let name = s.static_details.name().to_string();
-        if name.starts_with(DIAG_PREFIX) {
-            names.push(name);
-        }
-        CallbackProgression::Continue
-    });
-    for name in names {
-        if subs.contains_key(&name) {
-            continue;
-        }
-        if let Ok(sub) = ipc::subscriber::<Diag>(node, &name) {
-            subs.insert(name, sub);
-        }
+/// Subscribes to the diagnostics service `name` unless it already is.
+fn subscribe_diag(node: &ipc::IpcNode, subs: &mut BTreeMap<String, Sub<Diag>>, name: String) {
+    if subs.contains_key(&name) {
+        return;
+    }
+    if let Ok(sub) = ipc::subscriber::<Diag>(node, &name) {
+        subs.insert(name, sub);
     }
 }
 
@@ -175,6 +168,7 @@ fn run(args: &Args) -> Result<(), String> {
     };
     let mut sink = RecordingSink::create_with(&out, log_time).map_err(|e| e.to_string())?;
     let mut diag_subs: BTreeMap<String, Sub<Diag>> = BTreeMap::new();
+    let discovery = DiagDiscovery::spawn(node.config().clone(), Duration::from_secs(1))?;
     eprintln!("recorder: writing {}", out.display());
 
     let mut failures = WriteFailures { reported: 0 };
@@ -184,8 +178,16 @@ fn run(args: &Args) -> Result<(), String> {
     loop {
         let stopping = shutdown.requested();
         let now = monotonic_ns();
+        while let Some(name) = discovery.next() {
+            subscribe_diag(&node, &mut diag_subs, name);
+        }
+        if stopping {
+            // What started since the thread's last look.
+            for name in diag_services(node.config()) {
+                subscribe_diag(&node, &mut diag_subs, name);
+            }
+        }
         if now - last_discovery > 1_000_000_000 || stopping {
-            discover_diag(&node, &mut diag_subs);
             last_discovery = now;
             let counters = RecorderCounters {
                 messages: sink.stats().values().map(|s| s.messages).sum(),

@@ -59,6 +59,24 @@ pub fn hold_zero_wake_latency() -> Result<(), String> {
     Ok(())
 }
 
+/// Puts the calling thread in the background (SCHED_BATCH at the lowest
+/// priority): housekeeping of a process whose other threads are realtime
+/// or must not wait for it. A thread inherits its creator's policy, and
+/// one at the same SCHED_FIFO priority and CPU would not be preempted by
+/// them at all.
+pub fn move_current_thread_to_background() -> Result<(), String> {
+    use thread_priority::{
+        set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
+        ThreadPriority, ThreadSchedulePolicy,
+    };
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Min,
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Batch),
+    )
+    .map_err(|e| format!("SCHED_BATCH refused ({e:?})"))
+}
+
 /// Applies `request` to the calling thread/process as far as permitted and
 /// prints one line saying what was granted.
 pub fn apply(process: &str, request: &RtRequest) -> RtGranted {
