@@ -9,6 +9,7 @@
 //! interface = "eth1"
 //! cycle_us = 1000
 //! frame_timeout_us = 2000   # optional: a frame not back by then fails the cycle
+//! sync0_shift_us = 500      # optional: where in the SYNC0 cycle the frames pass
 //!
 //! [[slave]]
 //! name = "wheel_fl"
@@ -47,6 +48,20 @@ pub struct BusSection {
     /// two cycles, so that a pulled cable is noticed within three.
     #[serde(default = "default_frame_timeout_us")]
     pub frame_timeout_us: u32,
+    /// Where in the SYNC0 cycle the cyclic frame passes the DC reference
+    /// clock, µs after SYNC0 (ethercrab's `sync0_shift`): the drives take
+    /// its outputs at the next SYNC0, `cycle_us − sync0_shift_us` later.
+    /// Default half the cycle, which leaves the HAL half a cycle of
+    /// lateness before a frame misses its SYNC0. 0 … `cycle_us` − 1.
+    #[serde(default)]
+    pub sync0_shift_us: Option<u32>,
+}
+
+impl BusSection {
+    /// `sync0_shift_us`, or its default of half the cycle.
+    pub fn sync0_shift_us(&self) -> u32 {
+        self.sync0_shift_us.unwrap_or(self.cycle_us / 2)
+    }
 }
 
 fn default_frame_timeout_us() -> u32 {
@@ -168,6 +183,18 @@ impl BusConfig {
                 format!(
                     "`frame_timeout_us` must be 100…1000000 µs, got {}",
                     c.bus.frame_timeout_us
+                ),
+            ));
+        }
+        if c.bus.sync0_shift_us() >= c.bus.cycle_us {
+            return Err(ConfigError::at_key(
+                file,
+                text,
+                "sync0_shift_us",
+                format!(
+                    "`sync0_shift_us` must be 0…{} µs (within the cycle), got {}",
+                    c.bus.cycle_us - 1,
+                    c.bus.sync0_shift_us()
                 ),
             ));
         }

@@ -1,22 +1,28 @@
 //! [`EtherCatHardware`]: etna's HAL [`Hardware`] over ethercrab's
 //! MainDevice (§2.1.3: the LRU's eight Elmo drives, EtherCAT at 1 kHz).
 //!
-//! - `configure`: bus scan (`MainDevice::init`), INIT → PRE-OP, process
-//!   data mapped, distributed clocks (every drive's SYNC0 at the bus
-//!   cycle, started on a whole cycle), → SAFE-OP, and the scan checked
-//!   against the bus file before any drive goes to OP
+//! - `configure`: bus scan (`MainDevice::init`, which also sets the
+//!   drives' DC offsets and delays and compensates their drift once),
+//!   INIT → PRE-OP, process data mapped, distributed clocks (every drive's
+//!   SYNC0 at the bus cycle, started on a whole cycle), → SAFE-OP, and the
+//!   scan checked against the bus file before any drive goes to OP
 //!   ([`BusConfig::check_against`], errors name the slave);
 //! - `activate`: SAFE-OP → OP, then the CiA402 sequencers bring every drive
 //!   to Operation enabled (steering held where it stands, wheels at rest);
-//! - `write`: one PDO exchange (LRW) per tick (not `tx_rx_dc`, which also
-//!   distributes the reference clock's time: over a veth pair it raised the
-//!   cycle's p99 from 0.14–0.49 to 0.58–2.0 ms and failed exchanges, cause
-//!   not found yet): each drive's controlword
-//!   from its sequencer, the setpoint in drive units ([`crate::axis`]) —
-//!   steering in CSP, wheels in CSV or CST by the command's wheel mode;
-//!   a working counter other than 3 per drive, or a SubDevice reporting
-//!   a state other than OP in the same frame, is an error (the HAL's safe
-//!   state follows);
+//! - `write`: one PDO exchange per tick, ethercrab's `tx_rx_dc`
+//!   ([`CyclicExchange::DistributedClocks`]): the LRW and the AL status
+//!   reads behind an FRMW that hands the DC reference clock's time to
+//!   every other drive, whose clocks follow it (continuous drift
+//!   compensation), and, in a second frame in flight with it, the
+//!   MainDevice's time written to the reference, which locks SYNC0 to the
+//!   HAL's tick with the frames half a cycle after it
+//!   ([`crate::dc_phase`], [`EtherCatHardware::dc_phase`]). Each drive's
+//!   controlword from its sequencer, the setpoint in drive units
+//!   ([`crate::axis`]) — steering in CSP, wheels in CSV or CST by the
+//!   command's wheel mode; a working counter other than 3 per drive, or a
+//!   SubDevice reporting a state other than OP in the same frame, is an
+//!   error (the HAL's safe state follows); up to [`MAX_LOST_EXCHANGES`]
+//!   answers in a row not back within the frame timeout are bridged;
 //! - `read`: the feedback of that exchange in SI units; a drive in fault is
 //!   an error (naming its ring position), which the HAL answers with
 //!   `on_error`;
@@ -24,19 +30,21 @@
 //!   [`EtherCatHardware::reset_faults`] requests the fault reset.
 //!
 //! The frames travel through a [`Transport`]: in process,
-//! [`EmulatedBus`] carries them through the SubDevice emulator; a raw
-//! socket is the next step. The cycle (`read`, `write`) does not allocate.
+//! [`EmulatedBus`] carries them through the SubDevice emulator;
+//! [`RawSocketBus`] puts them on a network interface. The cycle (`read`,
+//! `write`) does not allocate.
 
 use crate::bus_config::{AxisKind, BusConfig, DiscoveredSlave, DRIVES};
 use crate::cia402::{DriveSequencer, State, Target};
+use crate::dc_phase::{DcPhase, PhaseLock};
 use crate::emulator::{Emulator, IntegratingAxes, Plant};
 use crate::pdo::{mode, RxPdo, TxPdo, RX_SIZE, TX_SIZE};
 use crate::raw_socket::{RawSocket, RawSocketBus};
 use crate::sensor_link::SensorFeed;
 use ethercrab::subdevice_group::{DcConfiguration, HasDc, Op, SafeOp};
 use ethercrab::{
-    DcSync, DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, RetryBehaviour,
-    SubDeviceGroup, SubDeviceState, Timeouts,
+    Command, DcSync, DefaultLock, MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx,
+    RegisterAddress, RetryBehaviour, SubDeviceGroup, SubDeviceState, Timeouts,
 };
 use etna_hal::command::ActuatorCommand;
 use etna_hal::hardware::{
@@ -73,6 +81,22 @@ const REQUEST_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// From the distributed-clock setup to the first SYNC0 pulse.
 pub const DC_START_DELAY: Duration = Duration::from_millis(10);
+
+/// What the cyclic exchange sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CyclicExchange {
+    /// ethercrab's `tx_rx_dc`: the LRW and the AL status reads behind an
+    /// FRMW that hands the reference clock's time to every other drive
+    /// (each one's time control loop follows it), and, in a frame of its
+    /// own, the MainDevice's time to the reference
+    /// ([`crate::dc_phase`]): SYNC0 stays put against the HAL's tick.
+    #[default]
+    DistributedClocks,
+    /// `tx_rx`: the LRW and the status reads alone. The drives' clocks
+    /// then drift apart by their crystals' differences and SYNC0 against
+    /// the tick; for comparisons (`ethercat_bench --plain-lrw-rounds`).
+    PlainLrw,
+}
 
 /// Process name in graphs and diagnostics.
 pub const NAME: &str = "hal_ethercat";
@@ -243,6 +267,16 @@ pub struct EtherCatHardware<T: Transport> {
     frame_timeout: Duration,
     /// The sensors off the bus (IMU, VO, ground truth), if any.
     sensors: Option<Box<dyn SensorFeed>>,
+    /// What the cyclic exchange sends.
+    cyclic: CyclicExchange,
+    /// The DC reference clock's configured address (the first SubDevice
+    /// with distributed clocks), once configured.
+    reference: Option<u16>,
+    /// SYNC0 locked to the HAL's tick.
+    phase: PhaseLock,
+    /// Writes of the MainDevice's time to the reference that were not
+    /// answered with its working counter.
+    reference_writes_refused: u64,
 }
 
 /// Runs `fut` (a MainDevice operation) to completion in lockstep with
@@ -298,6 +332,42 @@ pub fn lockstep_until<T: Transport, F: Future>(
             transport.wait(left.min(MAX_WAIT));
         }
     }
+}
+
+/// What a cyclic exchange brought back.
+struct Answer {
+    working_counter: u16,
+    all_op: bool,
+    /// The reference clock's system time as the frame passed it (with
+    /// [`CyclicExchange::DistributedClocks`]).
+    dc_time: Option<u64>,
+}
+
+/// Both futures, polled in turn until each is ready: two frames in flight
+/// at once. Allocation-free (both live in the caller's future).
+async fn both<A: Future, B: Future>(a: A, b: B) -> (A::Output, B::Output) {
+    let (mut a, mut b) = (pin!(a), pin!(b));
+    let (mut ra, mut rb) = (None, None);
+    std::future::poll_fn(|cx| {
+        if ra.is_none() {
+            if let Poll::Ready(v) = a.as_mut().poll(cx) {
+                ra = Some(v);
+            }
+        }
+        if rb.is_none() {
+            if let Poll::Ready(v) = b.as_mut().poll(cx) {
+                rb = Some(v);
+            }
+        }
+        match (ra.take(), rb.take()) {
+            (Some(x), Some(y)) => Poll::Ready((x, y)),
+            (x, y) => {
+                (ra, rb) = (x, y);
+                Poll::Pending
+            }
+        }
+    })
+    .await
 }
 
 /// What the bus scan found of a group in SAFE-OP (process data mapped),
@@ -372,6 +442,10 @@ impl<T: Transport> EtherCatHardware<T> {
         }
         let clock = AtomicU64::new(transport.now_ns());
         let config_frame_timeout_us = config.bus.frame_timeout_us;
+        let phase = PhaseLock::new(
+            u64::from(config.bus.cycle_us) * 1000,
+            u64::from(config.bus.sync0_shift_us()) * 1000,
+        );
         Self {
             md,
             transport,
@@ -386,6 +460,10 @@ impl<T: Transport> EtherCatHardware<T> {
             lost: LostExchanges::default(),
             frame_timeout: Duration::from_micros(u64::from(config_frame_timeout_us)),
             sensors: None,
+            cyclic: CyclicExchange::default(),
+            reference: None,
+            phase,
+            reference_writes_refused: 0,
         }
     }
 
@@ -429,6 +507,33 @@ impl<T: Transport> EtherCatHardware<T> {
     /// The exchanges lost so far, each within [`MAX_LOST_EXCHANGES`] in a row.
     pub fn lost_exchanges(&self) -> LostExchanges {
         self.lost
+    }
+
+    /// The bus cycle, µs (`[bus] cycle_us`).
+    pub fn cycle_us(&self) -> u32 {
+        self.config.bus.cycle_us
+    }
+
+    /// Sends `cyclic` from the next exchange on.
+    pub fn set_cyclic_exchange(&mut self, cyclic: CyclicExchange) {
+        self.cyclic = cyclic;
+    }
+
+    /// What the cyclic exchange sends.
+    pub fn cyclic_exchange(&self) -> CyclicExchange {
+        self.cyclic
+    }
+
+    /// Where the HAL's frames pass the DC reference clock in the SYNC0
+    /// cycle (counted over the ticks, [`Hardware::write`]).
+    pub fn dc_phase(&self) -> DcPhase {
+        self.phase.stats()
+    }
+
+    /// Writes of the MainDevice's time to the reference clock not
+    /// answered by it (the exchange itself went through).
+    pub fn reference_writes_refused(&self) -> u64 {
+        self.reference_writes_refused
     }
 
     /// The name of the drive at ring position `p`.
@@ -530,12 +635,53 @@ impl<T: Transport> EtherCatHardware<T> {
             })?;
         }
         let deadline = Instant::now() + self.frame_timeout;
-        let Some(r) = lockstep_until(
-            &mut self.transport,
-            &self.clock,
-            group.tx_rx(&self.md),
-            deadline,
-        ) else {
+        let sent = self.transport.now_ns();
+        let answer = match (self.cyclic, self.reference) {
+            (CyclicExchange::DistributedClocks, Some(reference)) => {
+                let to_reference = self.phase.reference_time(sent);
+                // Both frames must come back: one lost is the exchange lost.
+                let steer = async {
+                    match to_reference {
+                        Some(t) => Some(
+                            Command::fpwr(reference, RegisterAddress::DcSystemTime.into())
+                                .send(&self.md, t)
+                                .await,
+                        ),
+                        None => None,
+                    }
+                };
+                lockstep_until(
+                    &mut self.transport,
+                    &self.clock,
+                    both(steer, group.tx_rx_dc(&self.md)),
+                    deadline,
+                )
+                .map(|(steered, r)| {
+                    if matches!(steered, Some(Err(_))) {
+                        self.reference_writes_refused += 1;
+                    }
+                    r.map(|r| Answer {
+                        working_counter: r.working_counter,
+                        all_op: r.all_op(),
+                        dc_time: Some(r.extra.dc_system_time),
+                    })
+                })
+            }
+            _ => lockstep_until(
+                &mut self.transport,
+                &self.clock,
+                group.tx_rx(&self.md),
+                deadline,
+            )
+            .map(|r| {
+                r.map(|r| Answer {
+                    working_counter: r.working_counter,
+                    all_op: r.all_op(),
+                    dc_time: None,
+                })
+            }),
+        };
+        let Some(r) = answer else {
             let lost = &mut self.lost;
             lost.in_a_row += 1;
             lost.most_in_a_row = lost.most_in_a_row.max(lost.in_a_row);
@@ -557,7 +703,13 @@ impl<T: Transport> EtherCatHardware<T> {
             // the inputs are not trusted.
             return Err(HardwareError::new(stage, "working counter error"));
         }
-        if !r.all_op() {
+        if stage == HardwareStage::Write {
+            if let Some(dc) = r.dc_time {
+                // The HAL's ticks, not the exchanges of the transitions.
+                self.phase.observe(sent, dc);
+            }
+        }
+        if !r.all_op {
             // E.g. a process-data watchdog dropped one to SAFE-OP.
             return Err(HardwareError::new(stage, "a SubDevice left OP"));
         }
@@ -616,8 +768,13 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
         let dc = DcConfiguration {
             start_delay: DC_START_DELAY,
             sync0_period: Duration::from_micros(u64::from(self.config.bus.cycle_us)),
-            sync0_shift: Duration::ZERO,
+            sync0_shift: Duration::from_micros(u64::from(self.config.bus.sync0_shift_us())),
         };
+        // ethercrab's reference clock: the first SubDevice with DC.
+        self.reference = group
+            .iter(&self.md)
+            .find(|sd| sd.dc_support().any())
+            .map(|sd| sd.configured_address());
         let group = lockstep(
             &mut self.transport,
             clock,

@@ -22,15 +22,18 @@
 //!   the ESC registers and process RAM, the AL state machine with its
 //!   status codes (ETG.1000.6), the SII EEPROM built from the bus file's
 //!   identities (ETG.2010), SyncManagers and FMMUs with logical
-//!   addressing, the DC registers ethercrab's setup and SYNC0 use, a CoE
+//!   addressing, distributed clocks that drift, with their time control
+//!   loop and the registers ethercrab's setup and SYNC0 use, a CoE
 //!   SDO server (expedited and normal upload / download) and, behind each
 //!   SubDevice, a CiA402 drive whose axis a caller-provided
 //!   [`emulator::Plant`] moves (ideal integrating axes by default), with
 //!   fault injection;
 //! - [`hardware`]: [`hardware::EtherCatHardware`], etna's HAL `Hardware`
 //!   over the `ethercrab` MainDevice (configure = scan + bus check before
-//!   OP, activate = every drive to Operation enabled, one LRW per tick,
-//!   quick stop on error, fault reset on command), and the in-process
+//!   OP, activate = every drive to Operation enabled, one PDO exchange
+//!   with the reference clock's time handed round per tick, quick stop on
+//!   error, fault reset on command), [`dc_phase`]: SYNC0 locked to the
+//!   HAL's tick through the reference clock, and the in-process
 //!   [`hardware::EmulatedBus`] transport that carries its frames through
 //!   the emulator by ethercrab's PDU hooks.
 //!
@@ -51,6 +54,7 @@
 pub mod axis;
 pub mod bus_config;
 pub mod cia402;
+pub mod dc_phase;
 pub mod emulator;
 pub mod hardware;
 pub mod pdo;

@@ -159,6 +159,25 @@ fn an_inconsistent_bus_file_is_refused_with_the_line_of_its_slave() {
             .position(|l| l.starts_with("frame_timeout_us"))
             .map(|i| i + 1)
     );
+    // Where the frames pass in the SYNC0 cycle: half of it unless given,
+    // refused beyond the cycle at its line.
+    assert_eq!(
+        BusConfig::parse(path, &text).unwrap().bus.sync0_shift_us(),
+        500
+    );
+    let late = text.replace("cycle_us = 1000", "cycle_us = 1000\nsync0_shift_us = 1000");
+    let e = BusConfig::parse(path, &late).unwrap_err();
+    assert!(
+        e.reason
+            .contains("`sync0_shift_us` must be 0…999 µs (within the cycle), got 1000"),
+        "{e}"
+    );
+    assert_eq!(
+        e.line,
+        late.lines()
+            .position(|l| l.starts_with("sync0_shift_us"))
+            .map(|i| i + 1)
+    );
 }
 
 #[test]

@@ -322,3 +322,111 @@ fn configure_sets_every_drive_to_sync0_at_the_bus_cycle() {
     run(&mut hw, &command(), &mut state, 0..100);
     assert_eq!(hw.transport().emulator().stats().cycles - before, 100);
 }
+
+/// The drives' clock drifts of [`clocks_over`], ppb: the reference (ring
+/// position 0) 40 ppm fast against the MainDevice's clock, the others
+/// within ±70 ppm.
+const DRIFTS_PPB: [i64; 8] = [40_000, -70_000, 55_000, 0, -20_000, 70_000, -45_000, 10_000];
+
+/// What `ticks` ticks of the adapter sending `cyclic` did to the drives'
+/// distributed clocks, each drifting by [`DRIFTS_PPB`]: after each tick,
+/// the spread of their system times (latest − earliest at the same
+/// instant), how far the reference's time is from the MainDevice's
+/// clock (the emulator's time in process) and the frame's phase error
+/// against the target (`dc_phase`), ns.
+fn clocks_over(
+    ticks: u64,
+    cyclic: etna_hal_ethercat::hardware::CyclicExchange,
+) -> (
+    EtherCatHardware<EmulatedBus<'static>>,
+    Vec<u64>,
+    Vec<i64>,
+    Vec<i64>,
+) {
+    let c = config();
+    let mut e = Emulator::new(&c);
+    for (i, d) in DRIFTS_PPB.iter().enumerate() {
+        e.set_clock_drift(i, *d);
+    }
+    let mut hw = EtherCatHardware::emulated(c, e);
+    hw.set_cyclic_exchange(cyclic);
+    hw.configure().unwrap();
+    hw.activate().unwrap();
+    let (mut spread, mut reference, mut error) = (vec![], vec![], vec![]);
+    let mut state = HardwareState::default();
+    for tick in 0..ticks {
+        hw.write(&cycle(tick), &command()).unwrap();
+        hw.read(&cycle(tick), &mut state).unwrap();
+        let e = hw.transport().emulator();
+        let t: Vec<u64> = (0..8).map(|i| e.system_time(i)).collect();
+        spread.push(t.iter().max().unwrap() - t.iter().min().unwrap());
+        reference.push(t[0].wrapping_sub(e.now_ns()) as i64);
+        error.push(hw.dc_phase().last_error_ns);
+    }
+    (hw, spread, reference, error)
+}
+
+#[test]
+fn the_cycle_keeps_the_drives_clocks_together_and_sync0_in_its_place_against_the_tick() {
+    use etna_hal_ethercat::hardware::CyclicExchange;
+    let n = 4000;
+    let (hw, spread, reference, error) = clocks_over(n, CyclicExchange::DistributedClocks);
+    let phase = hw.dc_phase();
+    let settled = phase.settled_at.expect("the phase lock settles") as usize;
+    let last = n as usize - 1000;
+    let max = |v: &[i64]| v.iter().map(|e| e.abs()).max().unwrap();
+    println!(
+        "DC: {phase:?}; spread max {} ns, {} ns after settling; reference − MainDevice {} … {} ns \
+         in the last 1000 ticks, phase error max {} ns",
+        spread.iter().max().unwrap(),
+        spread[settled..].iter().max().unwrap(),
+        reference[last..].iter().min().unwrap(),
+        reference[last..].iter().max().unwrap(),
+        max(&error[last..])
+    );
+    // Acquired over 64 ticks, SYNC0 ramped by at most half a cycle (2000
+    // ticks), then settled at the target: half a cycle after SYNC0, where
+    // the frames stay (nothing jitters in process).
+    assert_eq!(phase.target_ns, 500_000);
+    assert_eq!(phase.locked_at, Some(64));
+    assert!(settled < 64 + 2000 + 100, "{phase:?}");
+    assert!(phase.max_error_ns < 20_000, "{phase:?}");
+    // The two frames go out in the order of ethercrab's frame slots, so
+    // the reference is written before or after the FRMW reads it: one
+    // frame's round trip in process (8 µs) either way.
+    assert!(max(&error[last..]) < 10_000);
+    assert_eq!(phase.off_by_a_quarter, 0);
+    assert_eq!(hw.reference_writes_refused(), 0);
+    // The clocks within 2 µs throughout (while SYNC0 ramps, the drives'
+    // control loops lag the reference a little), within 500 ns once
+    // settled (the reference and the slowest part by 110 ns a cycle).
+    assert!(
+        spread.iter().all(|s| *s < 2_000),
+        "{}",
+        spread.iter().max().unwrap()
+    );
+    assert!(spread[settled..].iter().all(|s| *s < 500));
+    // The reference follows the MainDevice's clock: its 40 ppm would have
+    // moved it by 40 µs in a second.
+    let r = &reference[last..];
+    assert!(r.iter().max().unwrap() - r.iter().min().unwrap() < 1_000);
+}
+
+#[test]
+fn a_plain_lrw_lets_the_clocks_and_sync0_drift() {
+    use etna_hal_ethercat::hardware::CyclicExchange;
+    let n = 2000;
+    let (hw, spread, reference, _) = clocks_over(n, CyclicExchange::PlainLrw);
+    println!(
+        "plain LRW: spread {} → {} ns; reference − MainDevice {} → {} ns",
+        spread[0],
+        spread[n as usize - 1],
+        reference[0],
+        reference[n as usize - 1]
+    );
+    assert_eq!(hw.dc_phase().cycles, 0, "no reference time comes back");
+    // The fastest and the slowest clock part at 140 ppm, the reference
+    // leaves the MainDevice's clock at 40 ppm: 280 and 80 µs in 2 s.
+    assert!(spread[n as usize - 1] > 250_000);
+    assert!((reference[n as usize - 1] - reference[0]).abs() > 70_000);
+}

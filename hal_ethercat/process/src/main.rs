@@ -124,6 +124,27 @@ fn main() -> ExitCode {
             etna_hal_ethercat::hardware::MAX_LOST_EXCHANGES + 1
         );
     }
+    let dc = node.hardware().dc_phase();
+    let period_ns = u64::from(node.hardware().cycle_us()) * 1000;
+    let q = |x| dc.error_quantile_ns(x, period_ns).unwrap_or(0) as f64 * 1e-3;
+    match dc.settled_at {
+        Some(at) => eprintln!(
+            "hal_ethercat: DC: SYNC0 locked to the tick at tick {at}; since then the frames passed \
+             the reference clock within {:.0} / {:.0} µs (p50 / p99) of {:.0} µs after SYNC0, \
+             {} more than a quarter cycle off",
+            q(0.5),
+            q(0.99),
+            dc.target_ns as f64 * 1e-3,
+            dc.off_by_a_quarter
+        ),
+        None if dc.cycles > 0 => eprintln!(
+            "hal_ethercat: DC: the SYNC0 phase lock did not settle in {} ticks \
+             (the last frame {:.0} µs off its target)",
+            dc.cycles,
+            dc.last_error_ns as f64 * 1e-3
+        ),
+        None => {}
+    }
     let refused = node.hardware().sensor_samples_refused();
     if refused > 0 {
         eprintln!("hal_ethercat: {refused} invalid samples of the off-bus sensors refused");
