@@ -18,6 +18,11 @@
 //! the frame that carries the same step's drive feedback; without it the
 //! axes are ideal integrators and no sensor is published.
 //!
+//! The drives' distributed clocks run on the machine's CLOCK_MONOTONIC (the
+//! MainDevice's clock on the other end of the pair), each off by its own
+//! drift (`--clock-drift-ppm`, a crystal's few tens of ppm by default),
+//! which the MainDevice's DC exchange has to compensate.
+//!
 //! `--veth-peer NAME` makes the veth pair itself (`NAME`, the adapter's end,
 //! and `--interface`) in this network namespace and removes it at the end:
 //! what `deploy/graphs/hw_emulated.toml` uses. A pair left by an emulator
@@ -80,6 +85,25 @@ struct Args {
     /// SCHED_FIFO priority (best effort).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     priority: Option<u8>,
+    /// How fast each drive's distributed clock runs against the machine's
+    /// clock, ppm, in ring order (comma-separated; the last repeats).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "25,-40,10,-15,45,-30,5,-50"
+    )]
+    clock_drift_ppm: Vec<f64>,
+}
+
+/// `--clock-drift-ppm` for SubDevice `i`, ppb.
+fn drift_ppb(drifts_ppm: &[f64], i: usize) -> i64 {
+    let ppm = drifts_ppm
+        .get(i)
+        .or(drifts_ppm.last())
+        .copied()
+        .unwrap_or(0.0);
+    (ppm * 1000.0).round() as i64
 }
 
 /// A fault-injection command of stdin.
@@ -256,6 +280,11 @@ fn serve<P: Plant>(
     mut before_answer: impl FnMut(&P, u64) -> Result<(), String>,
 ) -> Result<(), String> {
     let slaves = emulator.slaves().len();
+    for i in 0..slaves {
+        emulator.set_clock_drift(i, drift_ppb(&args.clock_drift_ppm, i));
+    }
+    // The emulator's time from here on: the machine's clock.
+    let (epoch_ns, mono0) = (emulator.now_ns(), etna_runtime::monotonic_ns());
     let socket = RawSocket::open(&args.interface).map_err(|e| e.to_string())?;
     let injections = stdin_lines();
     println!(
@@ -311,6 +340,7 @@ fn serve<P: Plant>(
                 gap_at = frames;
             }
             previous_ns = received;
+            emulator.follow_clock(epoch_ns + received.saturating_sub(mono0));
             match emulator.process(&frame[..n], &mut answer) {
                 Ok(len) => {
                     frames += 1;
@@ -376,5 +406,16 @@ mod tests {
         assert!(parse_injection("reboot", 8)
             .unwrap_err()
             .contains("expected"));
+    }
+
+    #[test]
+    fn clock_drifts_are_given_in_ring_order_and_the_last_repeats() {
+        let a = Args::parse_from(["e", "--interface", "x", "--clock-drift-ppm", "-12.5,30"]);
+        assert_eq!(drift_ppb(&a.clock_drift_ppm, 0), -12_500);
+        assert_eq!(drift_ppb(&a.clock_drift_ppm, 1), 30_000);
+        assert_eq!(drift_ppb(&a.clock_drift_ppm, 7), 30_000);
+        let d = Args::parse_from(["e", "--interface", "x"]);
+        assert_eq!(d.clock_drift_ppm.len(), 8);
+        assert_eq!(drift_ppb(&[], 3), 0);
     }
 }
