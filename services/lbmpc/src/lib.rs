@@ -174,21 +174,17 @@ impl LbmpcNode {
         h.is_fresh_at(tick, self.timeout_ticks)
     }
 
-    /// Remark 1 as the steering loop reports it. "After the first command"
-    /// needs one controller period: the status must come from a steering
-    /// step that had the command.
+    /// Remark 1 as the steering loop reports it. Pre-steering counts
+    /// statuses from one controller period after the first command: the
+    /// status must come from a steering step that had the command.
     fn steering_gate(&self, tick: u64, bus: &Bus) -> SteeringGate {
         match bus.steering_status.filter(|s| self.fresh(tick, &s.header)) {
             Some(s) => SteeringGate {
                 consistent: s.consistent != 0,
-                after_first_command: self
-                    .first_command_tick
-                    .is_some_and(|t| s.header.tick >= t + self.period),
+                status_tick: s.header.tick,
+                counts_from: self.first_command_tick.map(|t| t + self.period),
             },
-            None => SteeringGate {
-                consistent: false,
-                after_first_command: false,
-            },
+            None => SteeringGate::NO_STATUS,
         }
     }
 
