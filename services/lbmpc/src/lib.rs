@@ -81,6 +81,11 @@ pub struct LbmpcNode {
     profile: Option<VelocityProfile>,
     /// Tick of the first command computed from a reference.
     first_command_tick: Option<u64>,
+    /// Tick from which the steering loop has followed this node's live
+    /// commands without a gap, as the first status following one of them
+    /// says (on one host a tick after the first command; on two, when the
+    /// link first delivered one).
+    commands_arrived_tick: Option<u64>,
     stale: u64,
     no_reference: u64,
     slip_mode: SlipCompensationMode,
@@ -160,6 +165,7 @@ impl LbmpcNode {
             ),
             profile,
             first_command_tick: None,
+            commands_arrived_tick: None,
             stale: 0,
             no_reference: 0,
             slip_mode: controller.slip_compensation,
@@ -175,16 +181,29 @@ impl LbmpcNode {
     }
 
     /// Remark 1 as the steering loop reports it. Pre-steering counts
-    /// statuses from one controller period after the first command: the
-    /// status must come from a steering step that had the command.
-    fn steering_gate(&self, tick: u64, bus: &Bus) -> SteeringGate {
-        match bus.steering_status.filter(|s| self.fresh(tick, &s.header)) {
-            Some(s) => SteeringGate {
-                consistent: s.consistent != 0,
-                status_tick: s.header.tick,
-                counts_from: self.first_command_tick.map(|t| t + self.period),
-            },
-            None => SteeringGate::NO_STATUS,
+    /// statuses from one controller period after the live commands reached
+    /// the steering loop, less the tick every node is behind (on one host:
+    /// a period after the first command): the status must come from a
+    /// steering step that had a command, and the rover cannot move before
+    /// one arrives. On two hosts the link drops the commands until its
+    /// bridge is up and then delays them by a varying few ticks; counted
+    /// from the first command computed, τ started up to the whole wait late
+    /// against the rover.
+    fn steering_gate(&mut self, tick: u64, bus: &Bus) -> SteeringGate {
+        let Some(s) = bus.steering_status.filter(|s| self.fresh(tick, &s.header)) else {
+            return SteeringGate::NO_STATUS;
+        };
+        if let (Some(first), None) = (self.first_command_tick, self.commands_arrived_tick) {
+            if s.live_since_tick != 0 && s.command_tick >= first {
+                self.commands_arrived_tick = Some(s.live_since_tick.max(first + 1));
+            }
+        }
+        SteeringGate {
+            consistent: s.consistent != 0,
+            status_tick: s.header.tick,
+            counts_from: self
+                .commands_arrived_tick
+                .map(|arrived| arrived - 1 + self.period),
         }
     }
 
@@ -237,11 +256,11 @@ impl LbmpcNode {
     /// pre-steers and holds while Remark 1 holds the wheels, as for a
     /// trajectory. Zero after the profile's end.
     fn play_profile(&mut self, ctx: &StepContext, bus: &Bus, out: &mut Outbox) {
+        let gate = self.steering_gate(ctx.tick, bus);
         let Some(profile) = &self.profile else {
             return;
         };
         let playing = self.reference_clock.tau() < profile.duration();
-        let gate = self.steering_gate(ctx.tick, bus);
         let clock = self.reference_clock.step(ctx.tick, playing, gate);
         let velocity = if playing {
             profile.command(clock.tau)

@@ -19,6 +19,8 @@ pub struct SteeringNode {
     /// Commands older than this many ticks are ignored: the steering holds.
     command_timeout_ticks: u64,
     stale_commands: u64,
+    /// First tick of the current run of fresh live (not safe-state) commands.
+    live_since: Option<u64>,
 }
 
 impl SteeringNode {
@@ -33,6 +35,7 @@ impl SteeringNode {
             core,
             command_timeout_ticks: etna_contracts::ticks_from_seconds(config.command_timeout_s),
             stale_commands: 0,
+            live_since: None,
         })
     }
 }
@@ -94,14 +97,18 @@ impl Node for SteeringNode {
         let timeout = self.command_timeout_ticks;
         let mut stale = false;
         let fresh = |tick: u64, h: &etna_contracts::Header| h.is_fresh_at(tick, timeout);
+        // The command's (tick, flags).
+        let mut followed = None;
         // A whole-body controller's steering reference wins over a velocity command.
         let command = if let Some(r) = bus.steering_ref.filter(|r| fresh(ctx.tick, &r.header)) {
+            followed = Some((r.header.tick, r.header.flags));
             SteeringCommand::Parameters(SteeringParameters {
                 beta: r.beta,
                 kappa: r.kappa,
                 nu: r.nu,
             })
         } else if let Some(v) = bus.velocity_cmd.filter(|v| fresh(ctx.tick, &v.header)) {
+            followed = Some((v.header.tick, v.header.flags));
             SteeringCommand::BodyVelocity(etna_control::yaw_rate_limit::limit_yaw_rate(&v.velocity))
         } else {
             self.stale_commands += 1;
@@ -134,6 +141,16 @@ impl Node for SteeringNode {
         };
         status.consistent = u32::from(result.consistent);
         status.holding = u32::from(result.holding);
+        // Since when the controller's live commands arrive: its
+        // pre-steering wait must not start before the rover could move.
+        let live = followed.is_some_and(|(_, f)| f & flags::SAFE_STATE == 0);
+        self.live_since = if live {
+            Some(*self.live_since.get_or_insert(ctx.tick))
+        } else {
+            None
+        };
+        status.command_tick = followed.map_or(0, |(tick, _)| tick);
+        status.live_since_tick = self.live_since.unwrap_or(0);
         out.steering_status = Some(status);
     }
 

@@ -321,7 +321,7 @@ sample! {
 
 sample! {
     /// Steering loop status: setpoints chosen and whether the measured steering follows them (Remark 1).
-    pub struct SteeringStatus = "etna.SteeringStatus", size 120 {
+    pub struct SteeringStatus = "etna.SteeringStatus", size 136 {
         /// Steering setpoint per wheel after flip selection.
         setpoint: [f64; N_WHEELS] => "rad",
         /// +1, or −1 where the wheel is flipped by π and must roll backwards.
@@ -332,6 +332,14 @@ sample! {
         consistent: u32 => "",
         /// 1 while the setpoint is held (body velocity below the singularity threshold).
         holding: u32 => "",
+        /// Tick of the command the setpoints follow (its header's tick); 0
+        /// without a fresh command.
+        command_tick: u64 => "",
+        /// First tick of this loop's current run of fresh commands that are
+        /// not safe-state holds: since when it has followed the controller's
+        /// live commands (on one host from a tick after the first was
+        /// computed; on two, when the link delivered it). 0 outside a run.
+        live_since_tick: u64 => "",
     }
 }
 
@@ -362,7 +370,21 @@ impl RangeCheck for SteeringRef {
         Ok(())
     }
 }
-impl RangeCheck for SteeringStatus {}
+impl RangeCheck for SteeringStatus {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        if self.live_since_tick > self.header.tick {
+            return Err(SampleError {
+                type_name: "etna.SteeringStatus",
+                field: "live_since_tick",
+                reason: format!(
+                    "live commands followed since tick {}, after the status' own tick {}",
+                    self.live_since_tick, self.header.tick
+                ),
+            });
+        }
+        Ok(())
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -382,5 +404,18 @@ mod tests {
         r.drive = 0;
         r.reserved = 1;
         assert!(r.validate().is_err());
+    }
+
+    #[test]
+    fn a_steering_status_following_commands_since_after_its_own_tick_is_refused() {
+        let mut s = SteeringStatus::zeroed();
+        s.header.flags = flags::VALID;
+        s.header.tick = 321;
+        assert!(s.validate().is_ok(), "no command");
+        (s.command_tick, s.live_since_tick) = (320, 301);
+        assert!(s.validate().is_ok());
+        s.live_since_tick = 322;
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.field, "live_since_tick");
     }
 }
