@@ -267,7 +267,7 @@ fn run(args: &Args) -> Result<Value, String> {
         "two_hosts_rmse_m": two,
         "budgets": [
             {"what": "two-host RMSE / one-host RMSE (medians)", "value": ratio,
-             "budget": RMSE_RATIO_BUDGET, "met": ratio <= RMSE_RATIO_BUDGET},
+             "budget": format!("≤ {RMSE_RATIO_BUDGET}"), "met": ratio <= RMSE_RATIO_BUDGET},
         ],
     }))
 }

@@ -62,7 +62,10 @@ struct Args {
     /// Discover services this often once every `--allow` service is
     /// bridged, ms: a service that goes and comes back (its process
     /// restarted after the others left it) is bridged again within this.
-    #[arg(long, default_value_t = 1000)]
+    /// A discovery holds propagation while it lists the domain (15-24 ms
+    /// with a whole graph's services, debug build): at 1 s, that delayed a
+    /// 50 Hz command past its 40 ms watchdog up to four times in 10 s.
+    #[arg(long, default_value_t = 30000)]
     settled_discover_ms: u64,
     /// SCHED_FIFO priority (best effort): a link starved of its CPU drops
     /// what arrives meanwhile (the zenoh carrier's inbox holds 64 samples
