@@ -86,7 +86,10 @@ fn the_status_says_since_when_live_commands_arrive_and_a_gap_or_a_hold_ends_the_
             stale_from.get_or_insert(tick);
             assert_eq!(s.command_tick, 0, "tick {tick}");
         } else {
-            assert!(stale_from.is_none(), "a run resumed at {tick} without a command");
+            assert!(
+                stale_from.is_none(),
+                "a run resumed at {tick} without a command"
+            );
             assert_eq!(s.live_since_tick, 167, "tick {tick}");
         }
     }
