@@ -245,6 +245,7 @@ pub fn diag_percentiles(d: &Diag) -> [f64; 4] {
     ]
 }
 
+/// The median of `v` (the mean of the middle two for an even count), `None` for none.
 pub fn median(mut v: Vec<f64>) -> Option<f64> {
     if v.is_empty() {
         return None;

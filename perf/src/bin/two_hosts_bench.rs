@@ -187,13 +187,9 @@ impl Runner<'_> {
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
+/// The median of `v` (NaN for none).
+fn median(v: Vec<f64>) -> f64 {
+    etna_perf::jitter_rounds::median(v).unwrap_or(f64::NAN)
 }
 
 fn run(args: &Args) -> Result<Value, String> {
