@@ -6,12 +6,13 @@
 //! after 3 s. The one-host run happens in the RTC's namespace with the same
 //! isolation, so that the link is the only difference.
 //!
-//! Single realtime runs of the same graph differ by more than the 20 %
-//! the budget allows (the OBC's best-effort processes run at whatever phase
-//! to the HAL's ticks the start gave them, and a loaded 2-core machine
-//! delays them), so the comparison is of medians: pairs of runs, the
-//! order alternating within each pair (one, two; then two, one; …), and the
-//! budget is median(two hosts) ≤ 1.2 × median(one host).
+//! Single realtime runs differ (a loaded 2-core machine delays the OBC's
+//! best-effort processes; before the pre-steering wait counted from the
+//! commands' arrival and the link discovered only every 30 s once settled,
+//! two-host runs spread over 0.8-4.7 mm against one host's 1.1 mm), so the
+//! comparison is of medians: pairs of runs, the order alternating within
+//! each pair (one, two; then two, one; …), and the budget is
+//! median(two hosts) ≤ 1.2 × median(one host).
 //!
 //! Pairs × run length: 5 × 20 s (full), 3 × 10 s (`--quick`), 1 × 6 s
 //! (`--smoke`). Without namespaces (not root, no iproute2) it says why and
