@@ -457,8 +457,8 @@ fn run(args: &Args) -> Result<(), String> {
         "zenoh": path(1),
         "udp": path(2),
         "budgets": [
-            {"what": "link round trip p50 / raw zenoh", "value": r50, "budget": 1.5, "met": r50 <= 1.5},
-            {"what": "link round trip p99 / raw zenoh", "value": r99, "budget": 1.5, "met": r99 <= 1.5},
+            {"what": "link round trip p50 / raw zenoh", "value": r50, "budget": "≤ 1.5", "met": r50 <= 1.5},
+            {"what": "link round trip p99 / raw zenoh", "value": r99, "budget": "≤ 1.5", "met": r99 <= 1.5},
         ],
     });
     drop(hosts);
