@@ -30,6 +30,32 @@ pub fn print_result(value: &Value) {
     );
 }
 
+/// Prints a benchmark's result: the JSON line with `--json`, else its
+/// `markdown`, what a person reads.
+pub fn emit(value: &Value, json: bool) {
+    if json {
+        print_result(value);
+    } else {
+        println!("{}", value["markdown"].as_str().unwrap_or(""));
+    }
+}
+
+/// The end of a benchmark's `main`: its result emitted (see [`emit`]) and
+/// success, or why it failed on stderr after the benchmark's name, and
+/// failure.
+pub fn finish(bench: &str, json: bool, result: Result<Value, String>) -> std::process::ExitCode {
+    match result {
+        Ok(value) => {
+            emit(&value, json);
+            std::process::ExitCode::SUCCESS
+        }
+        Err(why) => {
+            eprintln!("{bench}: {why}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Markdown for a benchmark that brought no `markdown` of its own: its
 /// scalar keys (nested objects flattened with dots) as a table.
 pub fn generic_markdown(v: &Value) -> String {

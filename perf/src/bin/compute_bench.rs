@@ -25,7 +25,7 @@ use etna_model::arm::{self, ArmData, ArmModel};
 use etna_model::platform::velocity_kinematics::{wheel_steering, wheel_velocities};
 use etna_model::platform::WheelOdometry;
 use etna_model::{PlatformModel, N_WHEELS};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::emit;
 use serde_json::json;
 use std::hint::black_box;
 use std::path::Path;
@@ -316,11 +316,7 @@ fn main() -> std::process::ExitCode {
         "rows": json_rows,
         "markdown": md,
     });
-    if args.json {
-        print_result(&v);
-    } else {
-        println!("{md}");
-    }
+    emit(&v, args.json);
     if ok {
         std::process::ExitCode::SUCCESS
     } else {

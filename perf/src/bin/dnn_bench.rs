@@ -27,7 +27,7 @@ use etna_learning::{
     parse_weights, weights_bytes, Network, NetworkParameters, NnClient, Workspace, DENSE, FEATURES,
     HIDDEN, INPUTS, OUTPUTS, SEQUENCE,
 };
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::finish;
 use etna_perf::bench_mode::BenchMode;
 use etna_perf::iox_files;
 use etna_perf::latency::{new_histogram, ratio, LatencySummary};
@@ -531,18 +531,5 @@ fn main() -> std::process::ExitCode {
             }
         };
     }
-    match run(&args) {
-        Ok(v) => {
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("dnn_bench: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    finish("dnn_bench", args.mode.json, run(&args))
 }

@@ -21,7 +21,7 @@ use etna_deploy::graph::{self, ClockName, Graph, LoadOptions};
 use etna_deploy::progress::ProgressMode;
 use etna_deploy::run_report::{recorder_losses, write_run_results};
 use etna_deploy::supervisor::{self, CyclictestMode, Hooks, RunOptions};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line;
 use etna_perf::iox_files;
 use etna_perf::latency::{new_histogram, LatencySummary};
 use etna_perf::proc_stats::ProcTracker;
@@ -153,20 +153,7 @@ fn us(ns: u64) -> f64 {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    match run(&args) {
-        Ok(v) => {
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("e2e_bench: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    bench_line::finish("e2e_bench", args.mode.json, run(&args))
 }
 
 fn run(args: &Args) -> Result<Value, String> {

@@ -32,7 +32,7 @@ use etna_hal_ethercat::emulator::Emulator;
 use etna_hal_ethercat::hardware::{CyclicExchange, EtherCatHardware, LostExchanges, Transport};
 use etna_hal_ethercat::veth_ring::VethRing;
 use etna_model::PlatformModel;
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::emit;
 use etna_perf::iox_files;
 use etna_perf::jitter_rounds::{self, RoundArgs, Spec};
 use etna_runtime::ipc;
@@ -241,11 +241,7 @@ fn run(args: &Args) -> Result<(), String> {
         o.insert("frames".into(), json!(path_text));
         o.insert("compute".into(), json!(compute));
     }
-    if args.mode.json {
-        print_result(&v);
-    } else {
-        println!("{md}");
-    }
+    emit(&v, args.mode.json);
     Ok(())
 }
 

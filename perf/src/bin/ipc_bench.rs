@@ -30,7 +30,7 @@
 
 use clap::Parser;
 use etna_contracts::{sample, PlatformState, Sample, SourceId};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::finish;
 use etna_perf::iox_files;
 use etna_perf::latency::{log_bars_us, new_histogram, ratio, LatencySummary};
 use etna_perf::percentile_plot::nines;
@@ -1101,18 +1101,5 @@ fn main() -> std::process::ExitCode {
             }
         };
     }
-    match ping_main(&args) {
-        Ok(v) => {
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("ipc_bench: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    finish("ipc_bench", args.mode.json, ping_main(&args))
 }

@@ -15,7 +15,7 @@
 
 use clap::Parser;
 use etna_contracts::SourceId;
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::emit;
 use etna_perf::iox_files;
 use etna_perf::jitter_rounds::{self, RoundArgs, Spec};
 use etna_runtime::bus::{Bus, Outbox, TopicSet};
@@ -86,10 +86,6 @@ fn main() -> std::process::ExitCode {
         smoke: args.mode.smoke,
     };
     let v = jitter_rounds::report(&at, &spec, &r);
-    if args.mode.json {
-        print_result(&v);
-    } else {
-        println!("{}", v["markdown"].as_str().unwrap_or(""));
-    }
+    emit(&v, args.mode.json);
     std::process::ExitCode::SUCCESS
 }

@@ -19,7 +19,7 @@
 
 use clap::{Parser, Subcommand};
 use etna_netns::{TwoHosts, OBC_ADDRESS, RTC_ADDRESS};
-use etna_perf::bench_line::{last_json_line, print_result};
+use etna_perf::bench_line::{emit, last_json_line};
 use serde_json::{json, Value};
 use std::net::UdpSocket;
 use std::os::unix::process::CommandExt;
@@ -337,11 +337,7 @@ fn run(args: &Args) -> Result<(), String> {
                 "title": "RTC↔OBC round trip: etna-link vs raw zenoh vs UDP",
                 "markdown": format!("Not measured: no two network namespaces here ({why}).\n"),
             });
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
+            emit(&v, args.mode.json);
             return Ok(());
         }
     };
@@ -462,10 +458,6 @@ fn run(args: &Args) -> Result<(), String> {
         ],
     });
     drop(hosts);
-    if args.mode.json {
-        print_result(&v);
-    } else {
-        println!("{md}");
-    }
+    emit(&v, args.mode.json);
     Ok(())
 }

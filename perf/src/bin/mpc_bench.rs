@@ -29,7 +29,7 @@ use etna_control::mpc::{
 };
 use etna_control::trajectory::{FigureEight, FigureEightConfig, PlatformTrajectory};
 use etna_control::{KanayamaNlc, NlcConfig};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::emit;
 use serde_json::{json, Value};
 use std::borrow::Cow;
 use std::hint::black_box;
@@ -623,11 +623,7 @@ fn main() -> std::process::ExitCode {
         "budgets": budgets,
         "markdown": md,
     });
-    if args.mode.json {
-        print_result(&v);
-    } else {
-        println!("{md}");
-    }
+    emit(&v, args.mode.json);
     if ok {
         std::process::ExitCode::SUCCESS
     } else {

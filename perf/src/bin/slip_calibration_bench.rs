@@ -18,7 +18,7 @@ use etna_estimation::ipem::{
     calibrate, predict_end_pose, Calibration, IpemOptions, JacobianMethod, DEFAULT_EPSILON,
 };
 use etna_model::slip::{BodySlipParams, TABLE_4_1};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::emit;
 use etna_perf::bench_mode::BenchMode;
 use serde_json::json;
 use std::hint::black_box;
@@ -179,11 +179,7 @@ fn main() -> std::process::ExitCode {
         "budgets": budgets,
         "markdown": md,
     });
-    if args.mode.json {
-        print_result(&v);
-    } else {
-        println!("{md}");
-    }
+    emit(&v, args.mode.json);
     if ok {
         std::process::ExitCode::SUCCESS
     } else {

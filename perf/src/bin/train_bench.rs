@@ -19,7 +19,7 @@
 use candle_core::{Device, Tensor};
 use clap::Parser;
 use etna_learning::{NetworkParameters, FEATURES, OUTPUTS, SEQUENCE};
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::finish;
 use etna_perf::bench_mode::BenchMode;
 use etna_perf::proc_stats;
 use etna_train::synthetic_drive::{simulate, SyntheticDrive};
@@ -175,18 +175,5 @@ fn run(args: &Args) -> Result<serde_json::Value, String> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    match run(&args) {
-        Ok(v) => {
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("train_bench: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    finish("train_bench", args.mode.json, run(&args))
 }

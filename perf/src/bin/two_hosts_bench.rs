@@ -20,7 +20,7 @@
 
 use clap::Parser;
 use etna_netns::TwoHosts;
-use etna_perf::bench_line::print_result;
+use etna_perf::bench_line::finish;
 use serde_json::{json, Value};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -271,18 +271,5 @@ fn run(args: &Args) -> Result<Value, String> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    match run(&args) {
-        Ok(v) => {
-            if args.mode.json {
-                print_result(&v);
-            } else {
-                println!("{}", v["markdown"].as_str().unwrap_or(""));
-            }
-            std::process::ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("two_hosts_bench: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    finish("two_hosts_bench", args.mode.json, run(&args))
 }
