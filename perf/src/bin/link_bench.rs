@@ -12,10 +12,12 @@
 //!    (`udp-ping` / `udp-echo`).
 //!
 //! One round trip per ms, every side at SCHED_FIFO 60 (the links'
-//! priority); rounds of the three in turn: 5 × 2000 round trips (full),
-//! 3 × 1000 (`--quick`), 1 × 200 (`--smoke`). The budget: the link's p50
-//! and p99 at most 1.5 × raw zenoh's, the median of the rounds' ratios. Without namespaces here (not root, no iproute2) it says why and
-//! reports nothing measured.
+//! priority), the RTC's processes on CPU 0 and the OBC's on CPU 1; rounds
+//! of the three in turn: 5 × 2000 round trips (full), 3 × 1000
+//! (`--quick`), 1 × 200 (`--smoke`). The budget: the link's p50 and p99 at
+//! most 1.5 × raw zenoh's, the median of the rounds' ratios. Without
+//! namespaces here (not root, no iproute2) it says why and reports nothing
+//! measured.
 
 use clap::{Parser, Subcommand};
 use etna_netns::{TwoHosts, OBC_ADDRESS, RTC_ADDRESS};
@@ -274,7 +276,14 @@ fn run_role(role: &Role) -> Result<(), String> {
 /// ping's JSON line.
 fn pair(hosts: &TwoHosts, echo: &str, ping: &str, what: &str) -> Result<Value, String> {
     let spawn = |ns: &str, script: &str| {
-        let mut c = hosts.on(ns, script);
+        // Each host on a CPU of its own, as two computers are: left to
+        // float, the RTC's and the OBC's threads share both CPUs, and a
+        // wake-up that crosses to the other CPU (tens of µs on this VM)
+        // falls on every hop of the chain (link / zenoh p99 3.65 against
+        // 1.84 pinned, in one session).
+        let cpu = if ns == hosts.rtc { 0 } else { 1 };
+        let script = format!("taskset -cp {cpu} $$ > /dev/null 2>&1; {script}");
+        let mut c = hosts.on(ns, &script);
         // A group of its own: the host's link goes with it.
         c.stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -407,7 +416,8 @@ fn run(args: &Args) -> Result<(), String> {
     let mut md = format!(
         "Two network namespaces on one veth link, each host with a private /dev/shm; {rounds} round(s) of \
          link, raw zenoh and UDP in turn, each {count} round trips of 256 bytes, one per ms, every side at \
-         SCHED_FIFO {BENCH_PRIORITY}, {wake_latency} ({}).\n\n\
+         SCHED_FIFO {BENCH_PRIORITY}, {wake_latency} ({}), \
+         the RTC's processes on CPU 0 and the OBC's on CPU 1.\n\n\
          | round | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|---|\n",
         if args.mode.smoke { "smoke: debug build, zenoh unoptimised" } else { "release build" }
     );
