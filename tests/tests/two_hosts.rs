@@ -261,6 +261,26 @@ fn the_default_mission_on_two_hosts_tracks_as_on_one_and_loses_nothing() {
             "{service} across the link: {l:?}"
         );
     }
+    // The OBC's link is woken by what the RTC's sends (the tunnel's wake),
+    // not only by its 1 ms interval: an iceoryx2 event left "notified"
+    // with nothing to read stops waking it for good unless the loop
+    // re-arms it (services/link/src/main.rs); then 14 of 9665 wakes were
+    // the peers' and every RTC sample waited up to a tick at the OBC. The
+    // RTC streams at 1 kHz for 10 s.
+    let obc_link = std::fs::read_to_string(obc_out.join("logs/link.log")).unwrap_or_default();
+    let by_peers = wakes_by_peers(&obc_link)
+        .unwrap_or_else(|| panic!("no wake count in the OBC's link log:\n{obc_link}"));
+    assert!(
+        by_peers > 3_000,
+        "the OBC's link was woken {by_peers} times by the RTC's:\n{obc_link}"
+    );
+}
+
+/// From etna-link's closing line (`… wakes in … s (N by the peers, …`), N.
+fn wakes_by_peers(log: &str) -> Option<u64> {
+    let line = log.lines().rev().find(|l| l.contains(" wakes in "))?;
+    let (before, _) = line.split_once(" by the peers")?;
+    before.rsplit('(').next()?.trim().parse().ok()
 }
 
 const SAFE_STATE: u64 = 1 << 2;

@@ -52,7 +52,8 @@ struct Args {
     /// An event service whose notifications wake the link (repeatable).
     #[arg(long)]
     wake_on: Vec<String>,
-    /// Wake at least this often, µs.
+    /// Wake at least this often, µs (iceoryx2's wait set waits in whole
+    /// ms: at 100 µs the link still woke about once a ms).
     #[arg(long, default_value_t = 1000)]
     poll_us: u64,
     /// Discover services this often while an `--allow` service has no
@@ -81,6 +82,9 @@ struct Args {
 }
 
 type ZenohLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
+
+/// `--wake-on` events the loop tells apart (which of them woke it).
+const MAX_WAKE_ON: usize = 8;
 
 /// The hashes a bridge of service `name` is known by: its publish-subscribe
 /// and its event service (the link bridges either).
@@ -203,6 +207,12 @@ fn run(args: &Args) -> Result<(), String> {
         .listener()
         .map_err(|e| format!("cannot create the link's wake listener: {e:?}"))?;
     let node = link.node();
+    if args.wake_on.len() > MAX_WAKE_ON {
+        return Err(format!(
+            "{} --wake-on events; at most {MAX_WAKE_ON}",
+            args.wake_on.len()
+        ));
+    }
     let mut wake_on = Vec::with_capacity(args.wake_on.len());
     for name in &args.wake_on {
         let service = node
@@ -271,6 +281,9 @@ fn run(args: &Args) -> Result<(), String> {
     let (mut settled_discoveries, mut settled_discover_max) = (0u64, Duration::ZERO);
     let mut last_discovery: Option<Instant> = None;
     let (mut wakes, mut discovery_errors, mut propagate_errors) = (0u64, 0u64, 0u64);
+    // Wakes by what woke the link: the peers (the tunnel's wake), a
+    // `--wake-on` event, or neither (the interval or the timeout).
+    let (mut by_peers, mut by_events) = (0u64, 0u64);
     // The longest discovery and propagation: while either runs, arrivals
     // wait in the carrier's inbox (64 per service).
     let (mut discover_max, mut propagate_max) = (Duration::ZERO, Duration::ZERO);
@@ -280,25 +293,41 @@ fn run(args: &Args) -> Result<(), String> {
         if args.duration_s > 0.0 && start.elapsed().as_secs_f64() >= args.duration_s {
             break;
         }
-        // Bounded: the interval wakes it within poll_us; the timeout is a
-        // second guard for the signal check. Only a listener that woke it
-        // is emptied: a listener's try_wait costs 6-37 µs here (p50-p99),
-        // spent on every wake on listeners that had nothing.
+        // Bounded: the interval wakes it within poll_us (in whole ms); the
+        // timeout is a second guard for the signal check.
+        let (mut from_peers, mut fired) = (false, [false; MAX_WAKE_ON]);
         let _ = waitset.wait_and_process_once_with_timeout(
             |id| {
-                if id.has_event_from(&tunnel_guard) {
-                    let _ = tunnel_wake.try_wait(|_| {});
-                }
-                for (guard, listener) in guards.iter().zip(&wake_on) {
-                    if id.has_event_from(guard) {
-                        let _ = listener.try_wait(|_| {});
-                    }
+                from_peers |= id.has_event_from(&tunnel_guard);
+                for (guard, f) in guards.iter().zip(fired.iter_mut()) {
+                    *f |= id.has_event_from(guard);
                 }
                 CallbackProgression::Continue
             },
             Duration::from_millis(100),
         );
+        let from_events = fired.iter().any(|f| *f);
+        // An iceoryx2 event (iceoryx2-cal 0.10, `drain_events`) is left
+        // "notified" with nothing to read when a notification lands while
+        // its listener empties it: its file descriptor is then never ready
+        // again, later notifications do not write, and only a `try_wait`
+        // re-arms it. zenoh's threads notify the tunnel's wake
+        // concurrently, and on the OBC it stuck within the first second
+        // (14 of 9665 wakes by the peers in a 10 s run; the RTC's samples
+        // waited for the next interval, p50 0.72 ms late at the recorder):
+        // it is emptied on every wake. A `--wake-on` event, one notifier,
+        // when it fired and on every wake nothing else caused (the
+        // interval: at most one per `--poll-us`; a listener's `try_wait`
+        // costs 6-37 µs here, too much for every wake).
+        let _ = tunnel_wake.try_wait(|_| {});
+        for (listener, f) in wake_on.iter().zip(fired) {
+            if f || !(from_peers || from_events) {
+                let _ = listener.try_wait(|_| {});
+            }
+        }
         wakes += 1;
+        by_peers += u64::from(from_peers);
+        by_events += u64::from(from_events);
         let every = if settled_at.is_some() && all_bridged(&link, &wanted) {
             settled_every
         } else {
@@ -352,7 +381,7 @@ fn run(args: &Args) -> Result<(), String> {
         ),
     };
     println!(
-        "etna-link {}: {wakes} wakes in {:.1} s, {settled}; longest discovery {:.1} ms \
+        "etna-link {}: {wakes} wakes in {:.1} s ({by_peers} by the peers, {by_events} by events), {settled}; longest discovery {:.1} ms \
          ({slow_discoveries} over 50 ms, the last at {last_slow_s:.1} s), propagation {:.1} ms; errors: {discovery_errors} discovery, {propagate_errors} propagation",
         args.host,
         start.elapsed().as_secs_f64(),
