@@ -192,6 +192,12 @@ fn run(args: &Args) -> Result<(), String> {
     for s in args.allow.iter().chain(&args.wake_on) {
         ServiceName::new(s).map_err(|e| format!("`{s}` is not a service name: {e:?}"))?;
     }
+    if args.wake_on.len() > MAX_WAKE_ON {
+        return Err(format!(
+            "{} --wake-on events; at most {MAX_WAKE_ON}",
+            args.wake_on.len()
+        ));
+    }
     let stop = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
     etna_runtime::realtime_setup::apply(
         &format!("etna-link {}", args.host),
@@ -207,12 +213,6 @@ fn run(args: &Args) -> Result<(), String> {
         .listener()
         .map_err(|e| format!("cannot create the link's wake listener: {e:?}"))?;
     let node = link.node();
-    if args.wake_on.len() > MAX_WAKE_ON {
-        return Err(format!(
-            "{} --wake-on events; at most {MAX_WAKE_ON}",
-            args.wake_on.len()
-        ));
-    }
     let mut wake_on = Vec::with_capacity(args.wake_on.len());
     for name in &args.wake_on {
         let service = node
