@@ -20,12 +20,10 @@
 
 use clap::Parser;
 use etna_contracts::services::DIAG_PREFIX;
+use etna_link::{all_bridged, bridge_hashes, open_link};
 use etna_runtime::shutdown::ShutdownFlag;
 use iceoryx2::prelude::*;
 use iceoryx2::service::service_hash::ServiceHash;
-use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
-use iceoryx2_link::Link;
-use iceoryx2_link_tunnel::Tunnel;
 use std::collections::BTreeSet;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -81,112 +79,8 @@ struct Args {
     duration_s: f64,
 }
 
-type ZenohLink = Link<ipc::Service, Tunnel<ZenohCarrier>>;
-
 /// `--wake-on` events the loop tells apart (which of them woke it).
 const MAX_WAKE_ON: usize = 8;
-
-/// The hashes a bridge of service `name` is known by: its publish-subscribe
-/// and its event service (the link bridges either).
-fn bridge_hashes(name: &ServiceName) -> [ServiceHash; 2] {
-    use iceoryx2::service::messaging_pattern::MessagingPattern;
-    type Hasher = <ipc::Service as iceoryx2::service::Service>::ServiceNameHasher;
-    [
-        ServiceHash::new::<Hasher>(name, MessagingPattern::PublishSubscribe),
-        ServiceHash::new::<Hasher>(name, MessagingPattern::Event),
-    ]
-}
-
-/// Whether every service of `wanted` (see [`bridge_hashes`]) is bridged.
-fn all_bridged(link: &ZenohLink, wanted: &[[ServiceHash; 2]]) -> bool {
-    let bridges = link.bridges();
-    wanted.iter().all(|h| h.iter().any(|h| bridges.contains(h)))
-}
-
-/// `endpoint` as a zenoh endpoint of etna's form (`tcp/<ip>:<port>` or
-/// `udp/…`), else why not.
-fn check_endpoint(endpoint: &str) -> Result<(), String> {
-    match endpoint.split_once('/') {
-        Some(("tcp" | "udp", address)) if address.parse::<std::net::SocketAddr>().is_ok() => Ok(()),
-        _ => Err(format!(
-            "endpoint {endpoint:?} is not `tcp/<ip>:<port>` or `udp/<ip>:<port>`"
-        )),
-    }
-}
-
-/// The zenoh session of the link: a peer that listens on `listen`,
-/// connects to `connect`, and does not scout (the graph names its hosts).
-fn zenoh_config(args: &Args) -> Result<zenoh::Config, String> {
-    check_endpoint(&args.listen)?;
-    for c in &args.connect {
-        check_endpoint(c)?;
-    }
-    let json = |v: &[String]| {
-        let quoted: Vec<String> = v.iter().map(|s| format!("{s:?}")).collect();
-        format!("[{}]", quoted.join(","))
-    };
-    let mut config = zenoh::Config::default();
-    for (key, value) in [
-        ("mode", "\"peer\"".to_string()),
-        ("listen/endpoints", json(std::slice::from_ref(&args.listen))),
-        ("connect/endpoints", json(&args.connect)),
-        ("scouting/multicast/enabled", "false".to_string()),
-        // Room for a burst of the 1 kHz streams while this process is off
-        // its CPU: a full queue drops a sample after `wait_before_drop`
-        // (zenoh's defaults: 2 batches, 1 ms).
-        ("transport/link/tx/queue/size/data", "16".to_string()),
-        (
-            "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
-            "20000".to_string(),
-        ),
-    ] {
-        config
-            .insert_json5(key, &value)
-            .map_err(|e| format!("zenoh config `{key}` = {value}: {e}"))?;
-    }
-    Ok(config)
-}
-
-/// `config` with etna's quality of service as its defaults: the tunnel
-/// creates the mirror of a service the peers offer with the local defaults,
-/// and a process of this host that then opens it asks for etna's (16
-/// subscribers, 16 nodes, …), which iceoryx2's defaults (8, 20) refuse.
-fn mirror_defaults(mut config: iceoryx2::config::Config) -> iceoryx2::config::Config {
-    use etna_contracts::services::qos;
-    let p = &mut config.defaults.publish_subscribe;
-    p.max_subscribers = qos::MAX_SUBSCRIBERS;
-    p.max_publishers = qos::MAX_PUBLISHERS;
-    p.max_nodes = qos::MAX_NODES;
-    p.subscriber_max_buffer_size = qos::SUBSCRIBER_BUFFER;
-    p.subscriber_max_borrowed_samples = qos::MAX_BORROWED;
-    p.publisher_history_size = 0;
-    p.enable_safe_overflow = true;
-    let e = &mut config.defaults.event;
-    e.max_listeners = qos::MAX_EVENT_PORTS;
-    e.max_notifiers = qos::MAX_EVENT_PORTS;
-    e.max_nodes = qos::MAX_NODES;
-    config
-}
-
-fn open_link(args: &Args, allowed: BTreeSet<String>) -> Result<ZenohLink, String> {
-    let config = etna_runtime::ipc::ipc_config()?;
-    let name: NodeName = format!("etna_link_{}", args.host)
-        .as_str()
-        .try_into()
-        .map_err(|e| format!("invalid node name for host `{}`: {e:?}", args.host))?;
-    let node = NodeBuilder::new()
-        .name(&name)
-        .config(&config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| format!("cannot create the link's iceoryx2 node: {e:?}"))?;
-    let carrier = ZenohCarrier::create(zenoh_config(args)?)
-        .map_err(|e| format!("cannot open the zenoh session on {}: {e:?}", args.listen))?;
-    Ok(
-        Link::new(node, Tunnel::new(carrier, &mirror_defaults(config)))
-            .with_filter(move |s: &ServiceName| allowed.contains(s.as_str())),
-    )
-}
 
 fn run(args: &Args) -> Result<(), String> {
     for s in args.allow.iter().chain(&args.wake_on) {
@@ -208,7 +102,7 @@ fn run(args: &Args) -> Result<(), String> {
         },
     );
     let allowed: BTreeSet<String> = args.allow.iter().cloned().collect();
-    let mut link = open_link(args, allowed)?;
+    let mut link = open_link(&args.host, &args.listen, &args.connect, allowed)?;
     let tunnel_wake = link
         .listener()
         .map_err(|e| format!("cannot create the link's wake listener: {e:?}"))?;
@@ -398,25 +292,6 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("etna-link {}: {e}", args.host);
             ExitCode::from(etna_runtime::service::BAD_INPUT)
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn endpoints_are_etna_zenoh_endpoints() {
-        assert!(check_endpoint("tcp/10.23.0.1:7447").is_ok());
-        assert!(check_endpoint("udp/[::1]:7447").is_ok());
-        for bad in [
-            "10.23.0.1:7447",
-            "quic/10.0.0.1:1",
-            "tcp/host:1",
-            "tcp/10.0.0.1",
-        ] {
-            assert!(check_endpoint(bad).unwrap_err().contains(bad), "{bad}");
         }
     }
 }
