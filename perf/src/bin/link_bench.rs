@@ -1,5 +1,5 @@
 //! RTC ↔ OBC round trips on one veth link between two network namespaces
-//! (`etna_netns::TwoHosts`, each "host" with a private /dev/shm), three
+//! (`etna_netns::TwoHosts`, each "host" with a private /dev/shm), four
 //! ways in the same run:
 //!
 //! 1. **etna-link**: a 256-byte `etna.PlatformState` published on the RTC,
@@ -9,11 +9,20 @@
 //! 2. **raw zenoh**: the same 256 bytes put and echoed by two zenoh peers
 //!    (this binary's `zenoh-ping` / `zenoh-echo` roles), no iceoryx2;
 //! 3. **UDP**: the same 256 bytes sent and echoed over a UDP socket
-//!    (`udp-ping` / `udp-echo`).
+//!    (`udp-ping` / `udp-echo`);
+//! 4. **the link inside the probes' processes** (a reference, not how etna
+//!    deploys): each probe holds its host's link (`--embed-listen`) and
+//!    propagates on its own thread right after it publishes and when the
+//!    peers' data wakes it, so no etna-link process stands between the
+//!    probe and zenoh. It separates what iceoryx2's link itself costs from
+//!    what etna-link's process hop on each host adds (a wake-up of the
+//!    link by the publisher, one of the subscriber by the link); etna keeps
+//!    the hop because it keeps zenoh's threads, allocations and blocking
+//!    puts out of the real-time processes (docs/architecture.md).
 //!
 //! One round trip per ms, every side at SCHED_FIFO 60 (the links'
 //! priority), the RTC's processes on CPU 0 and the OBC's on CPU 1; rounds
-//! of the three in turn: 5 × 2000 round trips (full), 3 × 1000
+//! of the four in turn: 5 × 2000 round trips (full), 3 × 1000
 //! (`--quick`), 1 × 200 (`--smoke`). The budget: the link's p50 and p99 at
 //! most 1.5 × raw zenoh's, the median of the rounds' ratios. Without
 //! namespaces here (not root, no iproute2) it says why and reports nothing
@@ -331,8 +340,8 @@ fn median(v: Vec<f64>) -> f64 {
 }
 
 fn run(args: &Args) -> Result<(), String> {
-    // Rounds of link, zenoh and UDP in turn, so that a slow phase of the
-    // machine falls on all three; the ratios are the rounds' median.
+    // Rounds of the four paths in turn, so that a slow phase of the
+    // machine falls on all of them; the ratios are the rounds' median.
     let (rounds, count): (usize, u64) = args.mode.pick((5, 2000), (3, 1000), (1, 200));
     let timeout_s = count as f64 / 1000.0 + 25.0;
     let me = std::env::current_exe().map_err(|e| e.to_string())?;
@@ -367,7 +376,7 @@ fn run(args: &Args) -> Result<(), String> {
             link.display()
         )
     };
-    let one_round = || -> Result<[Value; 3], String> {
+    let one_round = || -> Result<[Value; 4], String> {
         let link_v = pair(
             &hosts,
             &format!(
@@ -406,7 +415,19 @@ fn run(args: &Args) -> Result<(), String> {
             ),
             "UDP",
         )?;
-        Ok([link_v, zenoh_v, udp_v])
+        let embedded_v = pair(
+            &hosts,
+            &format!(
+                "exec {fifo} {} echo --in etna/bench/ping --out etna/bench/pong --embed-listen tcp/{OBC_ADDRESS}:7450 --embed-connect tcp/{RTC_ADDRESS}:7450 --timeout-s {timeout_s}",
+                probe.display()
+            ),
+            &format!(
+                "exec {fifo} {} ping --out etna/bench/ping --in etna/bench/pong --embed-listen tcp/{RTC_ADDRESS}:7450 --embed-connect tcp/{OBC_ADDRESS}:7450 --count {count}",
+                probe.display()
+            ),
+            "embedded link",
+        )?;
+        Ok([link_v, zenoh_v, udp_v, embedded_v])
     };
     let mut measured = Vec::with_capacity(rounds);
     for _ in 0..rounds {
@@ -415,7 +436,7 @@ fn run(args: &Args) -> Result<(), String> {
     let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let mut md = format!(
         "Two network namespaces on one veth link, each host with a private /dev/shm; {rounds} round(s) of \
-         link, raw zenoh and UDP in turn, each {count} round trips of 256 bytes, one per ms, every side at \
+         link, raw zenoh, UDP and the link inside the probes' processes in turn, each {count} round trips of 256 bytes, one per ms, every side at \
          SCHED_FIFO {BENCH_PRIORITY}, {wake_latency} ({}), \
          the RTC's processes on CPU 0 and the OBC's on CPU 1.\n\n\
          | round | path | round trips | lost | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|---|\n",
@@ -426,6 +447,7 @@ fn run(args: &Args) -> Result<(), String> {
             "etna-link (iceoryx2 → link → zenoh → link → iceoryx2, twice)",
             "raw zenoh pub/sub",
             "UDP",
+            "link in the probes' own processes (no etna-link process)",
         ]
         .iter()
         .zip(round)
@@ -441,18 +463,24 @@ fn run(args: &Args) -> Result<(), String> {
             ));
         }
     }
-    let ratio = |over: usize, k: &str| {
+    // Path `path` over path `over`, the median of the rounds' ratios.
+    let ratio_of = |path: usize, over: usize, k: &str| {
         median(
             measured
                 .iter()
-                .map(|r| f(&r[0], k) / f(&r[over], k))
+                .map(|r| f(&r[path], k) / f(&r[over], k))
                 .collect(),
         )
     };
+    let ratio = |over: usize, k: &str| ratio_of(0, over, k);
     let (r50, r99) = (ratio(1, "p50_us"), ratio(1, "p99_us"));
     md.push_str(&format!(
-        "\nLink / raw zenoh, median of the rounds: p50 {r50:.2}, p99 {r99:.2} (budget ≤ 1.5); link / UDP p50 {:.2}.\n",
-        ratio(2, "p50_us")
+        "\nLink / raw zenoh, median of the rounds: p50 {r50:.2}, p99 {r99:.2} (budget ≤ 1.5); link / UDP p50 {:.2}. \
+         The link inside the probes' own processes (a reference: what iceoryx2's link costs without \
+         etna-link's process hop on each host) / raw zenoh: p50 {:.2}, p99 {:.2}.\n",
+        ratio(2, "p50_us"),
+        ratio_of(3, 1, "p50_us"),
+        ratio_of(3, 1, "p99_us")
     ));
     let path = |i: usize| Value::Array(measured.iter().map(|r| r[i].clone()).collect());
     let v = json!({
@@ -462,6 +490,7 @@ fn run(args: &Args) -> Result<(), String> {
         "link": path(0),
         "zenoh": path(1),
         "udp": path(2),
+        "embedded_link": path(3),
         "budgets": [
             {"what": "link round trip p50 / raw zenoh", "value": r50, "budget": "≤ 1.5", "met": r50 <= 1.5},
             {"what": "link round trip p99 / raw zenoh", "value": r99, "budget": "≤ 1.5", "met": r99 <= 1.5},

@@ -7,13 +7,18 @@
 //! stamp: meaningful where both ends share a clock, as two network
 //! namespaces of one machine do). `ping` and `echo` measure round trips
 //! through two links (perf/src/bin/link_bench.rs), where no shared clock is
-//! needed.
+//! needed; with `--embed-listen` each holds its host's link itself, the
+//! benchmark's reference path with no etna-link process.
 
 use clap::{Parser, Subcommand};
 use etna_contracts::{flags, PlatformState, Sample, SourceId};
+use etna_link::{all_bridged, bridge_hashes, open_link, ZenohLink};
 use etna_runtime::ipc::{self, create_node};
 use etna_runtime::monotonic_ns;
+use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::PortFactory;
+use iceoryx2::prelude::ServiceName;
+use iceoryx2::service::service_hash::ServiceHash;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -55,6 +60,8 @@ enum Role {
         /// Give up on one echo after this long, ms (counted as lost).
         #[arg(long, default_value_t = 100)]
         echo_timeout_ms: u64,
+        #[command(flatten)]
+        embed: Embed,
     },
     /// Republish every sample of `--in` on `--out` until `--timeout-s`.
     Echo {
@@ -66,6 +73,8 @@ enum Role {
         notify: Option<String>,
         #[arg(long, default_value_t = 30.0)]
         timeout_s: f64,
+        #[command(flatten)]
+        embed: Embed,
     },
     /// Receive until `--count` samples came or `--timeout-s` passed.
     Sub {
@@ -76,6 +85,76 @@ enum Role {
         #[arg(long, default_value_t = 30.0)]
         timeout_s: f64,
     },
+}
+
+/// The host's link held in this process (the benchmark's embedded
+/// variant): no etna-link process on this host; the probe propagates
+/// right after it publishes and when the link's wake fires, on its own
+/// thread, so that no other thread is woken between the probe and zenoh.
+#[derive(Debug, clap::Args)]
+struct Embed {
+    /// Zenoh endpoint of this process's own link (with `--embed-connect`).
+    #[arg(long, requires = "embed_connect")]
+    embed_listen: Option<String>,
+    /// Zenoh endpoint of the far host's link.
+    #[arg(long, requires = "embed_listen")]
+    embed_connect: Option<String>,
+}
+
+/// A link held in the probe's process, with its wake.
+struct EmbeddedLink {
+    link: ZenohLink,
+    /// The two services, as the bridges know them.
+    wanted: Vec<[ServiceHash; 2]>,
+    wake: Listener<iceoryx2::service::local_threadsafe::Service>,
+    last_discovery: Instant,
+}
+
+impl EmbeddedLink {
+    /// The link forwarding `services`, or none without `--embed-listen`.
+    fn open(embed: &Embed, host: &str, services: [&str; 2]) -> Result<Option<Self>, String> {
+        let (Some(listen), Some(connect)) = (&embed.embed_listen, &embed.embed_connect) else {
+            return Ok(None);
+        };
+        let allowed = services.iter().map(|s| s.to_string()).collect();
+        let wanted = services
+            .iter()
+            .map(|s| ServiceName::new(s).map(|n| bridge_hashes(&n)))
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("{e:?}"))?;
+        let mut link = open_link(host, listen, std::slice::from_ref(connect), allowed)?;
+        let wake = link
+            .listener()
+            .map_err(|e| format!("the embedded link's wake: {e:?}"))?;
+        let _ = link.discover();
+        Ok(Some(Self {
+            link,
+            wanted,
+            wake,
+            last_discovery: Instant::now(),
+        }))
+    }
+
+    /// Moves what is pending both ways; until both services are bridged
+    /// (the far side offers what it publishes), also discovers every
+    /// 100 ms. Never after: a discovery holds the thread for ms.
+    fn propagate(&mut self) {
+        if !all_bridged(&self.link, &self.wanted)
+            && self.last_discovery.elapsed() >= Duration::from_millis(100)
+        {
+            let _ = self.link.discover();
+            self.last_discovery = Instant::now();
+        }
+        let _ = self.link.propagate();
+    }
+
+    /// Waits at most `timeout` for the far side to send, then propagates.
+    fn wait(&mut self, timeout: Duration) {
+        // A `timed_wait` empties the wake and re-arms it each call (the
+        // stuck wake of etna-link's loop is a wait set's).
+        let _ = self.wake.timed_wait(|_| {}, timeout);
+        self.propagate();
+    }
 }
 
 /// What `pub` puts into sample `seq`, so that `sub` can check it.
@@ -127,17 +206,27 @@ fn notifier(
     name.map(|n| ipc::notifier(node, n)).transpose()
 }
 
-/// Waits (polling every 20 µs, at most `timeout`) for the next sample on `sub`.
+/// Waits (at most `timeout`) for the next sample on `sub`: polling every
+/// 20 µs, or, with the link in this process, on the link's wake.
 fn next_sample(
     sub: &etna_runtime::ipc::Sub<PlatformState>,
     timeout: Duration,
+    mut embedded: Option<&mut EmbeddedLink>,
 ) -> Result<Option<PlatformState>, String> {
     let end = Instant::now() + timeout;
     loop {
         match sub.receive() {
             Ok(Some(s)) => return Ok(Some(*s.payload())),
-            Ok(None) if Instant::now() >= end => return Ok(None),
-            Ok(None) => std::thread::sleep(Duration::from_micros(20)),
+            Ok(None) => {
+                let left = end.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    return Ok(None);
+                }
+                match embedded.as_deref_mut() {
+                    Some(e) => e.wait(left.min(Duration::from_millis(10))),
+                    None => std::thread::sleep(Duration::from_micros(20)),
+                }
+            }
             Err(e) => return Err(format!("receive: {e:?}")),
         }
     }
@@ -150,7 +239,9 @@ fn ping(
     period_us: u64,
     notify: Option<&str>,
     echo_timeout_ms: u64,
+    embed: &Embed,
 ) -> Result<(), String> {
+    let mut embedded = EmbeddedLink::open(embed, "rtc", [out, input])?;
     let node = create_node("etna_link_probe_ping")?;
     let port = ipc::publisher::<PlatformState>(&node, out)?;
     let sub = ipc::subscriber::<PlatformState>(&node, input)?;
@@ -163,12 +254,15 @@ fn ping(
         if let Some(w) = &wake {
             let _ = w.notify();
         }
-        ready = next_sample(&sub, Duration::from_millis(100))?.is_some();
+        if let Some(e) = embedded.as_mut() {
+            e.propagate();
+        }
+        ready = next_sample(&sub, Duration::from_millis(100), embedded.as_mut())?.is_some();
     }
     if !ready {
         return Err(format!("no echo on `{input}` within 15 s"));
     }
-    while next_sample(&sub, Duration::from_millis(50))?.is_some() {}
+    while next_sample(&sub, Duration::from_millis(50), embedded.as_mut())?.is_some() {}
     let period = Duration::from_micros(period_us);
     let (mut rtt_ns, mut lost, mut corrupt) = (Vec::with_capacity(count as usize), 0u64, 0u64);
     let start = Instant::now();
@@ -179,10 +273,13 @@ fn ping(
         if let Some(w) = &wake {
             let _ = w.notify();
         }
+        if let Some(e) = embedded.as_mut() {
+            e.propagate();
+        }
         let deadline = Instant::now() + Duration::from_millis(echo_timeout_ms);
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            match next_sample(&sub, left)? {
+            match next_sample(&sub, left, embedded.as_mut())? {
                 Some(s) if s.header.seq == seq => {
                     rtt_ns.push(monotonic_ns() - t0);
                     if s != sent {
@@ -214,7 +311,14 @@ fn ping(
     Ok(())
 }
 
-fn echo(input: &str, out: &str, notify: Option<&str>, timeout_s: f64) -> Result<(), String> {
+fn echo(
+    input: &str,
+    out: &str,
+    notify: Option<&str>,
+    timeout_s: f64,
+    embed: &Embed,
+) -> Result<(), String> {
+    let mut embedded = EmbeddedLink::open(embed, "obc", [input, out])?;
     let node = create_node("etna_link_probe_echo")?;
     let sub = ipc::subscriber::<PlatformState>(&node, input)?;
     let port = ipc::publisher::<PlatformState>(&node, out)?;
@@ -222,10 +326,13 @@ fn echo(input: &str, out: &str, notify: Option<&str>, timeout_s: f64) -> Result<
     let end = Instant::now() + Duration::from_secs_f64(timeout_s);
     let mut echoed = 0u64;
     while Instant::now() < end {
-        if let Some(s) = next_sample(&sub, Duration::from_millis(100))? {
+        if let Some(s) = next_sample(&sub, Duration::from_millis(100), embedded.as_mut())? {
             ipc::send(&port, s)?;
             if let Some(w) = &wake {
                 let _ = w.notify();
+            }
+            if let Some(e) = embedded.as_mut() {
+                e.propagate();
             }
             echoed += 1;
         }
@@ -301,6 +408,7 @@ fn main() -> ExitCode {
             period_us,
             notify,
             echo_timeout_ms,
+            embed,
         } => ping(
             &out,
             &input,
@@ -308,13 +416,15 @@ fn main() -> ExitCode {
             period_us,
             notify.as_deref(),
             echo_timeout_ms,
+            &embed,
         ),
         Role::Echo {
             input,
             out,
             notify,
             timeout_s,
-        } => echo(&input, &out, notify.as_deref(), timeout_s),
+            embed,
+        } => echo(&input, &out, notify.as_deref(), timeout_s, &embed),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
