@@ -213,6 +213,15 @@ fn run(args: &Args) -> Result<(), String> {
         // when it fired and on every wake nothing else caused (the
         // interval: at most one per `--poll-us`; a listener's `try_wait`
         // costs 6-37 µs here, too much for every wake).
+        //
+        // What woke it goes out before the wakes are emptied: emptied
+        // first, the RTC link's loop took 26 µs from its wake to zenoh's
+        // put, 11 µs this way (perf sched, link_bench --smoke). The
+        // propagation after the emptying moves what a notification landing
+        // in between announced.
+        if link.propagate().is_err() {
+            propagate_errors += 1;
+        }
         let _ = tunnel_wake.try_wait(|_| {});
         for (listener, f) in wake_on.iter().zip(fired) {
             if f || !(from_peers || from_events) {
