@@ -102,16 +102,25 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
         last, COUNT,
         "the last sample did not arrive: {r}\n{obc_text}"
     );
-    // Only samples before the mirror's subscriber was connected may be
-    // missing: the publisher starts when the local link subscribes.
-    let missing = COUNT - received;
+    // Only samples before the mirror was up may be missing: the publisher
+    // starts when the local link subscribes, the far link opens its mirror
+    // at its next discovery (every 100 ms) once the offer came, and what is
+    // sent before that has no one to go to (0-19 samples alone here, more
+    // than 50 once beside the two-host mission test, which the earlier
+    // bound of 50 failed on). From the first sample on, none is missing.
+    let first = r["first_seq"].as_u64().unwrap();
+    assert_eq!(
+        received,
+        last - first + 1,
+        "samples missing after the first one that came: {r}\n{rtc_text}\n{obc_text}"
+    );
     assert!(
-        missing <= 50,
-        "{missing} samples missing: {r}\n{rtc_text}\n{obc_text}"
+        first <= 1000,
+        "the mirror was up only at sample {first} (1 kHz): {r}\n{rtc_text}\n{obc_text}"
     );
     eprintln!(
-        "two hosts, etna/hal/platform_state at 1 kHz: {received} of {COUNT} received, \
-         0 corrupt, one-way latency p50 {} µs, p99 {} µs, max {} µs",
+        "two hosts, etna/hal/platform_state at 1 kHz: {received} of {COUNT} received (from \
+         sample {first} on, none missing), 0 corrupt, one-way latency p50 {} µs, p99 {} µs, max {} µs",
         r["p50_us"], r["p99_us"], r["max_us"]
     );
 }

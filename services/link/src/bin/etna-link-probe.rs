@@ -2,13 +2,14 @@
 //! publishes `etna.PlatformState` samples (the RTC → OBC stream of every
 //! tick) on a service at a fixed period, each stamped with its sequence
 //! number and CLOCK_MONOTONIC; `sub` receives them and prints, as one JSON
-//! line, how many came, how many sequence numbers are missing, how many
-//! were corrupt (not what `pub` sent), and the one-way latency (receive −
-//! stamp: meaningful where both ends share a clock, as two network
-//! namespaces of one machine do). `ping` and `echo` measure round trips
-//! through two links (perf/src/bin/link_bench.rs), where no shared clock is
-//! needed; with `--embed-listen` each holds its host's link itself, the
-//! benchmark's reference path with no etna-link process.
+//! line, how many came, how many sequence numbers are missing, the first
+//! and the last that came, how many were corrupt (not what `pub` sent),
+//! and the one-way latency (receive − stamp: meaningful where both ends
+//! share a clock, as two network namespaces of one machine do). `ping`
+//! and `echo` measure round trips through two links
+//! (perf/src/bin/link_bench.rs), where no shared clock is needed; with
+//! `--embed-listen` each holds its host's link itself, the benchmark's
+//! reference path with no etna-link process.
 
 use clap::{Parser, Subcommand};
 use etna_contracts::{flags, PlatformState, Sample, SourceId};
@@ -76,7 +77,7 @@ enum Role {
         #[command(flatten)]
         embed: Embed,
     },
-    /// Receive until `--count` samples came or `--timeout-s` passed.
+    /// Receive until sample `--count` came or `--timeout-s` passed.
     Sub {
         #[arg(long)]
         service: String,
@@ -354,8 +355,11 @@ fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
     let port = ipc::subscriber::<PlatformState>(&node, service)?;
     let end = Instant::now() + Duration::from_secs_f64(timeout_s);
     let (mut received, mut corrupt, mut last_seq) = (0u64, 0u64, 0u64);
+    // The first sequence number that came (0: none yet).
+    let mut first_seq = 0u64;
     let mut latency_ns = Vec::with_capacity(count as usize);
-    while received < count && Instant::now() < end {
+    // Until the last sample came (one publisher: nothing comes after it).
+    while last_seq < count && Instant::now() < end {
         match port.receive() {
             Ok(Some(sample)) => {
                 let now = monotonic_ns();
@@ -367,6 +371,9 @@ fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
                     continue;
                 }
                 received += 1;
+                if first_seq == 0 {
+                    first_seq = s.header.seq;
+                }
                 last_seq = last_seq.max(s.header.seq);
                 latency_ns.push(now.saturating_sub(s.header.stamp_ns));
             }
@@ -378,7 +385,7 @@ fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
     // Missing: sequence numbers up to the last one received that never came.
     let lost = last_seq.saturating_sub(received);
     println!(
-        "{{\"received\":{received},\"lost\":{lost},\"corrupt\":{corrupt},\"last_seq\":{last_seq},\
+        "{{\"received\":{received},\"lost\":{lost},\"corrupt\":{corrupt},\"first_seq\":{first_seq},\"last_seq\":{last_seq},\
          \"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
         percentile(&latency_ns, 0.5),
         percentile(&latency_ns, 0.99),
