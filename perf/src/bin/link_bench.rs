@@ -482,6 +482,22 @@ fn run(args: &Args) -> Result<(), String> {
         ratio_of(3, 1, "p50_us"),
         ratio_of(3, 1, "p99_us")
     ));
+    // The in-process link's propagation after each publish, in the
+    // publishing thread: what a HAL's cycle would spend with it inside.
+    let propagation = |k: &str| {
+        measured
+            .iter()
+            .map(|r| f(&r[3], k))
+            .fold(f64::NAN, f64::max)
+    };
+    md.push_str(&format!(
+        "Inside the probe, the link's propagation after each publish (through zenoh's put) held the \
+         publishing thread p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs (worst round): what a HAL's \
+         1 kHz cycle would spend on it with the link inside, besides the discoveries.\n",
+        propagation("propagate_p50_us"),
+        propagation("propagate_p99_us"),
+        propagation("propagate_max_us")
+    ));
     let path = |i: usize| Value::Array(measured.iter().map(|r| r[i].clone()).collect());
     let v = json!({
         "bench": "link",

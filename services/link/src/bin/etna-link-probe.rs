@@ -266,6 +266,10 @@ fn ping(
     while next_sample(&sub, Duration::from_millis(50), embedded.as_mut())?.is_some() {}
     let period = Duration::from_micros(period_us);
     let (mut rtt_ns, mut lost, mut corrupt) = (Vec::with_capacity(count as usize), 0u64, 0u64);
+    // With the link in this process: how long its propagation after each
+    // publish (through zenoh's put) held this thread, as it would hold a
+    // HAL's cycle with the link inside it.
+    let mut propagate_ns = Vec::with_capacity(count as usize);
     let start = Instant::now();
     for seq in 1..=count {
         let sent = payload(seq);
@@ -275,7 +279,9 @@ fn ping(
             let _ = w.notify();
         }
         if let Some(e) = embedded.as_mut() {
+            let t = monotonic_ns();
             e.propagate();
+            propagate_ns.push(monotonic_ns() - t);
         }
         let deadline = Instant::now() + Duration::from_millis(echo_timeout_ms);
         loop {
@@ -302,8 +308,19 @@ fn ping(
         }
     }
     rtt_ns.sort_unstable();
+    propagate_ns.sort_unstable();
+    let propagation = if propagate_ns.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ",\"propagate_p50_us\":{:.1},\"propagate_p99_us\":{:.1},\"propagate_max_us\":{:.1}",
+            percentile(&propagate_ns, 0.5),
+            percentile(&propagate_ns, 0.99),
+            percentile(&propagate_ns, 1.0)
+        )
+    };
     println!(
-        "{{\"round_trips\":{},\"lost\":{lost},\"corrupt\":{corrupt},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
+        "{{\"round_trips\":{},\"lost\":{lost},\"corrupt\":{corrupt},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}{propagation}}}",
         rtt_ns.len(),
         percentile(&rtt_ns, 0.5),
         percentile(&rtt_ns, 0.99),
