@@ -120,9 +120,12 @@ impl EmbeddedLink {
         let allowed = services.iter().map(|s| s.to_string()).collect();
         let wanted = services
             .iter()
-            .map(|s| ServiceName::new(s).map(|n| bridge_hashes(&n)))
-            .collect::<Result<_, _>>()
-            .map_err(|e| format!("{e:?}"))?;
+            .map(|s| {
+                ServiceName::new(s)
+                    .map(|n| bridge_hashes(&n))
+                    .map_err(|e| format!("`{s}` is not a service name: {e:?}"))
+            })
+            .collect::<Result<_, _>>()?;
         let mut link = open_link(host, listen, std::slice::from_ref(connect), allowed)?;
         let wake = link
             .listener()
