@@ -96,6 +96,9 @@ pub fn mirror_defaults(mut config: iceoryx2::config::Config) -> iceoryx2::config
     config
 }
 
+/// The link of host `host`: its iceoryx2 node `etna_link_<host>`, a zenoh
+/// peer on `listen` connecting to `connect` (see [`zenoh_config`]), mirrors
+/// with etna's QoS, and only the services named in `allowed` bridged.
 pub fn open_link(
     host: &str,
     listen: &str,
