@@ -8,7 +8,8 @@
 //! - The link carries a 1 kHz stream of platform states from one host to
 //!   the other with no sample lost or changed once the mirror is up, and
 //!   its one-way latency is measured (both namespaces share the machine's
-//!   CLOCK_MONOTONIC).
+//!   CLOCK_MONOTONIC); the receiving process waits on the far link's
+//!   arrival notifications, and they come with the samples.
 //! - The default mission on two hosts (`etna-deploy run --host rtc` and
 //!   `--host obc`, realtime, 10 s scored after 3 s) tracks as the same
 //!   mission on one host, and the OBC's recording lost nothing; its report
@@ -55,10 +56,13 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
     let (link, probe) = (bin("etna-link"), bin("etna-link-probe"));
     const SERVICE: &str = "etna/hal/platform_state";
     const COUNT: u64 = 3000;
+    // The OBC's link notifies it once the RTC's samples are in its mirror;
+    // the subscriber waits on that (10 ms at most a wait).
+    const ARRIVALS: &str = "etna/test/arrivals";
     let link_args = |host: &str, listen: &str, connect: &str| {
         format!(
             "{} --host {host} --listen tcp/{listen}:7447 --connect tcp/{connect}:7447 \
-             --allow {SERVICE} --priority 60 --duration-s 20",
+             --allow {SERVICE} --notify-arrivals {ARRIVALS} --priority 60 --duration-s 20",
             link.display()
         )
     };
@@ -76,7 +80,7 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
         &hosts,
         &hosts.obc,
         &format!(
-            "{} & L=$!; sleep 1; {} sub --service {SERVICE} --count {COUNT} --timeout-s 16; kill $L; wait",
+            "{} & L=$!; sleep 1; {} sub --service {SERVICE} --count {COUNT} --timeout-s 16 --wait-on {ARRIVALS}; kill $L; wait",
             link_args("obc", "10.23.0.2", "10.23.0.1"),
             probe.display()
         ),
@@ -118,9 +122,19 @@ fn the_link_carries_a_1_khz_stream_between_two_hosts_unchanged() {
         first <= 1000,
         "the mirror was up only at sample {first} (1 kHz): {r}\n{rtc_text}\n{obc_text}"
     );
+    // Without the link's notifications the stream's samples are found by a
+    // wait's 10 ms timeout (186 timeouts in its 3 s, one-way p50 8.8 ms,
+    // tried here); with them, a timeout only where the stream itself
+    // paused 10 ms.
+    let timed_out = r["waits_timed_out"].as_u64().unwrap();
+    assert!(
+        timed_out <= 15,
+        "{timed_out} waits for an arrival notification timed out while the stream ran: {r}\n{obc_text}"
+    );
     eprintln!(
         "two hosts, etna/hal/platform_state at 1 kHz: {received} of {COUNT} received (from \
-         sample {first} on, none missing), 0 corrupt, one-way latency p50 {} µs, p99 {} µs, max {} µs",
+         sample {first} on, none missing), 0 corrupt, {timed_out} waits for the link's arrival \
+         notification timed out, one-way latency p50 {} µs, p99 {} µs, max {} µs",
         r["p50_us"], r["p99_us"], r["max_us"]
     );
 }

@@ -15,7 +15,12 @@
 //! appearing or going) until every `--allow` service is bridged, then every
 //! `--settled-discover-ms`: a discovery lists every service of the domain,
 //! and while it runs nothing is propagated (at 100 ms it was 1 % of the
-//! round trips of a 1 kHz stream, and the link's whole p99). It ends on
+//! round trips of a 1 kHz stream, and the link's whole p99). With
+//! `--notify-arrivals` it notifies an event of this host once what the
+//! peers sent is in the mirrors, so that a consumer here can wait for the
+//! far side instead of polling. After handing on (zenoh's put, that
+//! notification) it yields, so that the thread it woke runs before the rest
+//! of its pass where both share a CPU and a priority. It ends on
 //! SIGINT / SIGTERM, or after `--duration-s`, and prints what it carried.
 
 use clap::Parser;
@@ -50,6 +55,12 @@ struct Args {
     /// An event service whose notifications wake the link (repeatable).
     #[arg(long)]
     wake_on: Vec<String>,
+    /// An event service the link notifies once it has published what the
+    /// peers sent into this host's mirrors (after each wake by the peers),
+    /// for a process here that waits for the far side's samples instead of
+    /// polling for them.
+    #[arg(long)]
+    notify_arrivals: Option<String>,
     /// Wake at least this often, µs (iceoryx2's wait set waits in whole
     /// ms: at 100 µs the link still woke about once a ms).
     #[arg(long, default_value_t = 1000)]
@@ -83,7 +94,12 @@ struct Args {
 const MAX_WAKE_ON: usize = 8;
 
 fn run(args: &Args) -> Result<(), String> {
-    for s in args.allow.iter().chain(&args.wake_on) {
+    for s in args
+        .allow
+        .iter()
+        .chain(&args.wake_on)
+        .chain(&args.notify_arrivals)
+    {
         ServiceName::new(s).map_err(|e| format!("`{s}` is not a service name: {e:?}"))?;
     }
     if args.wake_on.len() > MAX_WAKE_ON {
@@ -121,6 +137,11 @@ fn run(args: &Args) -> Result<(), String> {
                 .map_err(|e| format!("cannot listen on `{name}`: {e:?}"))?,
         );
     }
+    let arrivals = args
+        .notify_arrivals
+        .as_deref()
+        .map(|name| etna_runtime::ipc::notifier(node, name))
+        .transpose()?;
     // Ready once it exists: what etna-deploy waits for before starting the
     // processes that read what the link brings.
     let ready_name = format!("{DIAG_PREFIX}link_{}", args.host);
@@ -222,7 +243,23 @@ fn run(args: &Args) -> Result<(), String> {
         if link.propagate().is_err() {
             propagate_errors += 1;
         }
-        let _ = tunnel_wake.try_wait(|_| {});
+        // The peers' samples are in the mirrors now (iceoryx2's publish
+        // comes before this in the pass): a waiting consumer finds them.
+        if from_peers {
+            if let Some(n) = &arrivals {
+                let _ = n.notify();
+            }
+        }
+        // What it handed on (zenoh's transmit thread, a consumer here) runs
+        // before the rest of this pass when it shares this CPU and this
+        // priority: SCHED_FIFO would otherwise keep it waiting behind the
+        // emptying and the second propagation (15-25 µs a hop, traced).
+        std::thread::yield_now();
+        // The peers' pushes since the wait set looked (the tunnel's wake
+        // counts them): beyond the one that woke it, what landed after the
+        // first pass (or with it: then one notification too many).
+        let pushes = tunnel_wake.try_wait(|_| {}).unwrap_or(0);
+        let landed_since = pushes > u64::from(from_peers);
         for (listener, f) in wake_on.iter().zip(fired) {
             if f || !(from_peers || from_events) {
                 let _ = listener.try_wait(|_| {});
@@ -266,6 +303,14 @@ fn run(args: &Args) -> Result<(), String> {
             propagate_errors += 1;
         }
         propagate_max = propagate_max.max(t.elapsed());
+        // What landed after the first pass, which this one moved; what this
+        // pass put goes out first.
+        if landed_since {
+            if let Some(n) = &arrivals {
+                std::thread::yield_now();
+                let _ = n.notify();
+            }
+        }
     }
     let settled = match settled_at {
         Some(s) => format!(

@@ -55,14 +55,11 @@ enum Role {
         count: u64,
         #[arg(long, default_value_t = 1000)]
         period_us: u64,
-        /// Notify this event service after each publish (the link's wake).
-        #[arg(long)]
-        notify: Option<String>,
         /// Give up on one echo after this long, ms (counted as lost).
         #[arg(long, default_value_t = 100)]
         echo_timeout_ms: u64,
         #[command(flatten)]
-        embed: Embed,
+        ends: Ends,
     },
     /// Republish every sample of `--in` on `--out` until `--timeout-s`.
     Echo {
@@ -70,12 +67,10 @@ enum Role {
         input: String,
         #[arg(long)]
         out: String,
-        #[arg(long)]
-        notify: Option<String>,
         #[arg(long, default_value_t = 30.0)]
         timeout_s: f64,
         #[command(flatten)]
-        embed: Embed,
+        ends: Ends,
     },
     /// Receive until sample `--count` came or `--timeout-s` passed.
     Sub {
@@ -85,6 +80,8 @@ enum Role {
         count: u64,
         #[arg(long, default_value_t = 30.0)]
         timeout_s: f64,
+        #[command(flatten)]
+        arrivals: Arrivals,
     },
 }
 
@@ -100,6 +97,93 @@ struct Embed {
     /// Zenoh endpoint of the far host's link.
     #[arg(long, requires = "embed_listen")]
     embed_connect: Option<String>,
+}
+
+/// How a round-trip probe meets its host's link: the event it notifies
+/// after each publish, how it learns that the far side's samples came, or
+/// the link in its own process.
+#[derive(Debug, clap::Args)]
+struct Ends {
+    /// Notify this event service after each publish (the link's wake).
+    #[arg(long)]
+    notify: Option<String>,
+    #[command(flatten)]
+    arrivals: Arrivals,
+    #[command(flatten)]
+    embed: Embed,
+}
+
+/// How the probe learns that the far side's samples came, when the link
+/// is not in its process.
+#[derive(Debug, clap::Args)]
+struct Arrivals {
+    /// Wait on this event service, which the host's etna-link notifies once
+    /// it has published what the peers sent (its `--notify-arrivals`);
+    /// without it, poll every 20 µs.
+    #[arg(long)]
+    wait_on: Option<String>,
+}
+
+/// What the probe blocks on between two looks at its subscriber.
+enum Waiting {
+    /// Sleep 20 µs.
+    Poll,
+    /// The host's etna-link's arrival notifications.
+    Arrivals(Box<ipc::IpcListener>),
+    /// The link in this process: its wake, then a propagation.
+    Embedded(Box<EmbeddedLink>),
+}
+
+impl Waiting {
+    fn new(
+        node: &ipc::IpcNode,
+        arrivals: &Arrivals,
+        embedded: Option<EmbeddedLink>,
+    ) -> Result<Self, String> {
+        Ok(match (embedded, &arrivals.wait_on) {
+            (Some(_), Some(name)) => {
+                return Err(format!(
+                    "--wait-on {name} and --embed-listen: the link in this process wakes it"
+                ))
+            }
+            (Some(e), None) => Self::Embedded(Box::new(e)),
+            (None, Some(name)) => Self::Arrivals(Box::new(ipc::listener(node, name)?)),
+            (None, None) => Self::Poll,
+        })
+    }
+
+    /// Blocks at most `timeout` (10 ms at most: the caller checks its
+    /// deadline); whether it waited for arrival notifications and none came
+    /// within it (false when polling or with the link in this process).
+    fn wait(&mut self, timeout: Duration) -> bool {
+        let timeout = timeout.min(Duration::from_millis(10));
+        match self {
+            Self::Poll => {
+                std::thread::sleep(timeout.min(Duration::from_micros(20)));
+                false
+            }
+            // A `timed_wait` empties the event and re-arms it each call. It
+            // can also return at once with nothing (a notification that
+            // landed while the last one emptied it): not a timeout.
+            Self::Arrivals(l) => {
+                let (start, mut notified) = (Instant::now(), false);
+                let _ = l.timed_wait(|_| notified = true, timeout);
+                !notified && start.elapsed() >= timeout
+            }
+            Self::Embedded(e) => {
+                e.wait(timeout);
+                false
+            }
+        }
+    }
+
+    /// The link in this process, if it is.
+    fn embedded(&mut self) -> Option<&mut EmbeddedLink> {
+        match self {
+            Self::Embedded(e) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// A link held in the probe's process, with its wake.
@@ -210,12 +294,12 @@ fn notifier(
     name.map(|n| ipc::notifier(node, n)).transpose()
 }
 
-/// Waits (at most `timeout`) for the next sample on `sub`: polling every
-/// 20 µs, or, with the link in this process, on the link's wake.
+/// Waits (at most `timeout`) for the next sample on `sub`, blocking as
+/// `waiting` says between looks.
 fn next_sample(
     sub: &etna_runtime::ipc::Sub<PlatformState>,
     timeout: Duration,
-    mut embedded: Option<&mut EmbeddedLink>,
+    waiting: &mut Waiting,
 ) -> Result<Option<PlatformState>, String> {
     let end = Instant::now() + timeout;
     loop {
@@ -226,10 +310,7 @@ fn next_sample(
                 if left.is_zero() {
                     return Ok(None);
                 }
-                match embedded.as_deref_mut() {
-                    Some(e) => e.wait(left.min(Duration::from_millis(10))),
-                    None => std::thread::sleep(Duration::from_micros(20)),
-                }
+                waiting.wait(left);
             }
             Err(e) => return Err(format!("receive: {e:?}")),
         }
@@ -241,15 +322,15 @@ fn ping(
     input: &str,
     count: u64,
     period_us: u64,
-    notify: Option<&str>,
     echo_timeout_ms: u64,
-    embed: &Embed,
+    ends: &Ends,
 ) -> Result<(), String> {
-    let mut embedded = EmbeddedLink::open(embed, "rtc", [out, input])?;
+    let embedded = EmbeddedLink::open(&ends.embed, "rtc", [out, input])?;
     let node = create_node("etna_link_probe_ping")?;
+    let mut waiting = Waiting::new(&node, &ends.arrivals, embedded)?;
     let port = ipc::publisher::<PlatformState>(&node, out)?;
     let sub = ipc::subscriber::<PlatformState>(&node, input)?;
-    let wake = notifier(&node, notify)?;
+    let wake = notifier(&node, ends.notify.as_deref())?;
     // Until the far end echoes: the links have mirrored both services.
     let ready_until = Instant::now() + Duration::from_secs(15);
     let mut ready = false;
@@ -258,15 +339,15 @@ fn ping(
         if let Some(w) = &wake {
             let _ = w.notify();
         }
-        if let Some(e) = embedded.as_mut() {
+        if let Some(e) = waiting.embedded() {
             e.propagate();
         }
-        ready = next_sample(&sub, Duration::from_millis(100), embedded.as_mut())?.is_some();
+        ready = next_sample(&sub, Duration::from_millis(100), &mut waiting)?.is_some();
     }
     if !ready {
         return Err(format!("no echo on `{input}` within 15 s"));
     }
-    while next_sample(&sub, Duration::from_millis(50), embedded.as_mut())?.is_some() {}
+    while next_sample(&sub, Duration::from_millis(50), &mut waiting)?.is_some() {}
     let period = Duration::from_micros(period_us);
     let (mut rtt_ns, mut lost, mut corrupt) = (Vec::with_capacity(count as usize), 0u64, 0u64);
     // With the link in this process: how long its propagation after each
@@ -281,7 +362,7 @@ fn ping(
         if let Some(w) = &wake {
             let _ = w.notify();
         }
-        if let Some(e) = embedded.as_mut() {
+        if let Some(e) = waiting.embedded() {
             let t = monotonic_ns();
             e.propagate();
             propagate_ns.push(monotonic_ns() - t);
@@ -289,7 +370,7 @@ fn ping(
         let deadline = Instant::now() + Duration::from_millis(echo_timeout_ms);
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            match next_sample(&sub, left, embedded.as_mut())? {
+            match next_sample(&sub, left, &mut waiting)? {
                 Some(s) if s.header.seq == seq => {
                     rtt_ns.push(monotonic_ns() - t0);
                     if s != sent {
@@ -332,27 +413,22 @@ fn ping(
     Ok(())
 }
 
-fn echo(
-    input: &str,
-    out: &str,
-    notify: Option<&str>,
-    timeout_s: f64,
-    embed: &Embed,
-) -> Result<(), String> {
-    let mut embedded = EmbeddedLink::open(embed, "obc", [input, out])?;
+fn echo(input: &str, out: &str, timeout_s: f64, ends: &Ends) -> Result<(), String> {
+    let embedded = EmbeddedLink::open(&ends.embed, "obc", [input, out])?;
     let node = create_node("etna_link_probe_echo")?;
+    let mut waiting = Waiting::new(&node, &ends.arrivals, embedded)?;
     let sub = ipc::subscriber::<PlatformState>(&node, input)?;
     let port = ipc::publisher::<PlatformState>(&node, out)?;
-    let wake = notifier(&node, notify)?;
+    let wake = notifier(&node, ends.notify.as_deref())?;
     let end = Instant::now() + Duration::from_secs_f64(timeout_s);
     let mut echoed = 0u64;
     while Instant::now() < end {
-        if let Some(s) = next_sample(&sub, Duration::from_millis(100), embedded.as_mut())? {
+        if let Some(s) = next_sample(&sub, Duration::from_millis(100), &mut waiting)? {
             ipc::send(&port, s)?;
             if let Some(w) = &wake {
                 let _ = w.notify();
             }
-            if let Some(e) = embedded.as_mut() {
+            if let Some(e) = waiting.embedded() {
                 e.propagate();
             }
             echoed += 1;
@@ -370,13 +446,18 @@ fn percentile(sorted: &[u64], q: f64) -> f64 {
     sorted[i] as f64 / 1000.0
 }
 
-fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
+fn subscribe(service: &str, count: u64, timeout_s: f64, arrivals: &Arrivals) -> Result<(), String> {
     let node = create_node("etna_link_probe_sub")?;
     let port = ipc::subscriber::<PlatformState>(&node, service)?;
+    let mut waiting = Waiting::new(&node, arrivals, None)?;
     let end = Instant::now() + Duration::from_secs_f64(timeout_s);
     let (mut received, mut corrupt, mut last_seq) = (0u64, 0u64, 0u64);
     // The first sequence number that came (0: none yet).
     let mut first_seq = 0u64;
+    // Waits for an arrival notification that ended on their timeout while
+    // the stream ran (from its first sample on): with `--wait-on`, the
+    // samples that came without one.
+    let mut waits_timed_out = 0u64;
     let mut latency_ns = Vec::with_capacity(count as usize);
     // Until the last sample came (one publisher: nothing comes after it).
     while last_seq < count && Instant::now() < end {
@@ -397,7 +478,15 @@ fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
                 last_seq = last_seq.max(s.header.seq);
                 latency_ns.push(now.saturating_sub(s.header.stamp_ns));
             }
-            Ok(None) => std::thread::sleep(Duration::from_micros(100)),
+            Ok(None) => match &mut waiting {
+                Waiting::Poll => std::thread::sleep(Duration::from_micros(100)),
+                w => {
+                    let left = end.saturating_duration_since(Instant::now());
+                    if w.wait(left) && first_seq != 0 {
+                        waits_timed_out += 1;
+                    }
+                }
+            },
             Err(e) => return Err(format!("receive on `{service}`: {e:?}")),
         }
     }
@@ -405,7 +494,7 @@ fn subscribe(service: &str, count: u64, timeout_s: f64) -> Result<(), String> {
     // Missing: sequence numbers up to the last one received that never came.
     let lost = last_seq.saturating_sub(received);
     println!(
-        "{{\"received\":{received},\"lost\":{lost},\"corrupt\":{corrupt},\"first_seq\":{first_seq},\"last_seq\":{last_seq},\
+        "{{\"received\":{received},\"lost\":{lost},\"corrupt\":{corrupt},\"first_seq\":{first_seq},\"last_seq\":{last_seq},\"waits_timed_out\":{waits_timed_out},\
          \"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1}}}",
         percentile(&latency_ns, 0.5),
         percentile(&latency_ns, 0.99),
@@ -427,31 +516,22 @@ fn main() -> ExitCode {
             service,
             count,
             timeout_s,
-        } => subscribe(&service, count, timeout_s),
+            arrivals,
+        } => subscribe(&service, count, timeout_s, &arrivals),
         Role::Ping {
             out,
             input,
             count,
             period_us,
-            notify,
             echo_timeout_ms,
-            embed,
-        } => ping(
-            &out,
-            &input,
-            count,
-            period_us,
-            notify.as_deref(),
-            echo_timeout_ms,
-            &embed,
-        ),
+            ends,
+        } => ping(&out, &input, count, period_us, echo_timeout_ms, &ends),
         Role::Echo {
             input,
             out,
-            notify,
             timeout_s,
-            embed,
-        } => echo(&input, &out, notify.as_deref(), timeout_s, &embed),
+            ends,
+        } => echo(&input, &out, timeout_s, &ends),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
