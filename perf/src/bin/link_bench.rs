@@ -334,6 +334,11 @@ fn pair(hosts: &TwoHosts, echo: &str, ping: &str, what: &str) -> Result<Value, S
 /// the machine's other work and the comparison is between the paths only.
 const BENCH_PRIORITY: u8 = 60;
 
+/// The event each host's link notifies once the far side's samples are in
+/// its mirrors (`etna-link --notify-arrivals`), on which the probes wait as
+/// raw zenoh's wait on their subscriber's channel.
+const ARRIVALS: &str = "etna/bench/arrivals";
+
 /// The median of `v` (NaN for none).
 fn median(v: Vec<f64>) -> f64 {
     etna_perf::jitter_rounds::median(v).unwrap_or(f64::NAN)
@@ -371,7 +376,7 @@ fn run(args: &Args) -> Result<(), String> {
     let link_on = |host: &str, me_at: &str, peer: &str, wake: &str| {
         format!(
             "{} --host {host} --listen tcp/{me_at}:7447 --connect tcp/{peer}:7447 \
-             --allow etna/bench/ping --allow etna/bench/pong --wake-on {wake} --priority {BENCH_PRIORITY} \
+             --allow etna/bench/ping --allow etna/bench/pong --wake-on {wake} --notify-arrivals {ARRIVALS} --priority {BENCH_PRIORITY} \
              --duration-s {timeout_s} > /dev/null 2>&1 &",
             link.display()
         )
@@ -380,12 +385,12 @@ fn run(args: &Args) -> Result<(), String> {
         let link_v = pair(
             &hosts,
             &format!(
-                "{} sleep 1; exec {fifo} {} echo --in etna/bench/ping --out etna/bench/pong --notify etna/bench/wake --timeout-s {timeout_s}",
+                "{} sleep 1; exec {fifo} {} echo --in etna/bench/ping --out etna/bench/pong --notify etna/bench/wake --wait-on {ARRIVALS} --timeout-s {timeout_s}",
                 link_on("obc", OBC_ADDRESS, RTC_ADDRESS, "etna/bench/wake"),
                 probe.display()
             ),
             &format!(
-                "{} sleep 1; {fifo} {} ping --out etna/bench/ping --in etna/bench/pong --notify etna/bench/wake --count {count}",
+                "{} sleep 1; {fifo} {} ping --out etna/bench/ping --in etna/bench/pong --notify etna/bench/wake --wait-on {ARRIVALS} --count {count}",
                 link_on("rtc", RTC_ADDRESS, OBC_ADDRESS, "etna/bench/wake"),
                 probe.display()
             ),
