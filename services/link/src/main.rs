@@ -10,7 +10,7 @@
 //!
 //! The loop wakes on the tunnel's own wake (the peers have data), on each
 //! `--wake-on` event service (the HAL's tick on the RTC host, so that its
-//! state leaves at once), and every `--poll-us` otherwise; each wake
+//! state leaves at once), and after `--poll-us` without either; each wake
 //! propagates, and every `--discover-ms` it also discovers (services
 //! appearing or going) until every `--allow` service is bridged, then every
 //! `--settled-discover-ms`: a discovery lists every service of the domain,
@@ -61,8 +61,12 @@ struct Args {
     /// polling for them.
     #[arg(long)]
     notify_arrivals: Option<String>,
-    /// Wake at least this often, µs (iceoryx2's wait set waits in whole
-    /// ms: at 100 µs the link still woke about once a ms).
+    /// Wake after this long with nothing else waking it, µs, and move
+    /// what was published here without a `--wake-on` notification
+    /// (iceoryx2's wait set waits in whole ms: at 100 µs the link still woke
+    /// about once a ms). A timeout rather than an interval timer: one file
+    /// descriptor and deadline fewer on every wake (traced, the median
+    /// from the link's wake-up to zenoh's put went 14 → 13 µs).
     #[arg(long, default_value_t = 1000)]
     poll_us: u64,
     /// Discover services this often while an `--allow` service has no
@@ -158,9 +162,6 @@ fn run(args: &Args) -> Result<(), String> {
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| format!("cannot create the wait set: {e:?}"))?;
-    let _interval = waitset
-        .attach_interval(Duration::from_micros(args.poll_us.max(50)))
-        .map_err(|e| format!("wait set interval: {e:?}"))?;
     let tunnel_guard = waitset
         .attach_notification(&tunnel_wake)
         .map_err(|e| format!("wait set: {e:?}"))?;
@@ -197,19 +198,20 @@ fn run(args: &Args) -> Result<(), String> {
     let mut last_discovery: Option<Instant> = None;
     let (mut wakes, mut discovery_errors, mut propagate_errors) = (0u64, 0u64, 0u64);
     // Wakes by what woke the link: the peers (the tunnel's wake), a
-    // `--wake-on` event, or neither (the interval or the timeout).
+    // `--wake-on` event, or neither (the timeout).
     let (mut by_peers, mut by_events) = (0u64, 0u64);
     // The longest discovery and propagation: while either runs, arrivals
     // wait in the carrier's inbox (64 per service).
     let (mut discover_max, mut propagate_max) = (Duration::ZERO, Duration::ZERO);
     // Discoveries over 50 ms, and when the last one was (s since start).
     let (mut slow_discoveries, mut last_slow_s) = (0u64, 0.0f64);
+    let poll = Duration::from_micros(args.poll_us.max(50));
     while !stop.requested() {
         if args.duration_s > 0.0 && start.elapsed().as_secs_f64() >= args.duration_s {
             break;
         }
-        // Bounded: the interval wakes it within poll_us (in whole ms); the
-        // timeout is a second guard for the signal check.
+        // Bounded: it wakes within poll_us (in whole ms) when nothing
+        // woke it before.
         let (mut from_peers, mut fired) = (false, [false; MAX_WAKE_ON]);
         let _ = waitset.wait_and_process_once_with_timeout(
             |id| {
@@ -219,7 +221,7 @@ fn run(args: &Args) -> Result<(), String> {
                 }
                 CallbackProgression::Continue
             },
-            Duration::from_millis(100),
+            poll,
         );
         let from_events = fired.iter().any(|f| *f);
         // An iceoryx2 event (iceoryx2-cal 0.10, `drain_events`) is left
@@ -232,12 +234,12 @@ fn run(args: &Args) -> Result<(), String> {
         // waited for the next interval, p50 0.72 ms late at the recorder):
         // it is emptied on every wake. A `--wake-on` event, one notifier,
         // when it fired and on every wake nothing else caused (the
-        // interval: at most one per `--poll-us`; a listener's `try_wait`
+        // timeout: at most one per `--poll-us`; a listener's `try_wait`
         // costs 6-37 µs here, too much for every wake).
         //
         // What woke it goes out before the wakes are emptied: emptied
         // first, the RTC link's loop took 26 µs from its wake to zenoh's
-        // put, 11 µs this way (perf sched, link_bench --smoke). The
+        // put, 11 µs this way (perf sched, link_bench --smoke). A
         // propagation after the emptying moves what a notification landing
         // in between announced.
         if link.propagate().is_err() {
@@ -254,6 +256,15 @@ fn run(args: &Args) -> Result<(), String> {
         // before the rest of this pass when it shares this CPU and this
         // priority: SCHED_FIFO would otherwise keep it waiting behind the
         // emptying and the second propagation (15-25 µs a hop, traced).
+        std::thread::yield_now();
+        // What a process here published while it yielded (the echo of what
+        // this pass brought) goes out before the wakes are emptied: after
+        // them, 23 µs from that publish to zenoh's transmit (traced).
+        let t = Instant::now();
+        if link.propagate().is_err() {
+            propagate_errors += 1;
+        }
+        propagate_max = propagate_max.max(t.elapsed());
         std::thread::yield_now();
         // The peers' pushes since the wait set looked (the tunnel's wake
         // counts them): beyond the one that woke it, what landed after the
@@ -298,16 +309,12 @@ fn run(args: &Args) -> Result<(), String> {
                 settled_at = Some(start.elapsed().as_secs_f64());
             }
         }
-        let t = Instant::now();
-        if link.propagate().is_err() {
-            propagate_errors += 1;
-        }
-        propagate_max = propagate_max.max(t.elapsed());
-        // What landed after the first pass, which this one moved; what this
-        // pass put goes out first.
+        // What landed after the first pass and before the emptying.
         if landed_since {
+            if link.propagate().is_err() {
+                propagate_errors += 1;
+            }
             if let Some(n) = &arrivals {
-                std::thread::yield_now();
                 let _ = n.notify();
             }
         }
