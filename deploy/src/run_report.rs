@@ -198,15 +198,7 @@ pub fn write_run_report(
                 "tracking RMSE after {:.0} s (translational, body x, body y, θ)",
                 m.settling_time_s
             ),
-            format!(
-                "{:.4} m, {:.4} m, {:.4} m, {:.4} rad over {} samples (max {:.4} m)",
-                m.rmse_translation_m,
-                m.rmse_body_x_m,
-                m.rmse_body_y_m,
-                m.rmse_theta_rad,
-                m.samples,
-                m.max_translation_error_m
-            ),
+            tracking_cell(m),
         ));
         let rec = etna_telemetry::read_recording(&recording).map_err(|e| e.to_string())?;
         let losses = losses_of(&rec);
@@ -276,9 +268,51 @@ pub fn write_run_report(
     })
 }
 
+/// The report's tracking RMSE cell; a run that ended before the settling
+/// time says it was not scored (an RMSE of 0 over nothing would read as
+/// perfect tracking).
+pub(crate) fn tracking_cell(m: &etna_evaluation::tracking::TrackingMetrics) -> String {
+    if m.samples == 0 {
+        return "not scored: no sample after the settling time (the run ended first)".to_string();
+    }
+    format!(
+        "{:.4} m, {:.4} m, {:.4} m, {:.4} rad over {} samples (max {:.4} m)",
+        m.rmse_translation_m,
+        m.rmse_body_x_m,
+        m.rmse_body_y_m,
+        m.rmse_theta_rad,
+        m.samples,
+        m.max_translation_error_m
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_run_with_no_scored_sample_is_reported_as_not_scored() {
+        let json = r#"{"final_translation_error_m":0.0,"max_abs_world_x_m":0.0,"max_abs_world_y_m":0.0,
+            "max_translation_error_m":0.0,"rmse_body_x_m":0.0,"rmse_body_y_m":0.0,"rmse_theta_rad":0.0,
+            "rmse_translation_m":0.0,"rmse_world_x_m":0.0,"rmse_world_y_m":0.0,"samples":0,"settling_time_s":20.0}"#;
+        let mut m: etna_evaluation::tracking::TrackingMetrics = serde_json::from_str(json).unwrap();
+        assert!(
+            tracking_cell(&m).starts_with("not scored"),
+            "{}",
+            tracking_cell(&m)
+        );
+        m.samples = 40_000;
+        m.rmse_translation_m = 0.00123;
+        m.max_translation_error_m = 0.004;
+        assert_eq!(
+            tracking_cell(&m),
+            "0.0012 m, 0.0000 m, 0.0000 m, 0.0000 rad over 40000 samples (max 0.0040 m)"
+        );
+        assert!(crate::sim::tracking_line(&m)
+            .starts_with("tracking after 20 s: translational RMSE 0.0012 m"));
+        m.samples = 0;
+        assert!(crate::sim::tracking_line(&m).contains("not scored"));
+    }
     use etna_contracts::{GroundTruth, Sample};
     use etna_recorder::{RecordingSink, LOG_TIME_METADATA};
     use etna_runtime::SampleVisitor;

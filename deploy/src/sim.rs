@@ -284,13 +284,32 @@ pub fn run(scenario_path: &Path, out_dir: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// The tracking line of the results: the RMSEs after the settling time, or,
+/// for a run that ended before it, that it was not scored (an RMSE of 0
+/// over nothing would read as perfect tracking).
+pub fn tracking_line(m: &etna_evaluation::tracking::TrackingMetrics) -> String {
+    if m.samples == 0 {
+        return format!(
+            "tracking: not scored, no sample after {:.0} s (scoring starts there, after the \
+             settling time; run longer than that)",
+            m.settling_time_s
+        );
+    }
+    format!(
+        "tracking after {:.0} s: translational RMSE {:.4} m (body x {:.4} m, body y {:.4} m, θ {:.4} rad), max {:.4} m over {} samples",
+        m.settling_time_s,
+        m.rmse_translation_m,
+        m.rmse_body_x_m,
+        m.rmse_body_y_m,
+        m.rmse_theta_rad,
+        m.max_translation_error_m,
+        m.samples
+    )
+}
+
 /// Prints the metrics in one block.
 pub fn print_results(r: &ScenarioResults, out_dir: &Path) {
-    let m = &r.metrics;
-    println!(
-        "tracking after {:.0} s: translational RMSE {:.4} m (body x {:.4} m, body y {:.4} m, θ {:.4} rad), max {:.4} m over {} samples",
-        m.settling_time_s, m.rmse_translation_m, m.rmse_body_x_m, m.rmse_body_y_m, m.rmse_theta_rad, m.max_translation_error_m, m.samples
-    );
+    println!("{}", tracking_line(&r.metrics));
     if let Some(s) = &r.slip {
         println!("{}", s.summary_line());
     }
