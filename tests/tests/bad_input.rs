@@ -164,6 +164,45 @@ fn rtc_loops_refuses_unknown_and_repeated_loops() {
     }
 }
 
+#[test]
+fn etna_link_refuses_bad_arguments_naming_them_before_it_opens_anything() {
+    let base = [
+        "--host",
+        "rtc",
+        "--listen",
+        "tcp/127.0.0.1:7999",
+        "--allow",
+        "etna/hal/platform_state",
+    ];
+    for (extra, reason) in [
+        (
+            &["--notify-arrivals", "etna/hal/platform_state"][..],
+            "--notify-arrivals etna/hal/platform_state is also an --allow or --wake-on service",
+        ),
+        (
+            &[
+                "--wake-on",
+                "etna/hal/tick",
+                "--notify-arrivals",
+                "etna/hal/tick",
+            ][..],
+            "--notify-arrivals etna/hal/tick is also an --allow or --wake-on service",
+        ),
+        (&["--notify-arrivals", ""][..], "`` is not a service name"),
+        (&["--wake-on", ""][..], "`` is not a service name"),
+    ] {
+        let out = Command::new(bin("etna-link"))
+            .args(base)
+            .args(extra)
+            .current_dir(workspace())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {stderr}");
+        assert!(stderr.contains(reason), "{extra:?}: {stderr}");
+    }
+}
+
 /// The whole-body tracking mode's end-effector trajectory (§3.3) is checked
 /// at load: unreachable, non-finite or too fast is refused with file:line
 /// and the key, before anything runs.

@@ -112,6 +112,16 @@ fn run(args: &Args) -> Result<(), String> {
             args.wake_on.len()
         ));
     }
+    if let Some(a) = &args.notify_arrivals {
+        // Forwarded, its notifications would reach the other hosts; woken
+        // by it, the link would wake itself on every arrival.
+        if args.allow.contains(a) || args.wake_on.contains(a) {
+            return Err(format!(
+                "--notify-arrivals {a} is also an --allow or --wake-on service: it must be \
+                 this host's own event"
+            ));
+        }
+    }
     let stop = ShutdownFlag::install().map_err(|e| format!("signal handlers: {e}"))?;
     etna_runtime::realtime_setup::apply(
         &format!("etna-link {}", args.host),
