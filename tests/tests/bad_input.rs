@@ -153,15 +153,21 @@ fn rtc_loops_refuses_unknown_and_repeated_loops() {
             "`arm_torque_loop` is listed twice",
         ),
     ] {
-        let out = Command::new(bin("rtc_loops"))
-            .args(["--hosts", hosts, "--clock", "lockstep"])
-            .current_dir(workspace())
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "--hosts {hosts}: {stderr}");
-        assert!(stderr.contains(reason), "--hosts {hosts}: {stderr}");
+        assert_refused("rtc_loops", &["--hosts", hosts, "--clock", "lockstep"], reason);
     }
+}
+
+/// Runs `binary` with `args` from the workspace root and checks that it
+/// exits with the bad-input code (2), its stderr naming `reason`.
+fn assert_refused(binary: &str, args: &[&str], reason: &str) {
+    let out = Command::new(bin(binary))
+        .args(args)
+        .current_dir(workspace())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{binary} {args:?}: {stderr}");
+    assert!(stderr.contains(reason), "{binary} {args:?}: {stderr}");
 }
 
 #[test]
@@ -191,15 +197,7 @@ fn etna_link_refuses_bad_arguments_naming_them_before_it_opens_anything() {
         (&["--notify-arrivals", ""][..], "`` is not a service name"),
         (&["--wake-on", ""][..], "`` is not a service name"),
     ] {
-        let out = Command::new(bin("etna-link"))
-            .args(base)
-            .args(extra)
-            .current_dir(workspace())
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{extra:?}: {stderr}");
-        assert!(stderr.contains(reason), "{extra:?}: {stderr}");
+        assert_refused("etna-link", &[&base[..], extra].concat(), reason);
     }
 }
 
