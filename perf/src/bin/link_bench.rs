@@ -5,7 +5,9 @@
 //! 1. **etna-link**: a 256-byte `etna.PlatformState` published on the RTC,
 //!    carried by the RTC's link to the OBC's, echoed there by a process on
 //!    another service, carried back (`etna-link-probe ping` / `echo`; each
-//!    wakes its host's link by an event, as the HAL's tick does);
+//!    wakes its host's link by an event, as the HAL's tick does, and waits
+//!    on its link's arrival notification, as raw zenoh's probes wait on
+//!    their subscriber's channel);
 //! 2. **raw zenoh**: the same 256 bytes put and echoed by two zenoh peers
 //!    (this binary's `zenoh-ping` / `zenoh-echo` roles), no iceoryx2;
 //! 3. **UDP**: the same 256 bytes sent and echoed over a UDP socket
