@@ -12,7 +12,7 @@ use etna_runtime::Topic;
 use etna_scenario::Scenario;
 use etna_telemetry::report::{write_report, CyclictestResult, LatencyBudgets, ReportInput};
 use etna_telemetry::{LatencySummary, Recording};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// Samples missing per channel according to sequence gaps (per channel the
@@ -118,6 +118,17 @@ pub fn node_periods_ns(scenario: &Scenario) -> Result<BTreeMap<String, u64>, Str
     Ok(crate::sim::build_nodes(scenario)?
         .iter()
         .map(|n| (n.name().to_string(), n.period_ticks().max(1) * TICK_NS))
+        .collect())
+}
+
+/// The nodes the scenario configures that the HAL's tick wakes (the RTC
+/// loops), by the name their diagnostics carry: their lateness is judged end
+/// to end, not against cyclictest (see [`etna_telemetry::report`]).
+pub fn tick_woken_nodes(scenario: &Scenario) -> Result<BTreeSet<String>, String> {
+    Ok(crate::sim::build_nodes(scenario)?
+        .iter()
+        .filter(|n| n.side() == etna_runtime::Side::Rtc)
+        .map(|n| n.name().to_string())
         .collect())
 }
 
@@ -258,6 +269,7 @@ pub fn write_run_report(
         processes: diags,
         cyclictest: floor(machine_floor),
         periods_ns: node_periods_ns(scenario)?,
+        woken_by_tick: tick_woken_nodes(scenario)?,
         publish_to_record: latencies.clone(),
         extra,
     };
@@ -289,6 +301,27 @@ pub(crate) fn tracking_cell(m: &etna_evaluation::tracking::TrackingMetrics) -> S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rtc_loops_are_the_nodes_woken_by_the_hal_tick() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/figure_eight.toml");
+        let scenario = Scenario::load(&path).unwrap();
+        let woken = tick_woken_nodes(&scenario).unwrap();
+        let expected: BTreeSet<String> = [
+            "arm_torque_loop",
+            "steering_position_loop",
+            "wheel_torque_interface",
+        ]
+        .map(String::from)
+        .into();
+        assert_eq!(woken, expected);
+        // The OBC services keep the budget of their own period (the HAL,
+        // built apart from these nodes, its timer's).
+        let periods = node_periods_ns(&scenario).unwrap();
+        for obc in ["ekf", "planner", "lbmpc"] {
+            assert!(periods.contains_key(obc), "{obc}");
+        }
+    }
 
     #[test]
     fn a_run_with_no_scored_sample_is_reported_as_not_scored() {

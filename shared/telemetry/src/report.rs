@@ -2,9 +2,16 @@
 //! histograms of wake-up lateness, compute time and end-to-end latency.
 //!
 //! Wake-up lateness is judged by what a process was granted:
-//! - SCHED_FIFO (the HAL and the RTC loops) against the machine floor: p99 ≤
-//!   [`LatencyBudgets::lateness_p99_vs_cyclictest`] × cyclictest's p99
-//!   (cyclictest runs at the RTC priority, so this is like for like);
+//! - SCHED_FIFO woken by its own timer (the HAL) against the machine floor:
+//!   p99 ≤ [`LatencyBudgets::lateness_p99_vs_cyclictest`] × cyclictest's p99
+//!   (cyclictest runs at the RTC priority and sleeps on its timer too, so
+//!   this is like for like);
+//! - woken by the HAL's tick (the RTC loops, [`ReportInput::woken_by_tick`]):
+//!   their lateness runs from the state's stamp, so it holds the HAL's own
+//!   lateness, its step and publication and the event's wake-up, none of
+//!   which cyclictest has. They are judged end to end instead (HAL state →
+//!   every command back, [`LatencyBudgets::e2e_p99_us`]); their row shows
+//!   the ratio to cyclictest for information;
 //! - SCHED_OTHER (the OBC services) against its own period: p99 ≤
 //!   [`LatencyBudgets::lateness_p99_fraction_of_period`] × period. The
 //!   scheduler's timer slack and time sharing alone put such a process
@@ -16,7 +23,7 @@ use crate::plots::{plot_log_histogram, HistogramBar, Marker, PlotError};
 use crate::publish_latency::LatencySummary;
 use etna_contracts::samples::diag::{hist_bin_lower_ns, HIST_BINS};
 use etna_contracts::Diag;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -102,6 +109,9 @@ pub struct ReportInput {
     /// Cycle period of each process by its diagnostics name, ns (the
     /// budget of a SCHED_OTHER process; without it its lateness is n/a).
     pub periods_ns: BTreeMap<String, u64>,
+    /// Processes (by diagnostics name) woken by the HAL's tick rather than
+    /// a timer of their own: the RTC loops, judged end to end.
+    pub woken_by_tick: BTreeSet<String>,
     /// Publish → record latency per service of a realtime recording
     /// (`None`: not measured, e.g. lockstep, where log time is the stamp).
     pub publish_to_record: Option<BTreeMap<String, LatencySummary>>,
@@ -127,6 +137,8 @@ pub enum BudgetStatus {
     Fail,
     /// Not checkable (no reference measurement, no samples).
     NotApplicable,
+    /// Judged by another budget of the report (the end-to-end one).
+    JudgedElsewhere,
 }
 
 impl BudgetStatus {
@@ -143,6 +155,7 @@ impl BudgetStatus {
             Self::Pass => "PASS",
             Self::Fail => "FAIL",
             Self::NotApplicable => "n/a",
+            Self::JudgedElsewhere => "—",
         }
     }
 }
@@ -219,13 +232,19 @@ pub enum LatenessBudget {
     },
     /// Not checkable, with the reason shown in the report.
     NotApplicable(&'static str),
+    /// Woken by the HAL's tick: judged end to end; the ratio of its p99 to
+    /// cyclictest's, if cyclictest ran, for information.
+    EndToEnd {
+        /// p99 / cyclictest's p99.
+        ratio_to_cyclictest: Option<f64>,
+    },
 }
 
 impl LatenessBudget {
     fn limit_us(&self) -> Option<f64> {
         match self {
             Self::Limit { limit_us, .. } => Some(*limit_us),
-            Self::NotApplicable(_) => None,
+            Self::NotApplicable(_) | Self::EndToEnd { .. } => None,
         }
     }
 
@@ -233,17 +252,34 @@ impl LatenessBudget {
         match self {
             Self::Limit { limit_us, basis } => format!("≤ {limit_us:.1} ({basis})"),
             Self::NotApplicable(why) => (*why).into(),
+            Self::EndToEnd {
+                ratio_to_cyclictest,
+            } => match ratio_to_cyclictest {
+                Some(r) => {
+                    format!("woken by the HAL's tick ({r:.2} × cyclictest p99): see end to end")
+                }
+                None => "woken by the HAL's tick: see end to end".into(),
+            },
         }
     }
 }
 
 /// The lateness budget of `diag`: SCHED_FIFO against cyclictest, SCHED_OTHER
-/// against its own period (see the module docs).
+/// against its own period, a process woken by the HAL's tick end to end
+/// (see the module docs).
 pub fn lateness_budget(
     diag: &Diag,
     input: &ReportInput,
     budgets: &LatencyBudgets,
 ) -> LatenessBudget {
+    if input.woken_by_tick.contains(diag.process.as_str()) {
+        return LatenessBudget::EndToEnd {
+            ratio_to_cyclictest: input
+                .cyclictest
+                .as_ref()
+                .map(|c| diag.lateness_ns[1] as f64 / 1000.0 / c.p99_us.max(1.0)),
+        };
+    }
     if is_fifo(diag) {
         return match &input.cyclictest {
             Some(c) => LatenessBudget::Limit {
@@ -276,10 +312,10 @@ pub fn lateness_status(diag: &Diag, input: &ReportInput, budgets: &LatencyBudget
     if diag.cycles == 0 {
         return BudgetStatus::NotApplicable;
     }
-    BudgetStatus::check(
-        diag.lateness_ns[1] as f64 / 1000.0,
-        lateness_budget(diag, input, budgets).limit_us(),
-    )
+    match lateness_budget(diag, input, budgets) {
+        LatenessBudget::EndToEnd { .. } => BudgetStatus::JudgedElsewhere,
+        budget => BudgetStatus::check(diag.lateness_ns[1] as f64 / 1000.0, budget.limit_us()),
+    }
 }
 
 /// Status of the end-to-end budget of one process (n/a without samples).
@@ -541,7 +577,7 @@ pub fn write_report(
         let name = d.process.as_str();
         let lateness_label = match lateness_budget(d, input, budgets) {
             LatenessBudget::Limit { basis, .. } => format!("budget p99 ≤ {basis}"),
-            LatenessBudget::NotApplicable(_) => String::new(),
+            LatenessBudget::NotApplicable(_) | LatenessBudget::EndToEnd { .. } => String::new(),
         };
         let lateness_marker = lateness_budget(d, input, budgets)
             .limit_us()
@@ -682,6 +718,7 @@ mod tests {
                 histogram: vec![(0, 3), (1, 50), (4, 9_000), (22, 90), (75, 1)],
             }),
             periods_ns: BTreeMap::new(),
+            woken_by_tick: BTreeSet::new(),
             publish_to_record: None,
             extra: vec![
                 ("tracking RMSE (translation)".into(), "0.031 m".into()),
@@ -831,6 +868,53 @@ mod tests {
         );
         let md = render_markdown(&input, &b);
         assert!(md.contains("PASS: 0 budget(s) exceeded."), "{md}");
+    }
+
+    #[test]
+    fn loops_woken_by_the_hal_tick_are_judged_end_to_end_not_against_cyclictest() {
+        let mut input = input();
+        input.processes.truncate(1); // hal_sim, its timer: 30 µs ≤ 1.5 × 22 µs
+        let mut steering = diag(
+            "steering_position_loop",
+            [40_000, 57_200, 98_000, 415_000],
+            [1_400, 3_000, 4_200, 32_000],
+            None,
+        );
+        steering.priority = 70;
+        input.processes.push(steering);
+        let b = LatencyBudgets::default();
+        // As a timer-woken FIFO process its 57.2 µs would fail the 33 µs.
+        assert_eq!(
+            lateness_status(&input.processes[1], &input, &b),
+            BudgetStatus::Fail
+        );
+        input.woken_by_tick = ["steering_position_loop".to_string()].into();
+        assert_eq!(
+            lateness_status(&input.processes[1], &input, &b),
+            BudgetStatus::JudgedElsewhere
+        );
+        // 57.2 / 22.0 = 2.60.
+        assert_eq!(
+            lateness_budget(&input.processes[1], &input, &b).text(),
+            "woken by the HAL's tick (2.60 × cyclictest p99): see end to end"
+        );
+        // The HAL's own timer still meets the floor's budget.
+        assert_eq!(
+            lateness_status(&input.processes[0], &input, &b),
+            BudgetStatus::Pass
+        );
+        let md = render_markdown(&input, &b);
+        assert!(
+            md.contains("| steering_position_loop | 40.0 | 57.2 | 98.0 | 415.0 | woken by the HAL's tick (2.60 × cyclictest p99): see end to end | — |"),
+            "{md}"
+        );
+        assert!(md.contains("PASS: 0 budget(s) exceeded."), "{md}");
+        // Its end-to-end budget is the HAL's, still counted.
+        input.processes[0].e2e_ns[1] = 305_000;
+        assert!(
+            render_markdown(&input, &b).contains("FAIL: 1 budget(s) exceeded."),
+            "{md}"
+        );
     }
 
     #[test]
