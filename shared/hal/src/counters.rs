@@ -12,7 +12,8 @@ etna_runtime::named_counters! {
         /// Command elements clipped to the Table 2.2 limits (also published as
         /// `limit_violations` in the platform and arm state).
         clipped,
-        /// Commands refused for a non-finite value (that actuator safe).
+        /// Commands refused for a non-finite value, or an arm torque command
+        /// for other than every joint (that actuator safe).
         refused_non_finite,
         /// Failed [`crate::Hardware::read`] calls.
         read_errors,

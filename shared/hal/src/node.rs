@@ -133,8 +133,9 @@ impl<H: Hardware> HalNode<H> {
     }
 
     /// Builds this tick's command from the newest commands on the bus: fresh
-    /// and finite commands pass (clipped to the limits), any other actuator
-    /// goes to its safe state. Returns `true` if a command was refused.
+    /// and finite commands pass (clipped to the limits; an arm torque command
+    /// only if it has one torque per arm joint), any other actuator goes to
+    /// its safe state. Returns `true` if a command was refused.
     fn command_from(&mut self, tick: u64, bus: &Bus) -> bool {
         let c = &mut self.counters;
         let cmd = &mut self.command;
@@ -173,9 +174,15 @@ impl<H: Hardware> HalNode<H> {
             }
         }
         match bus.arm_cmd.filter(|a| Self::fresh(tick, &a.header)) {
+            // Releasing the brakes hands every joint to its motor torque, so
+            // a torque command must cover every joint of the arm: one with
+            // fewer would leave the others unbraked at zero torque (falling
+            // under gravity), one with more was meant for another arm. It is
+            // refused like a non-finite one: brakes, counted (in
+            // `refused_non_finite`) and the samples flagged `FAULT`.
             Some(a) if a.mode == arm_mode::TORQUE => {
-                let n = (a.n_joints as usize).min(self.limits.arm_joints);
-                if finite(&a.tau[..n]) {
+                let n = self.limits.arm_joints;
+                if a.n_joints as usize == n && finite(&a.tau[..n]) {
                     cmd.hold_arm();
                     cmd.arm_hold = false;
                     cmd.arm_torque[..n].copy_from_slice(&a.tau[..n]);

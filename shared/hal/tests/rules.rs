@@ -548,3 +548,34 @@ fn the_operators_reset_brings_a_latched_fault_back_to_the_commands_only_where_th
     // The latched fault is still the last error the HAL reports.
     assert_eq!(hal.last_error().unwrap().reason, "drive 3 lost");
 }
+
+#[test]
+fn an_arm_torque_command_for_other_than_every_joint_keeps_the_brakes_and_is_counted() {
+    let mut hal = hal(MockHardware::default(), 10);
+    step(&mut hal, 0, &Bus::default());
+    // 0 and 1 joints leave the mock's second joint unbraked at zero torque;
+    // 3 joints is a command for another arm.
+    for (tick, n_joints) in [(1, 0), (2, 1), (3, 3)] {
+        let mut bus = commands(tick - 1);
+        bus.arm_cmd.as_mut().unwrap().n_joints = n_joints;
+        let out = step(&mut hal, tick, &bus);
+        let cmd = last_written(&hal);
+        assert_arm_held(&cmd);
+        // The other actuators' commands still pass.
+        assert_eq!(cmd.steering, [0.3, 0.3, -0.3, -0.3]);
+        assert_eq!(cmd.wheel_speed, [1.0; 4]);
+        let c = hal.hal_counters();
+        assert_eq!(c.refused_non_finite, tick, "n_joints {n_joints} counted");
+        assert_eq!(c.stale_arm, 0, "a refused command is not a missing one");
+        assert_ne!(out.platform_state.unwrap().header.flags & flags::FAULT, 0);
+        assert_ne!(out.arm_state.unwrap().header.flags & flags::FAULT, 0);
+    }
+    assert_eq!(hal.faults(), 3);
+    // The full command releases the brakes again.
+    let out = step(&mut hal, 4, &commands(3));
+    let cmd = last_written(&hal);
+    assert!(!cmd.arm_hold);
+    assert_eq!(cmd.arm_torque[..2], [5.0, -5.0]);
+    assert_eq!(hal.hal_counters().refused_non_finite, 3);
+    assert_eq!(out.platform_state.unwrap().header.flags & flags::FAULT, 0);
+}
