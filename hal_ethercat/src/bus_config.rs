@@ -29,11 +29,16 @@
 use crate::axis::AxisUnits;
 use crate::pdo::{RX_SIZE, TX_SIZE};
 use etna_config::ConfigError;
+use etna_contracts::TICK_NS;
 use serde::Deserialize;
 use std::path::Path;
 
 /// Number of drives of the LRU: four wheels and four steering axes.
 pub const DRIVES: usize = 8;
+
+/// The only bus cycle accepted, µs: the HAL's tick ([`TICK_NS`]), since
+/// the HAL exchanges one process-data frame per tick.
+pub const CYCLE_US: u64 = TICK_NS / 1000;
 
 /// `[bus]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -41,7 +46,8 @@ pub const DRIVES: usize = 8;
 pub struct BusSection {
     /// The network interface of the MainDevice.
     pub interface: String,
-    /// Bus cycle, µs (1000: the LRU's 1 kHz).
+    /// Bus cycle, µs: must be [`CYCLE_US`] (1000, the HAL's 1 kHz tick),
+    /// the period of SYNC0 and of the frames the HAL exchanges.
     pub cycle_us: u32,
     /// How long the MainDevice waits for a frame to come back, µs, before
     /// the exchange fails (the robot's safe state follows). Default 2000:
@@ -167,12 +173,20 @@ impl BusConfig {
             column: slave_line(text, n).map(|_| 1),
             reason,
         };
-        if !(250..=10_000).contains(&c.bus.cycle_us) {
+        // The HAL releases one process-data frame per tick, and `cycle_us`
+        // sets SYNC0, the DC phase lock and the emulator's plant step: any
+        // other cycle than the tick's drifts them apart (as hal_sim refuses
+        // a `tick_rate_hz` other than the tick's).
+        if u64::from(c.bus.cycle_us) != CYCLE_US {
             return Err(ConfigError::at_key(
                 file,
                 text,
                 "cycle_us",
-                format!("`cycle_us` must be 250…10000 µs, got {}", c.bus.cycle_us),
+                format!(
+                    "`cycle_us` = {} but the HAL ticks every {CYCLE_US} µs \
+                     (etna_contracts::TICK_NS) and sends one frame per tick; set it to {CYCLE_US}",
+                    c.bus.cycle_us
+                ),
             ));
         }
         if !(100..=1_000_000).contains(&c.bus.frame_timeout_us) {

@@ -181,6 +181,34 @@ fn an_inconsistent_bus_file_is_refused_with_the_line_of_its_slave() {
 }
 
 #[test]
+fn a_bus_cycle_other_than_the_hal_tick_is_refused_at_its_line() {
+    let (text, path) = shipped();
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("cycle_us"))
+        .map(|i| i + 1);
+    // Within what a drive could do, but not one frame per 1 ms HAL tick:
+    // SYNC0, the DC phase lock and the emulator's plant step would drift
+    // from the tick.
+    for cycle in [250, 750, 999, 1001, 2000, 10_000] {
+        let other = text.replace("cycle_us = 1000", &format!("cycle_us = {cycle}"));
+        let e = BusConfig::parse(path, &other).unwrap_err();
+        assert_eq!(e.line, line, "{cycle}: {e}");
+        assert!(
+            e.reason.contains(&format!(
+                "`cycle_us` = {cycle} but the HAL ticks every 1000 µs"
+            )) && e.reason.contains("set it to 1000"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("lru2.toml:"), "{e}");
+    }
+    assert_eq!(
+        u64::from(BusConfig::parse(path, &text).unwrap().bus.cycle_us) * 1000,
+        etna_contracts::TICK_NS
+    );
+}
+
+#[test]
 fn a_bus_scan_that_does_not_match_is_refused_naming_the_slave() {
     let (text, path) = shipped();
     let c = BusConfig::parse(path, &text).unwrap();
