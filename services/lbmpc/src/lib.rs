@@ -13,6 +13,12 @@
 //! ([`mpc_loop::MpcLoop`]) adds u_mpc at the rate `[controller.lbmpc]
 //! mpc_rate_hz` (Eq. 4.45), publishes an `LbmpcStatus` on `etna/obc/lbmpc`
 //! every MPC cycle and takes mode switches from `etna/obc/lbmpc_mode`.
+//! The DNN's telemetry π_k (IMU attitude, bogie angles; Eq. 4.59) counts
+//! only when fresh (within `pose_timeout_s`, as the pose feedback): the bus
+//! keeps a topic's last sample forever, and a silent IMU would otherwise
+//! feed the network its last attitude for as long as it stays silent.
+//! While Γ_k holds a π that was not fresh the cycle runs the plain MPC
+//! (flag `NN_LATE`, counter `nn_late_plain_mpc`), as without an answer.
 //!
 //! The node owns the reference clock τ (`etna_control::trajectory::ReferenceClock`):
 //! with `[controller] pre_steering` and `reference_time_scaling` (both on by
@@ -34,9 +40,10 @@ use etna_control::slip_compensation::{
 use etna_control::tracking_controller::{ControllerKind, ControllerSection, PoseSource};
 use etna_control::trajectory::{ReferenceClock, ReferenceClockOptions, SteeringGate};
 use etna_control::velocity_profile::VelocityProfile;
+use etna_control::InvalidParameter;
 use etna_runtime::{Bus, NamedCounters, Node, Outbox, Side, StepContext, Topic, TopicSet};
-use etna_scenario::{window_reference, Scenario};
-use mpc_loop::{CycleInput, MpcLoop};
+use etna_scenario::{window_reference, Scenario, Section};
+use mpc_loop::{CycleInput, MpcCounters, MpcLoop};
 use residual::{LocalResidual, NoResidual, ResidualSource, ServiceResidual};
 
 etna_runtime::named_counters! {
@@ -50,7 +57,8 @@ etna_runtime::named_counters! {
         mpc_cycles,
         /// MPC cycles with an infeasible (or unconverged) QP: NLC alone.
         qp_infeasible_nlc_only,
-        /// LB-MPC cycles without a DNN answer in time: plain MPC.
+        /// LB-MPC cycles without a DNN answer in time, or not asked because
+        /// Γ_k held stale telemetry: plain MPC.
         nn_late_plain_mpc,
         /// Mode switches applied from `etna/obc/lbmpc_mode`.
         mode_switches,
@@ -59,6 +67,53 @@ etna_runtime::named_counters! {
         /// The mode now (0 nlc, 1 mpc, 2 lbmpc_open, 3 lbmpc_closed).
         mode,
     }
+}
+
+/// `[controller]` parsed and checked ([`validate_controller`]), each
+/// refusal at its key's line, with the controller period in ticks. Every
+/// constructor reads the section through this before using a value.
+fn controller_section(section: &Section) -> Result<(ControllerSection, u64), String> {
+    let c: ControllerSection = section
+        .parse_checked(validate_controller)
+        .map_err(|e| e.to_string())?;
+    let period =
+        etna_scenario::period_ticks(section, "rate_hz", c.rate_hz).map_err(|e| e.to_string())?;
+    Ok((c, period))
+}
+
+/// [`ControllerSection::validate`] and what this node adds: an MPC kind
+/// waits for the DNN's answer inside one controller step (real time), so
+/// `nn_deadline_ms` cannot exceed the controller period — a longer one
+/// overruns the step whenever the server is late, and a huge one (1e300)
+/// is no duration at all. (The other kinds never wait: their default
+/// deadline need not fit a fast controller.)
+fn validate_controller(c: &ControllerSection) -> Result<(), InvalidParameter> {
+    c.validate()?;
+    // A rate that does not divide the tick rate is refused by `period_ticks`.
+    if c.kind.runs_mpc() && etna_contracts::rate_divides_tick_rate(c.rate_hz) {
+        let period_ms = 1e3 / f64::from(c.rate_hz);
+        if c.lbmpc.nn_deadline_ms > period_ms {
+            return Err(InvalidParameter::new(
+                "nn_deadline_ms",
+                format!(
+                    "must be ≤ the controller period, {period_ms} ms (rate_hz = {}): lbmpc \
+                     waits for the DNN within one controller step; got {}",
+                    c.rate_hz, c.lbmpc.nn_deadline_ms
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The DNN deadline of a checked `[controller.lbmpc]`.
+fn nn_deadline(c: &ControllerSection) -> Result<std::time::Duration, String> {
+    std::time::Duration::try_from_secs_f64(c.lbmpc.nn_deadline_ms * 1e-3).map_err(|e| {
+        format!(
+            "[controller.lbmpc] `nn_deadline_ms` = {}: {e}",
+            c.lbmpc.nn_deadline_ms
+        )
+    })
 }
 
 fn reference_clock_options(c: &ControllerSection) -> ReferenceClockOptions {
@@ -104,7 +159,7 @@ impl LbmpcNode {
     /// in-process runner); without weights the LB-MPC modes run the plain MPC.
     pub fn from_scenario(s: &Scenario) -> Result<Self, String> {
         let section = s.section("controller");
-        let c: ControllerSection = section.parse().map_err(|e| e.to_string())?;
+        let (c, _) = controller_section(&section)?;
         let weights = etna_learning::weights_override().map_or_else(
             || {
                 c.lbmpc
@@ -127,11 +182,9 @@ impl LbmpcNode {
     /// may be switched to an LB-MPC mode at run time) ask `dnn_inference`
     /// over iceoryx2 within `[controller.lbmpc] nn_deadline_ms`.
     pub fn for_process(s: &Scenario) -> Result<Self, String> {
-        let c: ControllerSection = s.section("controller").parse().map_err(|e| e.to_string())?;
+        let (c, _) = controller_section(&s.section("controller"))?;
         let residual: Box<dyn ResidualSource> = if c.kind.runs_mpc() {
-            Box::new(ServiceResidual::connect(
-                std::time::Duration::from_secs_f64(c.lbmpc.nn_deadline_ms * 1e-3),
-            )?)
+            Box::new(ServiceResidual::connect(nn_deadline(&c)?)?)
         } else {
             Box::new(NoResidual)
         };
@@ -141,11 +194,7 @@ impl LbmpcNode {
     /// Builds the node with the DNN term from `residual`.
     pub fn with_residual(s: &Scenario, residual: Box<dyn ResidualSource>) -> Result<Self, String> {
         let section = s.section("controller");
-        let controller: ControllerSection = section
-            .parse_checked(ControllerSection::validate)
-            .map_err(|e| e.to_string())?;
-        let period = etna_scenario::period_ticks(&section, "rate_hz", controller.rate_hz)
-            .map_err(|e| e.to_string())?;
+        let (controller, period) = controller_section(&section)?;
         let profile = match (&controller.kind, &controller.velocity_profile) {
             (ControllerKind::VelocityProfile, Some(p)) => {
                 Some(VelocityProfile::load(&section.resolve(&p.path)).map_err(|e| e.to_string())?)
@@ -242,13 +291,24 @@ fn horizon(
     })
 }
 
-/// π_k = (pitch θ, roll φ, ρ₁, ρ₂) of Eq. (4.59): the IMU attitude and the bogie angles.
-fn telemetry(bus: &Bus) -> [f64; 4] {
-    let [roll, pitch] = bus
+/// π_k = (pitch θ, roll φ, ρ₁, ρ₂) of Eq. (4.59): the IMU attitude and the
+/// bogie angles, and whether both were fresh at `tick` (at most
+/// `timeout_ticks` old). A part that is not fresh is zero and the cycle says
+/// so, so that the MPC loop does not hand the DNN an attitude the rover may
+/// have left long ago (or, before the first IMU sample, never had).
+fn telemetry(bus: &Bus, tick: u64, timeout_ticks: u64) -> ([f64; 4], bool) {
+    let imu = bus
         .imu
-        .map_or([0.0; 2], |i| [i.orientation_rpy[0], i.orientation_rpy[1]]);
-    let rho = bus.platform_state.map_or([0.0; 2], |p| p.bogie_angle);
-    [pitch, roll, rho[0], rho[1]]
+        .filter(|i| i.header.is_fresh_at(tick, timeout_ticks));
+    let platform = bus
+        .platform_state
+        .filter(|p| p.header.is_fresh_at(tick, timeout_ticks));
+    let [roll, pitch] = imu.map_or([0.0; 2], |i| [i.orientation_rpy[0], i.orientation_rpy[1]]);
+    let rho = platform.map_or([0.0; 2], |p| p.bogie_angle);
+    (
+        [pitch, roll, rho[0], rho[1]],
+        imu.is_some() && platform.is_some(),
+    )
 }
 
 impl LbmpcNode {
@@ -285,6 +345,13 @@ impl LbmpcNode {
     /// Where the DNN term of the MPC kinds comes from (`None` for the other kinds).
     pub fn residual_source(&self) -> Option<&'static str> {
         self.mpc.as_ref().map(MpcLoop::residual_source)
+    }
+
+    /// The MPC loop's own counters (`None` for the kinds without one), with
+    /// what the diagnostics' eight counters cannot hold (e.g. which of the
+    /// plain-MPC cycles were for stale telemetry).
+    pub fn mpc_counters(&self) -> Option<MpcCounters> {
+        self.mpc.as_ref().map(MpcLoop::counters)
     }
 
     /// The counters so far.
@@ -393,19 +460,21 @@ impl Node for LbmpcNode {
             }
             (Some(r), Some((p, _))) => {
                 let u = self.nlc.step(&p, &r);
+                let timeout_ticks = self.timeout_ticks;
                 let u_cmd = match self.mpc.as_mut() {
                     Some(m) => {
                         if let Some(c) = bus.lbmpc_mode {
                             m.apply_mode_command(&c);
                         }
                         if m.due() {
+                            let (telemetry, fresh) = telemetry(bus, ctx.tick, timeout_ticks);
                             let input = CycleInput {
                                 error: u.error,
                                 u_nlc: u.u,
                                 reference: horizon(&sample, t, m.dt(), &r),
-                                telemetry: telemetry(bus),
+                                telemetry,
                             };
-                            out.lbmpc = Some(m.cycle(ctx, &input));
+                            out.lbmpc = Some(m.cycle_with_telemetry(ctx, &input, fresh));
                         }
                         m.advance();
                         let limits = self.nlc.config();
@@ -484,5 +553,216 @@ impl Node for LbmpcNode {
 
     fn counters(&self) -> NamedCounters {
         self.counter_values().named()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use etna_contracts::{GroundTruth, Imu, PlatformState, Trajectory};
+    use etna_learning::SEQUENCE;
+    use etna_runtime::ClockMode;
+    use residual::{FeatureMatrix, Residual};
+    use std::path::Path;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+
+    const HEAD: &str = "[scenario]\nname = \"lbmpc\"\nduration_s = 4.0\n\
+                        [trajectory]\nkind = \"figure_eight\"\n";
+
+    fn scenario(controller: &str) -> Scenario {
+        Scenario::parse(Path::new("c.toml"), &format!("{HEAD}{controller}")).unwrap()
+    }
+
+    /// `[controller]` of kind lbmpc_closed with `[controller.lbmpc] nn_deadline_ms = deadline` at line 9.
+    fn with_deadline(deadline: &str) -> Scenario {
+        scenario(&format!(
+            "[controller]\nkind = \"lbmpc_closed\"\n[controller.lbmpc]\nnn_deadline_ms = {deadline}\n"
+        ))
+    }
+
+    #[test]
+    fn a_bad_nn_deadline_is_refused_at_its_line_before_it_is_used() {
+        // 25 ms: longer than the 20 ms period of the 50 Hz controller.
+        for bad in ["-5", "0", "nan", "inf", "1e300", "25"] {
+            let s = with_deadline(bad);
+            for e in [
+                LbmpcNode::for_process(&s).err(),
+                LbmpcNode::from_scenario(&s).err(),
+                LbmpcNode::with_residual(&s, Box::new(NoResidual)).err(),
+            ] {
+                let e = e.unwrap_or_else(|| panic!("nn_deadline_ms = {bad} accepted"));
+                assert!(e.starts_with("c.toml:9:"), "{bad}: {e}");
+                assert!(e.contains("`nn_deadline_ms`"), "{bad}: {e}");
+            }
+        }
+        let e = LbmpcNode::for_process(&with_deadline("25")).err().unwrap();
+        assert!(e.contains("controller period, 20 ms"), "{e}");
+        // The whole period is the longest deadline.
+        assert!(LbmpcNode::with_residual(&with_deadline("20"), Box::new(NoResidual)).is_ok());
+        // A kind that never asks the DNN keeps the default at 500 Hz (2 ms).
+        let fast = |kind: &str| {
+            let s = scenario(&format!("[controller]\nkind = \"{kind}\"\nrate_hz = 500\n"));
+            LbmpcNode::with_residual(&s, Box::new(NoResidual)).err()
+        };
+        assert_eq!(fast("nlc"), None);
+        let e = fast("mpc").expect("5 ms within a 2 ms step refused");
+        assert!(e.contains("`nn_deadline_ms`") && e.contains("2 ms"), "{e}");
+        assert_eq!(
+            nn_deadline(&ControllerSection::default()).map(|d| d.as_micros()),
+            Ok(5000)
+        );
+    }
+
+    /// Answers every request, counting them.
+    struct Counting {
+        asked: Arc<AtomicU64>,
+    }
+
+    const ANSWER: Residual = [1e-3; 3 * etna_control::mpc::HORIZON];
+
+    impl ResidualSource for Counting {
+        fn predict(&mut self, _ctx: &StepContext, _features: &FeatureMatrix) -> Option<Residual> {
+            self.asked.fetch_add(1, Ordering::Relaxed);
+            Some(ANSWER)
+        }
+        fn describe(&self) -> &'static str {
+            "counting test source"
+        }
+    }
+
+    fn valid<T: Sample>(mut s: T, tick: u64) -> T {
+        s.header_mut().flags = flags::VALID;
+        s.header_mut().tick = tick;
+        s
+    }
+
+    /// A straight line along x at 0.3 m/s from t = 0, 6.3 s long.
+    fn straight_line() -> Trajectory {
+        let mut w = valid(Trajectory::zeroed(), 0);
+        w.n_points = w.x.len() as u32;
+        w.dt = 0.1;
+        for i in 0..w.x.len() {
+            w.x[i] = 0.03 * i as f64;
+            w.v[i] = 0.3;
+        }
+        w
+    }
+
+    /// The rover on the line at `tick`.
+    fn on_the_line(tick: u64) -> GroundTruth {
+        let mut g = valid(GroundTruth::zeroed(), tick);
+        g.position[0] = 0.3 * tick as f64 * 1e-3;
+        g.body_velocity[0] = 0.3;
+        g
+    }
+
+    fn imu(tick: u64) -> Imu {
+        let mut i = valid(Imu::zeroed(), tick);
+        i.orientation_rpy = [0.02, -0.05, 0.0];
+        i
+    }
+
+    /// Runs a node of `kind` whose DNN always answers over MPC cycles
+    /// 0 … `cycles` − 1 (one every 100 ticks), the IMU publishing at the
+    /// ticks `imu_at` says; returns the statuses and how often the DNN was
+    /// asked.
+    fn drive(
+        kind: &str,
+        cycles: u64,
+        imu_at: impl Fn(u64) -> bool,
+    ) -> (LbmpcNode, Vec<etna_contracts::LbmpcStatus>, u64) {
+        let s = scenario(&format!(
+            "[controller]\nkind = \"{kind}\"\npre_steering = false\n\
+             reference_time_scaling = false\n"
+        ));
+        let asked = Arc::new(AtomicU64::new(0));
+        let source = Counting {
+            asked: Arc::clone(&asked),
+        };
+        let mut node = LbmpcNode::with_residual(&s, Box::new(source)).unwrap();
+        let mut bus = Bus {
+            trajectory: Some(straight_line()),
+            ..Bus::default()
+        };
+        let mut statuses = Vec::new();
+        for tick in (0..cycles * 100).step_by(node.period_ticks() as usize) {
+            bus.ground_truth = Some(on_the_line(tick));
+            bus.platform_state = Some(valid(PlatformState::zeroed(), tick));
+            if imu_at(tick) {
+                // The bus keeps it when the IMU falls silent.
+                bus.imu = Some(imu(tick));
+            }
+            let ctx = StepContext {
+                tick,
+                now_ns: tick * 1_000_000,
+                clock: ClockMode::Lockstep,
+            };
+            let mut out = Outbox::default();
+            node.step(&ctx, &bus, &mut out);
+            assert!(out.velocity_cmd.is_some(), "tick {tick}: no command");
+            statuses.extend(out.lbmpc);
+        }
+        assert_eq!(statuses.len() as u64, cycles);
+        (node, statuses, asked.load(Ordering::Relaxed))
+    }
+
+    #[test]
+    fn a_silent_imu_keeps_the_residual_out_until_gamma_holds_l_fresh_cycles() {
+        let warmup = SEQUENCE - 1;
+        // The IMU falls silent after tick 1200 (cycle 12) and is back from
+        // tick 2100 (cycle 21); with pose_timeout_s = 0.2 its last sample
+        // is stale from cycle 15 on.
+        let silent = 1201..2100;
+        let (node, st, asked) = drive("lbmpc_closed", 32, |tick| !silent.contains(&tick));
+        let answered = |s: &etna_contracts::LbmpcStatus| s.flags == 0 && s.nn_offset == ANSWER;
+        let plain = |s: &etna_contracts::LbmpcStatus| {
+            s.flags == lbmpc_flags::NN_LATE && s.nn_offset == [0.0; 3 * etna_control::mpc::HORIZON]
+        };
+        for s in &st[..warmup] {
+            assert_eq!(s.flags, lbmpc_flags::NN_WARMUP);
+        }
+        for (k, s) in st.iter().enumerate().take(15).skip(warmup) {
+            assert!(answered(s), "cycle {k}: {s:?}");
+        }
+        for (k, s) in st.iter().enumerate().skip(15) {
+            if k < 21 {
+                assert_eq!(s.telemetry, [0.0; 4], "cycle {k}: a stale attitude logged");
+            } else {
+                assert_eq!(s.telemetry[..2], [-0.05, 0.02], "cycle {k}: (pitch, roll)");
+            }
+            // From cycle 21 Γ_k fills with fresh cycles again: asked at 30.
+            if k < 30 {
+                assert!(plain(s), "cycle {k}: {s:?}");
+            } else {
+                assert!(answered(s), "cycle {k}: {s:?}");
+            }
+        }
+        assert_eq!(
+            asked,
+            (15 - warmup as u64) + 2,
+            "the DNN was asked with stale telemetry"
+        );
+        let c = node.counter_values();
+        assert_eq!(c.nn_late_plain_mpc, 15, "{c:?}");
+        let m = node.mpc_counters().unwrap();
+        assert_eq!((m.nn_requests, m.stale_telemetry), (asked, 15), "{m:?}");
+    }
+
+    #[test]
+    fn before_the_first_imu_sample_the_residual_is_not_applied() {
+        let (node, st, asked) = drive("lbmpc_closed", 12, |_| false);
+        let (_, mpc, _) = drive("mpc", 12, |_| false);
+        assert_eq!(asked, 0);
+        for (k, (s, m)) in st.iter().zip(&mpc).enumerate().skip(SEQUENCE - 1) {
+            assert_eq!(s.flags, lbmpc_flags::NN_LATE, "cycle {k}");
+            assert_eq!(s.nn_offset, m.nn_offset, "cycle {k}");
+            assert_eq!(
+                (s.u_mpc, s.predicted),
+                (m.u_mpc, m.predicted),
+                "cycle {k}: not the plain MPC"
+            );
+        }
+        assert_eq!(node.counter_values().nn_late_plain_mpc, 3);
     }
 }

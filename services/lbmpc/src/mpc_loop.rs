@@ -3,12 +3,19 @@
 //! with the DNN term NN(Γ_k) of (4.54), holds u_mpc until the next MPC
 //! cycle (zero-order hold, as (4.50) assumes), and describes each cycle in
 //! an [`LbmpcStatus`]. Run-time modes: [`lbmpc_mode`].
+//!
+//! Γ_k holds the telemetry π of its l cycles (Eq. 4.59). A π the node could
+//! not read fresh (IMU or platform state silent, or not yet heard) is not the
+//! rover's attitude, so the DNN is not asked while Γ_k holds one: those
+//! cycles run the plain MPC, flagged `NN_LATE` as any cycle without an
+//! answer ([`MpcLoop::cycle_with_telemetry`]). The cycle is still pushed, so
+//! that Γ_k stays the one etna-train rebuilds from the recorded statuses.
 
 use crate::residual::{FeatureMatrix, ResidualSource};
 use etna_contracts::{flags, lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, Sample};
 use etna_control::mpc::{self, MpcModel, MpcStatus, MpcWorkspace, HORIZON};
 use etna_control::tracking_controller::{ControllerKind, ControllerSection};
-use etna_learning::{CycleRecord, FeatureHistory, INPUTS};
+use etna_learning::{CycleRecord, FeatureHistory, INPUTS, SEQUENCE};
 use etna_runtime::{ClockMode, StepContext};
 
 const _: () = assert!(HORIZON == etna_contracts::LBMPC_HORIZON);
@@ -35,8 +42,12 @@ pub struct MpcCounters {
     pub qp_infeasible: u64,
     /// DNN asked (LB-MPC modes, once Γ_k holds l cycles).
     pub nn_requests: u64,
-    /// DNN late or absent in an LB-MPC mode: plain MPC that cycle.
+    /// DNN late or absent in an LB-MPC mode: plain MPC that cycle
+    /// (including the cycles of [`Self::stale_telemetry`]).
     pub nn_late: u64,
+    /// LB-MPC cycles whose Γ_k held a stale or absent π: the DNN was not
+    /// asked, plain MPC that cycle (also counted in [`Self::nn_late`]).
+    pub stale_telemetry: u64,
     /// Mode commands applied.
     pub mode_switches: u64,
     /// Mode commands refused (out of range).
@@ -54,6 +65,9 @@ pub struct MpcLoop {
     steps: u64,
     u_mpc: [f64; 2],
     history: FeatureHistory,
+    /// How many of the newest cycles in `history` (at most l) had a fresh
+    /// π: Γ_k may be handed to the DNN only when all l of them had.
+    fresh_telemetry: usize,
     features: FeatureMatrix,
     residual: Box<dyn ResidualSource>,
     /// (tick, seq) of the last mode command applied.
@@ -84,6 +98,7 @@ impl MpcLoop {
             steps: 0,
             u_mpc: [0.0; 2],
             history: FeatureHistory::new(),
+            fresh_telemetry: 0,
             features: [0.0; INPUTS],
             residual,
             last_command: None,
@@ -147,8 +162,22 @@ impl MpcLoop {
         self.steps += 1;
     }
 
-    /// One MPC cycle: sets the held u_mpc and describes the cycle.
+    /// One MPC cycle with fresh telemetry: sets the held u_mpc and
+    /// describes the cycle.
     pub fn cycle(&mut self, ctx: &StepContext, input: &CycleInput) -> LbmpcStatus {
+        self.cycle_with_telemetry(ctx, input, true)
+    }
+
+    /// One MPC cycle, `input.telemetry` fresh or not (`telemetry_fresh`):
+    /// while Γ_k holds a cycle whose π was not fresh (the l cycles from a
+    /// stale one on), an LB-MPC mode does not ask the DNN and runs the plain
+    /// MPC, flagged `NN_LATE` and counted ([`MpcCounters::stale_telemetry`]).
+    pub fn cycle_with_telemetry(
+        &mut self,
+        ctx: &StepContext,
+        input: &CycleInput,
+        telemetry_fresh: bool,
+    ) -> LbmpcStatus {
         self.counters.cycles += 1;
         let mut s = LbmpcStatus::zeroed();
         s.header.flags = flags::VALID;
@@ -167,6 +196,11 @@ impl MpcLoop {
             v_des: s.v_des,
             telemetry: input.telemetry,
         });
+        self.fresh_telemetry = if telemetry_fresh {
+            (self.fresh_telemetry + 1).min(SEQUENCE)
+        } else {
+            0
+        };
 
         let mut offset = [[0.0; 3]; HORIZON];
         let mut use_offset = false;
@@ -174,6 +208,11 @@ impl MpcLoop {
             if !self.history.feature_matrix(&mut self.features) {
                 // Γ_k needs l cycles: the DNN is not asked yet.
                 s.flags |= lbmpc_flags::NN_WARMUP;
+            } else if self.fresh_telemetry < SEQUENCE {
+                // Γ_k holds a π that is not the rover's attitude: no answer.
+                s.flags |= lbmpc_flags::NN_LATE;
+                self.counters.nn_late += 1;
+                self.counters.stale_telemetry += 1;
             } else {
                 self.counters.nn_requests += 1;
                 match self.residual.predict(ctx, &self.features) {
@@ -317,6 +356,42 @@ mod tests {
         let c = absent.counters();
         assert_eq!((c.nn_requests, c.nn_late), (4, 4));
         assert_eq!(plain.counters().nn_requests, 0, "the MPC mode never asks");
+    }
+
+    #[test]
+    fn one_stale_telemetry_keeps_the_dnn_unasked_while_gamma_holds_it() {
+        let answer = [0.001; 3 * HORIZON];
+        let mut m = mpc_loop(ControllerKind::LbmpcClosed, Some(answer));
+        let stale = SEQUENCE + 1;
+        let mut flags = Vec::new();
+        for k in 0..stale + SEQUENCE + 1 {
+            let ctx = StepContext {
+                tick: 100 * k as u64,
+                now_ns: 100_000_000 * k as u64,
+                clock: ClockMode::Lockstep,
+            };
+            let s = m.cycle_with_telemetry(&ctx, &input(), k != stale);
+            flags.push(s.flags);
+            for _ in 0..m.every {
+                m.advance();
+            }
+        }
+        let warmup = SEQUENCE - 1;
+        assert!(flags[..warmup].iter().all(|f| *f == lbmpc_flags::NN_WARMUP));
+        assert_eq!(flags[warmup..stale], [0, 0]);
+        // The stale cycle and the l − 1 after it, whose Γ_k still holds it.
+        assert!(
+            flags[stale..stale + SEQUENCE]
+                .iter()
+                .all(|f| *f == lbmpc_flags::NN_LATE),
+            "{flags:?}"
+        );
+        assert_eq!(flags[stale + SEQUENCE], 0, "asked again once Γ_k is fresh");
+        let c = m.counters();
+        assert_eq!(
+            (c.nn_requests, c.nn_late, c.stale_telemetry),
+            (3, SEQUENCE as u64, SEQUENCE as u64)
+        );
     }
 
     #[test]
