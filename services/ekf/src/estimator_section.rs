@@ -83,6 +83,18 @@ impl EstimatorSection {
                     .to_string());
             }
         }
+        let wo_rate = config.wheel_odometry.rate_hz;
+        if !etna_contracts::rate_divides_tick_rate(wo_rate) {
+            return Err(in_table(
+                &section,
+                "wheel_odometry",
+                "rate_hz",
+                format!(
+                    "[estimator] `wheel_odometry.rate_hz` = {wo_rate} must divide the tick rate, {} Hz",
+                    etna_contracts::TICK_RATE_HZ
+                ),
+            ));
+        }
         if let Err(e) = config.ekf_config().validate() {
             return Err(in_table(
                 &section,
@@ -103,20 +115,17 @@ impl EstimatorSection {
     }
 }
 
-/// The error at `key` inside `[estimator.<table>]` (its own header), else
-/// where [`Section::error_at`] finds the key.
+/// The error at `key` of the sub-table `table` of `[estimator]`: at its line
+/// under `[estimator.<table>]` (at that header if the key is not written
+/// there), or at `<table>.key = …` / `<table> = { … }` written in
+/// `[estimator]` itself; else where [`Section::error_at`] finds the key. A
+/// key such as `rate_hz`, which the section and its sub-tables share, would
+/// otherwise be placed at the section's own.
 fn in_table(section: &Section, table: &str, key: &str, reason: String) -> String {
-    let header = format!("[estimator.{table}]");
     let lines: Vec<&str> = section.text().lines().collect();
     let line = (!table.is_empty())
-        .then(|| lines.iter().position(|l| l.trim() == header))
-        .flatten()
-        .and_then(|h| {
-            let end = (h + 1..lines.len())
-                .find(|&i| lines[i].trim_start().starts_with('['))
-                .unwrap_or(lines.len());
-            etna_config::find_key_line(&lines[h + 1..end].join("\n"), key).map(|l| l + h + 1)
-        });
+        .then(|| own_table_line(&lines, table, key).or_else(|| dotted_line(&lines, table, key)))
+        .flatten();
     match line {
         Some(line) => etna_config::ConfigError {
             file: section.file().to_path_buf(),
@@ -127,4 +136,36 @@ fn in_table(section: &Section, table: &str, key: &str, reason: String) -> String
         .to_string(),
         None => section.error_at(key, reason).to_string(),
     }
+}
+
+/// The lines after the header `header` up to the next header: (index of the
+/// header, the lines).
+fn table_body<'a>(lines: &'a [&'a str], header: &str) -> Option<(usize, &'a [&'a str])> {
+    let h = lines.iter().position(|l| l.trim() == header)?;
+    let end = (h + 1..lines.len())
+        .find(|&i| lines[i].trim_start().starts_with('['))
+        .unwrap_or(lines.len());
+    Some((h, &lines[h + 1..end]))
+}
+
+/// 1-based line of `key` under `[estimator.<table>]`, or of that header.
+fn own_table_line(lines: &[&str], table: &str, key: &str) -> Option<usize> {
+    let (h, body) = table_body(lines, &format!("[estimator.{table}]"))?;
+    Some(etna_config::find_key_line(&body.join("\n"), key).map_or(h + 1, |l| l + h + 1))
+}
+
+/// 1-based line of `<table>.<key> = …`, or else of the inline table
+/// `<table> = { … }`, in `[estimator]`.
+fn dotted_line(lines: &[&str], table: &str, key: &str) -> Option<usize> {
+    let (h, body) = table_body(lines, "[estimator]")?;
+    let assigns = |l: &str, name: &str| {
+        l.trim_start()
+            .strip_prefix(name)
+            .is_some_and(|rest| rest.trim_start().starts_with('='))
+    };
+    let dotted = format!("{table}.{key}");
+    body.iter()
+        .position(|l| assigns(l, &dotted))
+        .or_else(|| body.iter().position(|l| assigns(l, table)))
+        .map(|i| i + h + 2)
 }

@@ -104,9 +104,8 @@ impl EkfNode {
         let config = EstimatorSection::from_scenario(s)?;
         let publish_period = etna_scenario::period_ticks(&section, "rate_hz", config.rate_hz)
             .map_err(|e| e.to_string())?;
-        let wo_period =
-            etna_scenario::period_ticks(&section, "rate_hz", config.wheel_odometry.rate_hz)
-                .map_err(|e| e.to_string())?;
+        // Checked in `[estimator.wheel_odometry]` by `EstimatorSection::from_scenario`.
+        let wo_period = etna_contracts::period_ticks(config.wheel_odometry.rate_hz);
         let model = EkfModel::new(&config.ekf_config()).map_err(|e| e.to_string())?;
         let odometry = WheelOdometry::new(&s.platform)
             .map_err(|e| format!("platform geometry unusable for odometry: {e:?}"))?;
