@@ -61,7 +61,8 @@ enum Command {
         #[arg(long)]
         expect_identical: bool,
     },
-    /// Send a run-time command to a running graph.
+    /// Send a run-time command to a running graph (exit status 2 when no
+    /// process of a graph on this ETNA_IPC_PREFIX subscribes to it).
     Set {
         #[command(subcommand)]
         what: SetCommand,
@@ -140,12 +141,11 @@ enum ProgressArg {
     Off,
 }
 
+/// `--duration`: finite, > 0 and at most a year ([`graph::MAX_SECONDS`],
+/// the bound of `duration_s` in a graph file), refused before anything
+/// starts rather than panicking in a `Duration` once the graph runs.
 fn positive_seconds(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(v) => Err(format!("must be a positive number of seconds, got {v}")),
-        Err(e) => Err(format!("not a number: {e}")),
-    }
+    etna_runtime::cli::positive_seconds(s)
 }
 
 fn existing_file(s: &str) -> Result<PathBuf, String> {
@@ -225,8 +225,10 @@ pub fn main() -> ExitCode {
         }
         Command::Set {
             what: SetCommand::LbmpcMode { mode },
-        } => match crate::set_command::send_lbmpc_mode(mode) {
-            Ok(()) => ExitCode::SUCCESS,
+        } => match crate::set_command::operator_node()
+            .and_then(|node| crate::set_command::send_lbmpc_mode(&node, mode))
+        {
+            Ok(_) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("etna-deploy set lbmpc-mode: {e}");
                 ExitCode::from(2)
@@ -234,8 +236,10 @@ pub fn main() -> ExitCode {
         },
         Command::Set {
             what: SetCommand::HalReset,
-        } => match crate::set_command::send_hal_reset() {
-            Ok(()) => ExitCode::SUCCESS,
+        } => match crate::set_command::operator_node()
+            .and_then(|node| crate::set_command::send_hal_reset(&node))
+        {
+            Ok(_) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("etna-deploy set hal-reset: {e}");
                 ExitCode::from(2)
@@ -243,14 +247,16 @@ pub fn main() -> ExitCode {
         },
         Command::Set {
             what: SetCommand::ArmMode { mode },
-        } => match crate::set_command::send_arm_mode(mode) {
-            Ok(()) => ExitCode::SUCCESS,
+        } => match crate::set_command::operator_node()
+            .and_then(|node| crate::set_command::send_arm_mode(&node, mode))
+        {
+            Ok(_) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("etna-deploy set arm-mode: {e}");
                 ExitCode::from(2)
             }
         },
-        Command::Check { graph } => match load(&graph) {
+        Command::Check { graph } => match load(&graph, None) {
             Ok(g) => {
                 print_plan(&g, None, false);
                 ExitCode::SUCCESS
@@ -260,12 +266,14 @@ pub fn main() -> ExitCode {
     }
 }
 
-fn load(path: &Path) -> Result<Graph, ExitCode> {
+/// Loads and validates the graph file at `path`, on `clock` instead of the
+/// file's when given (`run --clock`): validated as it will run.
+fn load(path: &Path, clock: Option<ClockName>) -> Result<Graph, ExitCode> {
     let options = LoadOptions::for_this_machine().map_err(|e| {
         eprintln!("etna-deploy: cannot inspect this machine: {e}");
         ExitCode::FAILURE
     })?;
-    graph::load(path, &options).map_err(|e| {
+    graph::load_on_clock(path, &options, clock).map_err(|e| {
         eprintln!("{e}");
         eprintln!(
             "etna-deploy: {}: graph refused ({} problems)",
@@ -277,18 +285,16 @@ fn load(path: &Path) -> Result<Graph, ExitCode> {
 }
 
 fn run(args: RunArgs) -> ExitCode {
-    let mut graph = match load(&args.graph) {
+    let clock = args.clock.map(|c| match c {
+        ClockArg::Realtime => ClockName::Realtime,
+        ClockArg::Lockstep => ClockName::Lockstep,
+    });
+    let mut graph = match load(&args.graph, clock) {
         Ok(g) => g,
         Err(code) => return code,
     };
     if let Some(d) = args.duration {
         graph.duration_s = d;
-    }
-    if let Some(c) = args.clock {
-        graph.clock = match c {
-            ClockArg::Realtime => ClockName::Realtime,
-            ClockArg::Lockstep => ClockName::Lockstep,
-        };
     }
     if let Some(out) = args.out {
         graph.out_dir = out;

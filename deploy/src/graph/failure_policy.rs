@@ -28,15 +28,31 @@ use super::validate::{positive_seconds, Errors};
 use super::{RestartPolicy, DEFAULT_MAX_RESTARTS, DEFAULT_RESTART_BACKOFF};
 use std::time::Duration;
 
+/// The clock a graph is validated on: the file's, or a command line's
+/// `--clock` over it (the defaults and refusals below depend on it, so they
+/// must see the clock the graph will run on).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Clock {
+    /// The clock the graph runs on.
+    pub name: ClockName,
+    /// It is not the file's `[graph] clock` (a refusal says so: the file
+    /// alone does not explain it).
+    pub overridden: bool,
+}
+
 /// The restart policy of `entry` in a graph on `clock`; a policy that
 /// cannot work is an error at its line.
 pub(super) fn restart_policy(
     errors: &mut Errors,
     entry: &ProcessEntry,
-    clock: ClockName,
+    clock: Clock,
 ) -> RestartPolicy {
     let pname = entry.name.get_ref();
     let side = *entry.side.get_ref();
+    let Clock {
+        name: clock,
+        overridden,
+    } = clock;
     let default = match (side, clock) {
         (Side::Obc | Side::Tool, ClockName::Realtime) => RestartName::OnFailure,
         _ => RestartName::Never,
@@ -59,7 +75,12 @@ pub(super) fn restart_policy(
             _ => None,
         };
         if let Some(reason) = refusal {
-            errors.at(r.span(), format!("process `{pname}`: {reason}"));
+            let note = if overridden && clock == ClockName::Lockstep {
+                " (the graph runs on the lockstep clock by an override of its `clock`, e.g. `--clock lockstep`)"
+            } else {
+                ""
+            };
+            errors.at(r.span(), format!("process `{pname}`: {reason}{note}"));
             return RestartPolicy::Never;
         }
     }

@@ -28,9 +28,11 @@ pub struct Graph {
     pub source: PathBuf,
     /// `[graph] name`.
     pub name: String,
-    /// `[graph] clock` (a CLI `--clock` overrides it).
+    /// `[graph] clock`, or the clock the graph was loaded on
+    /// ([`load_on_clock`]: a CLI `--clock` overrides it).
     pub clock: ClockName,
-    /// `[graph] duration_s`: how long the HAL runs (simulated seconds in lockstep).
+    /// `[graph] duration_s`: how long the HAL runs (simulated seconds in
+    /// lockstep); at most [`MAX_SECONDS`].
     pub duration_s: f64,
     /// `[graph] out_dir`, default `out/<name>`; logs go to `<out_dir>/logs/`.
     pub out_dir: PathBuf,
@@ -139,6 +141,11 @@ pub const DEFAULT_RESTART_BACKOFF: Duration = Duration::from_millis(500);
 pub const MAX_RESTART_BACKOFF: Duration = Duration::from_secs(8);
 /// `stop_timeout_s` when omitted.
 pub const DEFAULT_STOP_TIMEOUT_S: f64 = 2.0;
+/// The longest duration or timeout a graph file (or `--duration`) may give,
+/// s: a year, far beyond any run, and small enough that every conversion to
+/// a `Duration` or an `Instant` deadline (and lockstep's 20 × duration wall
+/// bound) stays exact instead of panicking after the graph was started.
+pub const MAX_SECONDS: f64 = etna_runtime::cli::MAX_SECONDS;
 /// `readiness.timeout_s` when omitted.
 pub const DEFAULT_READINESS_TIMEOUT_S: f64 = 10.0;
 
@@ -157,7 +164,9 @@ impl Graph {
             ClockName::Realtime => self.duration_s + 30.0,
             ClockName::Lockstep => 20.0 * self.duration_s + 30.0,
         });
-        Duration::from_secs_f64(s)
+        // A loaded graph's seconds are bounded (`MAX_SECONDS`); one whose
+        // fields were set in code may not be: no bound rather than a panic.
+        Duration::try_from_secs_f64(s).unwrap_or(Duration::MAX)
     }
 
     /// The process called `name`.
@@ -258,14 +267,39 @@ impl From<ConfigError> for GraphError {
 
 /// Reads, parses and validates the graph file at `path`.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Graph, GraphError> {
+    load_on_clock(path, options, None)
+}
+
+/// [`load`], with `clock` (a command line's `--clock`) in place of the
+/// file's `[graph] clock` when given. The restart policies depend on the
+/// clock (defaults and refusals, see `failure_policy`), so the graph is
+/// validated and defaulted as if the file said that clock: overriding
+/// `Graph::clock` after loading would keep restarts a lockstep run cannot
+/// have, or drop the realtime defaults.
+pub fn load_on_clock(
+    path: &Path,
+    options: &LoadOptions,
+    clock: Option<ClockName>,
+) -> Result<Graph, GraphError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| ConfigError::new(path, format!("cannot read graph file: {e}")))?;
-    parse(path, &text, options)
+    parse_on_clock(path, &text, options, clock)
 }
 
 /// Parses and validates graph `text` (named `path` in errors; relative
 /// binary paths are resolved against `path`'s directory).
 pub fn parse(path: &Path, text: &str, options: &LoadOptions) -> Result<Graph, GraphError> {
+    parse_on_clock(path, text, options, None)
+}
+
+/// [`parse`] on `clock` instead of the file's clock when given (see
+/// [`load_on_clock`]).
+pub fn parse_on_clock(
+    path: &Path,
+    text: &str,
+    options: &LoadOptions,
+    clock: Option<ClockName>,
+) -> Result<Graph, GraphError> {
     let file: schema::GraphFile = etna_config::parse_toml(path, text)?;
-    validate::validate(path, text, file, options)
+    validate::validate(path, text, file, options, clock)
 }

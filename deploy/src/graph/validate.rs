@@ -5,7 +5,7 @@ use super::schema::{ClockName, GraphFile, ProcessEntry, Side};
 use super::topology::start_order;
 use super::{
     Graph, GraphError, LoadOptions, ProcessSpec, Readiness, DEFAULT_READINESS_TIMEOUT_S,
-    DEFAULT_STOP_TIMEOUT_S,
+    DEFAULT_STOP_TIMEOUT_S, MAX_SECONDS,
 };
 use etna_config::ConfigError;
 use std::collections::HashMap;
@@ -55,15 +55,23 @@ pub(super) fn is_safe_name(name: &str) -> bool {
         && !name.starts_with('.')
 }
 
-/// A positive, finite number of seconds, else an error at its line.
+/// A positive, finite number of seconds of at most [`MAX_SECONDS`] (a
+/// year: beyond it the conversions to `Duration` panic), else an error at
+/// its line.
 pub(super) fn positive_seconds(
     errors: &mut Errors,
     value: &Spanned<f64>,
     key: &str,
 ) -> Option<f64> {
     let v = *value.get_ref();
-    if v.is_finite() && v > 0.0 {
+    if v.is_finite() && v > 0.0 && v <= MAX_SECONDS {
         Some(v)
+    } else if v > MAX_SECONDS {
+        errors.at(
+            value.span(),
+            format!("`{key}` = {v} s is too long: at most {MAX_SECONDS} s (a year)"),
+        );
+        None
     } else {
         errors.at(
             value.span(),
@@ -109,11 +117,14 @@ fn check_executable(path: &Path) -> Result<(), String> {
     }
 }
 
+/// Validates `file`; on `clock_override` (a command line's `--clock`) as if
+/// the file said that clock.
 pub(super) fn validate(
     path: &Path,
     text: &str,
     file: GraphFile,
     options: &LoadOptions,
+    clock_override: Option<ClockName>,
 ) -> Result<Graph, GraphError> {
     let mut errors = Errors {
         file: path,
@@ -121,6 +132,10 @@ pub(super) fn validate(
         list: Vec::new(),
     };
     let g = &file.graph;
+    let clock = super::failure_policy::Clock {
+        name: clock_override.unwrap_or(g.clock),
+        overridden: clock_override.is_some_and(|c| c != g.clock),
+    };
 
     let name = g.name.get_ref().clone();
     if !is_safe_name(&name) {
@@ -175,7 +190,7 @@ pub(super) fn validate(
                 hal_seen = Some(line);
             }
         }
-        let mut spec = validate_process(&mut errors, entry, path, options, g.clock);
+        let mut spec = validate_process(&mut errors, entry, path, options, clock);
         spec.host = super::hosts::process_host(&mut errors, &file, i);
         specs.push(spec);
     }
@@ -290,7 +305,7 @@ pub(super) fn validate(
             .as_ref()
             .map_or_else(|| Path::new("out").join(&name), PathBuf::from),
         name,
-        clock: g.clock,
+        clock: clock.name,
         duration_s,
         wall_timeout_s,
         scenario: scenario_path,
@@ -304,7 +319,7 @@ fn validate_process(
     entry: &ProcessEntry,
     path: &Path,
     options: &LoadOptions,
-    clock: ClockName,
+    clock: super::failure_policy::Clock,
 ) -> ProcessSpec {
     let pname = entry.name.get_ref();
 

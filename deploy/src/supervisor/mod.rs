@@ -539,7 +539,9 @@ impl<'a> Supervisor<'a> {
     /// Watches the running graph until it ends.
     fn watch(&mut self, hooks: &mut dyn Hooks, started_at: Instant) -> EndReason {
         let has_hal = self.graph.hal().is_some();
-        let duration = Duration::from_secs_f64(self.graph.duration_s);
+        // Bounded at load (`graph::MAX_SECONDS`); a graph whose fields were
+        // set in code is not: no bound rather than a panic mid-run.
+        let duration = Duration::try_from_secs_f64(self.graph.duration_s).unwrap_or(Duration::MAX);
         let wall_timeout = self.graph.wall_timeout();
         let mut last_hook: Option<Instant> = None;
         let mut extra: Option<String> = None;

@@ -127,8 +127,9 @@ fn load_graph(args: &Args, root: &Path) -> Result<Graph, String> {
         .clone()
         .unwrap_or_else(|| root.join("deploy/graphs/sim.toml"));
     let options = LoadOptions::for_this_machine().map_err(|e| e.to_string())?;
-    let mut g = graph::load(&path, &options).map_err(|e| e.to_string())?;
-    g.clock = ClockName::Realtime;
+    // Validated (and given its restart defaults) on the clock it runs on.
+    let mut g = graph::load_on_clock(&path, &options, Some(ClockName::Realtime))
+        .map_err(|e| e.to_string())?;
     g.duration_s = args.minutes * 60.0;
     g.out_dir = args
         .out
