@@ -7,7 +7,7 @@ use etna_contracts::{
     arm_control_mode, flags, lbmpc_mode, ArmModeCmd, HalResetCmd, Header, LbmpcModeCmd, Sample,
     SourceId,
 };
-use etna_runtime::ipc::{create_node, OutputPort};
+use etna_runtime::ipc::{self, create_node, IpcNode, OutputPort, ZeroCopySend};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 /// The tracking controller modes by name (`LbmpcStatus.mode`).
@@ -50,31 +50,48 @@ fn operator_header(h: &mut Header) {
 /// the slowest OBC rate (10 Hz) has taken the sample before it goes away.
 const LINGER: Duration = Duration::from_millis(500);
 
-/// Publishes one mode command on `etna/obc/lbmpc_mode` (under the prefix of
-/// `ETNA_IPC_PREFIX`, as the graph). Each command carries a sequence
-/// number from the wall clock, so the node applies every new invocation once.
-pub fn send_lbmpc_mode(mode: LbmpcModeName) -> Result<(), String> {
-    let node = create_node("etna_deploy_set")?;
-    let port = OutputPort::<LbmpcModeCmd>::new(&node, "etna/obc/lbmpc_mode")?;
+/// The iceoryx2 node `etna deploy set` publishes from, under the prefix of
+/// `ETNA_IPC_PREFIX`, as the graph's processes.
+pub fn operator_node() -> Result<IpcNode, String> {
+    create_node("etna_deploy_set")
+}
+
+/// Publishes `cmd` once on `service` and stays [`LINGER`]; returns the
+/// number of subscribers it reached. The services keep no history, so a
+/// command nobody subscribed to is lost: that is an error naming the
+/// service and the prefix, not a silent success.
+fn publish_once<T: Sample + ZeroCopySend>(
+    node: &IpcNode,
+    service: &str,
+    cmd: &T,
+) -> Result<usize, String> {
+    let port = OutputPort::<T>::new(node, service)?;
+    let recipients = port.publish(cmd)?;
+    if recipients == 0 {
+        return Err(ipc::no_subscriber(node, service));
+    }
+    std::thread::sleep(LINGER);
+    Ok(recipients)
+}
+
+/// Publishes one mode command on `etna/obc/lbmpc_mode` from `node`; returns
+/// how many subscribers it reached (an error if none). Each command carries
+/// a sequence number from the wall clock, so the node applies every new
+/// invocation once.
+pub fn send_lbmpc_mode(node: &IpcNode, mode: LbmpcModeName) -> Result<usize, String> {
     let mut cmd = LbmpcModeCmd::zeroed();
     operator_header(&mut cmd.header);
     cmd.mode = mode.code();
-    port.publish(&cmd)?;
-    std::thread::sleep(LINGER);
-    Ok(())
+    publish_once(node, "etna/obc/lbmpc_mode", &cmd)
 }
 
-/// Publishes one fault reset on `etna/hal/reset` (under the prefix of
-/// `ETNA_IPC_PREFIX`); the HAL applies each new sequence number once,
-/// between two ticks.
-pub fn send_hal_reset() -> Result<(), String> {
-    let node = create_node("etna_deploy_set")?;
-    let port = OutputPort::<HalResetCmd>::new(&node, HAL_RESET)?;
+/// Publishes one fault reset on `etna/hal/reset` from `node`; returns how
+/// many subscribers it reached (an error if none). The HAL applies each new
+/// sequence number once, between two ticks.
+pub fn send_hal_reset(node: &IpcNode) -> Result<usize, String> {
     let mut cmd = HalResetCmd::zeroed();
     operator_header(&mut cmd.header);
-    port.publish(&cmd)?;
-    std::thread::sleep(LINGER);
-    Ok(())
+    publish_once(node, HAL_RESET, &cmd)
 }
 
 /// The arm controller modes by name (`ArmStatus.mode`).
@@ -102,18 +119,15 @@ impl ArmModeName {
     }
 }
 
-/// Publishes one arm mode request on `etna/obc/arm_mode`. The arm loop
+/// Publishes one arm mode request on `etna/obc/arm_mode` from `node`;
+/// returns how many subscribers it reached (an error if none). The arm loop
 /// answers it once on `etna/rtc/arm_status` (applied, or refused with the
 /// reason); the request id comes from the wall clock, so every invocation
 /// is a new request.
-pub fn send_arm_mode(mode: ArmModeName) -> Result<(), String> {
-    let node = create_node("etna_deploy_set")?;
-    let port = OutputPort::<ArmModeCmd>::new(&node, "etna/obc/arm_mode")?;
+pub fn send_arm_mode(node: &IpcNode, mode: ArmModeName) -> Result<usize, String> {
     let mut cmd = ArmModeCmd::zeroed();
     operator_header(&mut cmd.header);
     cmd.request_id = (cmd.header.seq as u32) | 1;
     cmd.mode = mode.code();
-    port.publish(&cmd)?;
-    std::thread::sleep(LINGER);
-    Ok(())
+    publish_once(node, "etna/obc/arm_mode", &cmd)
 }

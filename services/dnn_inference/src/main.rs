@@ -34,7 +34,8 @@ const NEVER_DUE_AGAIN: u64 = u32::MAX as u64;
 struct Args {
     #[command(flatten)]
     service: ServiceArgs,
-    /// Send one reload command to the running dnn_inference and exit.
+    /// Send one reload command to the running dnn_inference and exit
+    /// (status 1 when no dnn_inference on this ETNA_IPC_PREFIX received it).
     #[arg(long)]
     send_reload: bool,
 }
@@ -80,7 +81,12 @@ fn send_reload() -> Result<(), String> {
     cmd.header.stamp_ns = monotonic_ns();
     cmd.header.source_id = SourceId::Deploy as u32;
     cmd.header.flags = etna_contracts::flags::VALID;
-    ipc::send(&publisher, cmd)
+    // The service keeps no history: a reload nobody received is lost, and
+    // the operator must hear that rather than a silent success.
+    match ipc::send(&publisher, cmd)? {
+        0 => Err(ipc::no_subscriber(&node, NN_RELOAD)),
+        _ => Ok(()),
+    }
 }
 
 fn run(args: &ServiceArgs, config: &DnnInferenceConfig) -> Result<Exit, String> {

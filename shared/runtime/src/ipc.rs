@@ -167,11 +167,27 @@ pub fn notifier(node: &IpcNode, name: &str) -> Result<Notifier<ipc::Service>, St
         .map_err(|e| format!("cannot create notifier on `{name}`: {e:?}"))
 }
 
-/// Sends a copy of `sample`.
-pub fn send<T: Debug + ZeroCopySend + Copy + 'static>(p: &Pub<T>, sample: T) -> Result<(), String> {
+/// Sends a copy of `sample`; returns the number of subscribers it was
+/// delivered to. The services keep no history (`history_size(0)`), so a
+/// sample sent while nobody subscribes is gone: a one-shot command must
+/// check for 0 (see [`no_subscriber`]), a periodic stream may ignore it.
+pub fn send<T: Debug + ZeroCopySend + Copy + 'static>(
+    p: &Pub<T>,
+    sample: T,
+) -> Result<usize, String> {
     p.send_copy(sample)
-        .map(|_| ())
         .map_err(|e| format!("send failed: {e:?}"))
+}
+
+/// The error of a one-shot command on `service` that reached no subscriber
+/// of `node`'s iceoryx2 prefix: no graph runs, or it runs under another
+/// [`PREFIX_ENV`].
+pub fn no_subscriber(node: &IpcNode, service: &str) -> String {
+    format!(
+        "no subscriber on `{service}` (iceoryx2 prefix `{}`): is the graph running, \
+         with the same {PREFIX_ENV}?",
+        node.config().global.prefix
+    )
 }
 
 /// Where a received sample may go under the lockstep rule.
@@ -670,12 +686,15 @@ impl<T: Sample + ZeroCopySend> OutputPort<T> {
     }
 
     /// Publishes `sample`, copied once, straight into shared memory (or,
-    /// under the test hook, drops it if its sequence number is selected).
-    pub fn publish(&self, sample: &T) -> Result<(), String> {
+    /// under the test hook, drops it if its sequence number is selected);
+    /// returns the number of subscribers it was delivered to (0 for a
+    /// dropped one). A bus output may ignore it (the next tick's sample
+    /// replaces this one); a one-shot command must not, see [`send`].
+    pub fn publish(&self, sample: &T) -> Result<usize, String> {
         if let Some(d) = &self.drop {
             if d.drops(sample.header().seq) {
                 self.dropped.set(self.dropped.get() + 1);
-                return Ok(());
+                return Ok(0);
             }
         }
         let chunk = self
@@ -685,7 +704,6 @@ impl<T: Sample + ZeroCopySend> OutputPort<T> {
         chunk
             .write_payload(*sample)
             .send()
-            .map(|_| ())
             .map_err(|e| format!("send failed: {e:?}"))
     }
 }
@@ -726,7 +744,8 @@ macro_rules! define_ports {
                     if Topic::$field != Topic::platform_state {
                         if let Some(s) = &out.$field {
                             match &self.$field {
-                                Some(p) => p.publish(s).map_err(|e| format!("{}: {e}", $service))?,
+                                // Nobody subscribed: the next tick's sample replaces it.
+                                Some(p) => { p.publish(s).map_err(|e| format!("{}: {e}", $service))?; }
                                 None => return Err(format!("output on undeclared topic {}", $service)),
                             }
                         }
@@ -734,7 +753,7 @@ macro_rules! define_ports {
                 )*
                 if let Some(s) = &out.platform_state {
                     match &self.platform_state {
-                        Some(p) => p.publish(s).map_err(|e| format!("etna/hal/platform_state: {e}"))?,
+                        Some(p) => { p.publish(s).map_err(|e| format!("etna/hal/platform_state: {e}"))?; }
                         None => return Err("output on undeclared topic etna/hal/platform_state".into()),
                     }
                 }
@@ -1096,5 +1115,74 @@ mod tests {
             assert_eq!(slot.map(|c| c.speed[0]), Some(0.1 * tick as f64));
         }
         assert_eq!(input.foreign(), 4);
+    }
+
+    /// Removes every iceoryx2 file of `prefix` (the per-prefix management
+    /// segment too), once the test's nodes are dropped.
+    fn remove_prefix_files(prefix: &str) {
+        let mut dirs = vec![std::path::PathBuf::from("/dev/shm")];
+        dirs.push(std::path::PathBuf::from("/tmp/iceoryx2"));
+        while let Some(dir) = dirs.pop() {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for e in entries.flatten() {
+                let path = e.path();
+                if e.file_name().to_string_lossy().starts_with(prefix) {
+                    let _ = if path.is_dir() {
+                        std::fs::remove_dir_all(&path)
+                    } else {
+                        std::fs::remove_file(&path)
+                    };
+                } else if path.is_dir() && !dir.starts_with("/dev/shm") {
+                    dirs.push(path);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_send_reports_how_many_subscribers_it_reached() {
+        let test = "recipients";
+        let prefix = format!("etna_ipc_test_{}_{test}_", std::process::id());
+        {
+            let node = test_node(test);
+            let service = etna_contracts::services::HAL_RESET;
+            let raw = raw_publisher::<etna_contracts::HalResetCmd>(&node, service);
+            let port = OutputPort::<etna_contracts::HalResetCmd>::new(&node, service).unwrap();
+            let cmd = etna_contracts::HalResetCmd::zeroed();
+            // Nobody listens: the sample is gone, and both helpers say so.
+            assert_eq!(send(&raw, cmd), Ok(0));
+            assert_eq!(port.publish(&cmd), Ok(0));
+            let sub = subscriber::<etna_contracts::HalResetCmd>(&node, service).unwrap();
+            assert_eq!(send(&raw, cmd), Ok(1));
+            assert_eq!(port.publish(&cmd), Ok(1));
+            let mut received = 0;
+            while let Ok(Some(_)) = sub.receive() {
+                received += 1;
+            }
+            assert_eq!(received, 2);
+            let second = subscriber::<etna_contracts::HalResetCmd>(&node, service).unwrap();
+            assert_eq!(port.publish(&cmd), Ok(2));
+            drop(second);
+            let message = no_subscriber(&node, service);
+            assert!(
+                message.contains("`etna/hal/reset`") && message.contains(&prefix),
+                "{message}"
+            );
+        }
+        remove_prefix_files(&prefix);
+        let mut left = Vec::new();
+        for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+            if let Ok(entries) = std::fs::read_dir(dir) {
+                left.extend(
+                    entries
+                        .flatten()
+                        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+                        .map(|e| e.path()),
+                );
+            }
+        }
+        assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
     }
 }
