@@ -3,6 +3,7 @@
 
 use clap::Parser;
 use etna_hal_sim::config::SimConfig;
+use etna_runtime::cli::positive_seconds;
 use etna_runtime::service::{ServiceArgs, BAD_INPUT};
 use etna_runtime::HalOptions;
 use std::process::ExitCode;
@@ -14,13 +15,14 @@ struct Args {
     #[command(flatten)]
     service: ServiceArgs,
     /// Run for this many seconds (the scenario's duration otherwise).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_seconds)]
     duration: Option<f64>,
     /// Lockstep: participants that must announce themselves before tick 0.
     #[arg(long, default_value_t = 0)]
     participants: usize,
-    /// Lockstep: seconds to wait for the participants.
-    #[arg(long, default_value_t = 30.0)]
+    /// Lockstep: seconds to wait for the participants (0, negative or NaN
+    /// would give up before the first hello could come).
+    #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
     startup_timeout_s: f64,
 }
 

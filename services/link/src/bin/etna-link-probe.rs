@@ -14,6 +14,7 @@
 use clap::{Parser, Subcommand};
 use etna_contracts::{flags, PlatformState, Sample, SourceId};
 use etna_link::{all_bridged, bridge_hashes, open_link, ZenohLink};
+use etna_runtime::cli::{non_negative_seconds, positive_seconds};
 use etna_runtime::ipc::{self, create_node};
 use etna_runtime::monotonic_ns;
 use iceoryx2::port::listener::Listener;
@@ -40,8 +41,9 @@ enum Role {
         count: u64,
         #[arg(long, default_value_t = 1000)]
         period_us: u64,
-        /// Wait this long for a subscriber (the link's mirror) first, s.
-        #[arg(long, default_value_t = 10.0)]
+        /// Wait this long for a subscriber (the link's mirror) first, s
+        /// (0: publish at once).
+        #[arg(long, default_value_t = 10.0, value_parser = non_negative_seconds)]
         wait_s: f64,
     },
     /// Round trips: publish on `--out`, wait for the echo on `--in`, `--count`
@@ -67,7 +69,7 @@ enum Role {
         input: String,
         #[arg(long)]
         out: String,
-        #[arg(long, default_value_t = 30.0)]
+        #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
         timeout_s: f64,
         #[command(flatten)]
         ends: Ends,
@@ -78,7 +80,7 @@ enum Role {
         service: String,
         #[arg(long)]
         count: u64,
-        #[arg(long, default_value_t = 30.0)]
+        #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
         timeout_s: f64,
         #[command(flatten)]
         arrivals: Arrivals,
