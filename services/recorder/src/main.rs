@@ -49,8 +49,16 @@ struct Args {
     #[arg(long)]
     no_mlock: bool,
     /// Seconds without any sample before giving up (0 = never).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = stall_timeout_or_never)]
     stall_timeout_s: f64,
+}
+
+/// `--stall-timeout-s`: 0 (never) or a finite timeout up to a day
+/// ([`etna_runtime::cli::MAX_STALL_TIMEOUT_S`]); a negative or NaN value
+/// would be taken for "never" (or for 0 s once converted to ns) instead of
+/// being refused.
+fn stall_timeout_or_never(s: &str) -> Result<f64, String> {
+    etna_runtime::cli::seconds_in(s, false, etna_runtime::cli::MAX_STALL_TIMEOUT_S)
 }
 
 etna_runtime::named_counters! {
@@ -194,7 +202,7 @@ fn run(args: &Args) -> Result<(), String> {
                 lost: sink.total_lost(),
                 unwritten: sink.write_errors(),
             };
-            diag.maybe_publish(&stats, 0, &counters.named(), last_tick, true);
+            diag.maybe_publish(&stats, sink.faults(), &counters.named(), last_tick, true);
         }
         if args.clock == ClockMode::Lockstep {
             ack.hello_if_due(now)?;
@@ -289,6 +297,34 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("recorder: error: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stall(value: &str) -> Result<f64, String> {
+        let arg = format!("--stall-timeout-s={value}");
+        Args::try_parse_from(["recorder", arg.as_str()])
+            .map(|a| a.stall_timeout_s)
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_stall_timeout_is_never_by_default_and_0_keeps_that_meaning() {
+        let a = Args::try_parse_from(["recorder"]).unwrap();
+        assert_eq!(a.stall_timeout_s, 0.0);
+        assert_eq!(stall("0"), Ok(0.0));
+        assert_eq!(stall("2.5"), Ok(2.5));
+    }
+
+    #[test]
+    fn a_negative_nan_or_huge_stall_timeout_is_refused_naming_the_flag() {
+        for bad in ["-1", "NaN", "inf", "1e30", "never"] {
+            let e = stall(bad).unwrap_err();
+            assert!(e.contains("--stall-timeout-s"), "{bad}: {e}");
         }
     }
 }

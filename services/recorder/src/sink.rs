@@ -325,6 +325,20 @@ impl RecordingSink {
         self.stats.values().map(|s| s.lost).sum()
     }
 
+    /// Total samples that failed validation over all channels.
+    pub fn total_invalid(&self) -> u64 {
+        self.stats.values().map(|s| s.invalid).sum()
+    }
+
+    /// The recorder's fault count (`Diag.faults`): every way the recording
+    /// falls short of what the bus should have carried — samples it could
+    /// not write (disk full, file-size limit), samples missing by sequence
+    /// gaps, and invalid samples it received. Published as faults so that
+    /// report.md's faults column shows a failing recording, not 0.
+    pub fn faults(&self) -> u64 {
+        self.write_errors + self.total_lost() + self.total_invalid()
+    }
+
     /// Writes the summary and footer.
     pub fn finish(self) -> Result<BTreeMap<String, ChannelStats>, RecorderError> {
         let stats = self.stats;
