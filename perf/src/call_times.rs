@@ -30,9 +30,12 @@ pub fn time_calls<T, F: FnMut(&T)>(items: &[T], cycles: usize, mut f: F) -> Vec<
     out
 }
 
-/// Nearest-rank percentile `p` ∈ [0, 1] of ascending `sorted`.
+/// Nearest-rank percentile `p` ∈ [0, 1] of ascending `sorted`: the
+/// ⌈p·N⌉-th value (the first for p = 0), the project's one convention
+/// (`etna_runtime::percentile`).
 pub fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((p * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
+    let rank = (p * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// Median, p99 and maximum of per-call times, µs.
@@ -63,7 +66,13 @@ mod tests {
     fn stats_of_known_times() {
         let ns: Vec<f64> = (1..=100).rev().map(|k| k as f64 * 1000.0).collect();
         let s = stats(ns);
-        assert_eq!((s.median_us, s.p99_us, s.max_us), (51.0, 99.0, 100.0));
+        // Nearest rank of 1..=100 µs: ⌈0.5 · 100⌉ = 50th, ⌈0.99 · 100⌉ = 99th.
+        assert_eq!((s.median_us, s.p99_us, s.max_us), (50.0, 99.0, 100.0));
+        // Of 1..=7: ⌈3.5⌉ = 4th, ⌈6.93⌉ = 7th; p = 0 is the first.
+        let seven: Vec<f64> = (1..=7).map(f64::from).collect();
+        assert_eq!(percentile(&seven, 0.5), 4.0);
+        assert_eq!(percentile(&seven, 0.99), 7.0);
+        assert_eq!(percentile(&seven, 0.0), 1.0);
         let mut r = Rng(7);
         assert!((0..1000)
             .map(|_| r.next(-2.0, 3.0))

@@ -7,8 +7,11 @@
 //! ```text
 //! compute_bench [--json] [--smoke]
 //! ```
-//! Each sample times a batch of calls over 256 varied inputs (through
-//! `black_box`); the table gives median and p99 of the per-call time.
+//! Each call is timed on its own, over 256 varied inputs (through
+//! `black_box`), so that the p99 beside a per-call budget is a per-call
+//! p99 (a batch's mean would hide the tail). Every time includes one
+//! reading of the clock, whose own cost (an empty call timed the same way
+//! in the same run) the report gives beside the table.
 
 use clap::Parser;
 use etna_control::allocation::{AllocationConfig, WheelForceAllocator, WrenchDemand};
@@ -26,6 +29,7 @@ use etna_model::platform::velocity_kinematics::{wheel_steering, wheel_velocities
 use etna_model::platform::WheelOdometry;
 use etna_model::{PlatformModel, N_WHEELS};
 use etna_perf::bench_line::emit;
+use etna_perf::call_times::percentile;
 use serde_json::json;
 use std::hint::black_box;
 use std::path::Path;
@@ -63,31 +67,22 @@ struct Timing {
     p99_ns: f64,
 }
 
-fn time_calls<S>(
-    samples: usize,
-    batch: usize,
-    inputs: &[S],
-    mut f: impl FnMut(&S) -> f64,
-) -> Timing {
-    let mut per_call = Vec::with_capacity(samples);
+/// Median and p99 of `calls` individually timed calls of `f`, cycling
+/// through `inputs`.
+fn time_calls<S>(calls: usize, inputs: &[S], mut f: impl FnMut(&S) -> f64) -> Timing {
+    let mut per_call = Vec::with_capacity(calls);
     let mut sink = 0.0;
-    let mut k = 0;
-    for _ in 0..samples {
+    for k in 0..calls {
+        let input = black_box(&inputs[k % inputs.len()]);
         let t0 = Instant::now();
-        for _ in 0..batch {
-            sink += f(black_box(&inputs[k]));
-            k = (k + 1) % inputs.len();
-        }
-        per_call.push(t0.elapsed().as_nanos() as f64 / batch as f64);
+        sink += f(input);
+        per_call.push(t0.elapsed().as_nanos() as f64);
     }
     black_box(sink);
     per_call.sort_by(f64::total_cmp);
-    let at = |p: f64| {
-        per_call[((p * (per_call.len() - 1) as f64).round() as usize).min(per_call.len() - 1)]
-    };
     Timing {
-        median_ns: at(0.5),
-        p99_ns: at(0.99),
+        median_ns: percentile(&per_call, 0.5),
+        p99_ns: percentile(&per_call, 0.99),
     }
 }
 
@@ -101,7 +96,7 @@ struct PlatformInput {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    let (samples, batch) = if args.smoke { (30, 10) } else { (2000, 100) };
+    let calls = if args.smoke { 300 } else { 200_000 };
     let model = PlatformModel::lru();
     let mut rng = Inputs(0x9e37_79b9_7f4a_7c15);
     let inputs: Vec<PlatformInput> = (0..256)
@@ -174,7 +169,7 @@ fn main() -> std::process::ExitCode {
             "velocity_kinematics",
             "platform velocity kinematics: wheel velocities + steering angles, Eq. (2.6)-(2.7)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 wheel_velocities(&model, &i.body)[0].vx + wheel_steering(&model, &i.body)[3].angle
             }),
         ),
@@ -182,7 +177,7 @@ fn main() -> std::process::ExitCode {
             "odometry_ls",
             "wheel odometry least squares, Eq. (2.9)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 odometry.estimate(&i.steering, &i.wheel_speed).velocity[2]
             }),
         ),
@@ -190,7 +185,7 @@ fn main() -> std::process::ExitCode {
             "steering_loop",
             "steering position loop step (RTC)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 steering_loop
                     .step(&SteeringCommand::BodyVelocity(i.body), &i.steering)
                     .setpoint[1]
@@ -200,7 +195,7 @@ fn main() -> std::process::ExitCode {
             "steering_and_wheel_interface",
             "steering loop + wheel velocity interface, Remark 1 (RTC)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 let s = steering_loop.step(&SteeringCommand::BodyVelocity(i.body), &i.steering);
                 wheel_interface.step(&i.body, &s).wheel_speed[2]
             }),
@@ -209,7 +204,7 @@ fn main() -> std::process::ExitCode {
             "arm_pd_gravity",
             "arm loop: g(q) by RNEA + joint PD (RTC)",
             rtc,
-            time_calls(samples, batch, &arm_states, |(q, qd)| {
+            time_calls(calls, &arm_states, |(q, qd)| {
                 let g = arm::gravity(&arm_model, &mut arm_data, q);
                 let g6: [f64; JACO2_JOINTS] = std::array::from_fn(|k| g[k]);
                 pd.step(q, qd, Some(&g6)).torque[1]
@@ -219,7 +214,7 @@ fn main() -> std::process::ExitCode {
             "nlc",
             "Kanayama NLC step, Eq. (4.34)/(4.44)",
             "LB-MPC cycle incl. DNN p99 ≤ 1 ms",
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 nlc.step(&i.pose, &i.reference).u[0]
             }),
         ),
@@ -227,7 +222,7 @@ fn main() -> std::process::ExitCode {
             "platform_passivity",
             "platform passivity-based tracking step, Eq. (3.35) with (3.83)-(3.85) (RTC, WBC)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 let k = (i.reference.x.to_bits() % 256) as usize;
                 passivity
                     .step(
@@ -244,7 +239,7 @@ fn main() -> std::process::ExitCode {
             "platform_passivity_reduced_allocation",
             "passivity step + reduced wheel-force allocation QP (3.12)-(3.14): the platform WBC cycle",
             "one whole-body control step (incl. QP) p99 ≤ 150 µs",
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 let k = (i.reference.x.to_bits() % 256) as usize;
                 let o = passivity.step(
                     &TrackingFeedback {
@@ -271,7 +266,7 @@ fn main() -> std::process::ExitCode {
             "platform_impedance",
             "platform impedance step, Eq. (3.15) without feed-forward (RTC, WBC)",
             rtc,
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 impedance.wrench(&i.pose, &i.body, &i.reference)[0]
             }),
         ),
@@ -279,17 +274,22 @@ fn main() -> std::process::ExitCode {
             "odometry_pose",
             "pose estimator step (odometry + gyro, v1 of the EKF service)",
             "– (100 Hz service)",
-            time_calls(samples, batch, &inputs, |i| {
+            time_calls(calls, &inputs, |i| {
                 pose.step(1e-3, &i.steering, &i.wheel_speed, Some(i.body[2]))
                     .pose[0]
             }),
         ),
     ];
 
-    let mut md = String::from(
-        "Per-call time over 256 varied inputs, single thread, SCHED_OTHER. The RTC steps have no budget of their own: \
+    // The clock's own cost, timed as the steps are: what every row includes.
+    let clock = time_calls(calls, &inputs, |i| i.body[0]);
+    let mut md = format!(
+        "Per-call time of {calls} individually timed calls over 256 varied inputs, single thread, SCHED_OTHER; \
+         each includes one reading of the clock (an empty call timed the same way: median {:.0} ns, p99 {:.0} ns). \
+         The RTC steps have no budget of their own: \
          they are part of the HAL→commands path (p99 ≤ 300 µs for everything from the HAL's publish to the commands' arrival).\n\n\
          | step | median ns | p99 ns | budget |\n|---|---|---|---|\n",
+        clock.median_ns, clock.p99_ns
     );
     let mut json_rows = Vec::new();
     for (key, label, budget, t) in &rows {
@@ -300,9 +300,9 @@ fn main() -> std::process::ExitCode {
         json_rows.push(json!({"step": key, "label": label, "median_ns": t.median_ns, "p99_ns": t.p99_ns, "budget": budget}));
     }
     md.push_str(
-        "\nThe allocation QP alone, per form, is in `allocation_bench`. Not measured because not built yet: the whole-body \
-         step with the arm (budget p99 ≤ 150 µs), LB-MPC cycle with DNN (p99 ≤ 1 ms), DNN inference (median ≤ 20 µs), \
-         EKF with VO updates.\n",
+        "\nThe allocation QP alone, per form, is in `allocation_bench`; the whole-body step with the arm in `wbc_bench` \
+         and `wbt_bench`, the LB-MPC cycle and the DNN inference in `dnn_bench` and `mpc_bench`, the EKF with its VO \
+         updates in `ekf_bench`, each against its own budget.\n",
     );
     let ok = rows
         .iter()
@@ -311,8 +311,9 @@ fn main() -> std::process::ExitCode {
         "bench": "compute",
         "title": "Compute: kinematics, controller and estimator steps",
         "smoke": args.smoke,
-        "samples": samples,
-        "batch": batch,
+        "calls": calls,
+        "clock_median_ns": clock.median_ns,
+        "clock_p99_ns": clock.p99_ns,
         "rows": json_rows,
         "markdown": md,
     });

@@ -169,9 +169,7 @@ fn time_calls(
     }
     black_box(sink);
     per_call.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        per_call[((q * (per_call.len() - 1) as f64).round() as usize).min(per_call.len() - 1)]
-    };
+    let at = |q: f64| etna_perf::call_times::percentile(&per_call, q);
     Timing {
         median_ns: at(0.5),
         p99_ns: at(0.99),

@@ -12,6 +12,12 @@
 //! by the mean of its two neighbours, the budget reading the median round).
 //! The executor's numbers come from its own final diagnostics sample
 //! (`etna/diag/perf_executor`), exactly what a graph process reports.
+//!
+//! This is the brief's "RTC loop wake-up lateness within 1.5 × cyclictest"
+//! for the loop that sleeps on a timer, as cyclictest does: the HAL's
+//! executor, which releases the 1 kHz cycle. The RTC loops themselves wake
+//! on the HAL's tick; their lateness runs from the state's stamp and is
+//! judged end to end (`e2e_bench`, report.md; docs/architecture.md).
 
 use clap::Parser;
 use etna_contracts::SourceId;
@@ -82,7 +88,7 @@ fn main() -> std::process::ExitCode {
         bench: "jitter",
         title: "Cyclic jitter at 1 kHz: etna executor vs cyclictest",
         row: "etna executor (run_hal, idle node)",
-        budget: "RTC loop lateness p99 etna/cyclictest",
+        budget: "1 kHz loop (the HAL's timer) lateness p99 etna/cyclictest",
         smoke: args.mode.smoke,
     };
     let v = jitter_rounds::report(&at, &spec, &r);

@@ -104,11 +104,12 @@ fn main() -> std::process::ExitCode {
 
 fn percentiles(mut ns: Vec<u64>, lost: u64) -> String {
     ns.sort_unstable();
+    let sorted: Vec<f64> = ns.iter().map(|&x| x as f64).collect();
     let q = |q: f64| {
-        if ns.is_empty() {
+        if sorted.is_empty() {
             0.0
         } else {
-            ns[((ns.len() - 1) as f64 * q).round() as usize] as f64 / 1e3
+            etna_perf::call_times::percentile(&sorted, q) / 1e3
         }
     };
     format!(
@@ -361,6 +362,7 @@ fn run(args: &Args) -> Result<(), String> {
                 "bench": "link",
                 "title": "RTC↔OBC round trip: etna-link vs raw zenoh vs UDP",
                 "markdown": format!("Not measured: no two network namespaces here ({why}).\n"),
+                "skipped": format!("no two network namespaces here ({why})"),
             });
             emit(&v, args.mode.json);
             return Ok(());

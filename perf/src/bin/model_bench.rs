@@ -318,14 +318,30 @@ fn main() {
         Err(msg) => writeln!(md, "{msg}").expect("write to String"),
     }
 
+    // Both budget rows always: without Pinocchio (or without a usable
+    // reference time) a row says why it was not measured instead of
+    // vanishing from the report's budget table.
     let budgets: Vec<Value> = rows
         .iter()
         .filter(|(name, _, _)| matches!(*name, "rnea" | "crba"))
-        .filter_map(|(name, _, st)| {
-            let c = pin_results.as_ref()?[*name]["corrected_median_ns"].as_f64()?;
-            let r = (c > 0.0).then(|| st.median_ns / c)?;
-            Some(json!({"what": format!("arm {} etna/Pinocchio (median)", name.to_uppercase()), "value": r,
-                        "budget": format!("≤ {BUDGET_RATIO}"), "met": r <= BUDGET_RATIO}))
+        .map(|(name, _, st)| {
+            let what = format!("arm {} etna/Pinocchio (median)", name.to_uppercase());
+            let budget = format!("≤ {BUDGET_RATIO}");
+            let reference = pin_results
+                .as_ref()
+                .and_then(|r| r[*name]["corrected_median_ns"].as_f64())
+                .filter(|&c| c > 0.0);
+            match (reference, &pin) {
+                (Some(c), _) => {
+                    let r = st.median_ns / c;
+                    json!({"what": what, "value": r, "budget": budget, "met": r <= BUDGET_RATIO})
+                }
+                (None, Err(why)) => {
+                    json!({"what": what, "value": null, "budget": budget, "met": null, "not_measured": why})
+                }
+                (None, Ok(_)) => json!({"what": what, "value": null, "budget": budget, "met": null,
+                    "not_measured": "Pinocchio's time less its binding overhead was not positive"}),
+            }
         })
         .collect();
     let report = json!({

@@ -133,7 +133,7 @@ struct Timing {
 
 fn percentiles(mut us: Vec<f64>) -> Timing {
     us.sort_by(f64::total_cmp);
-    let at = |p: f64| us[((p * (us.len() - 1) as f64).round() as usize).min(us.len() - 1)];
+    let at = |p: f64| etna_perf::call_times::percentile(&us, p);
     Timing {
         p50: at(0.5),
         p99: at(0.99),

@@ -44,9 +44,27 @@ struct Args {
     skip: Vec<String>,
 }
 
-/// Benchmarks of this crate that accept `--quick`, in report order.
+/// Benchmarks reported first, in this order.
 const OWN: [&str; 5] = ["ipc", "jitter", "e2e", "compute", "model"];
-const QUICK_AWARE: [&str; 3] = ["ipc", "jitter", "e2e"];
+/// Benchmarks without a `--quick` mode: their full run already takes
+/// seconds. Every other one is passed `--quick` by `perf/run --quick`.
+const NO_QUICK: [&str; 4] = ["allocation", "compute", "model", "sim"];
+/// Keys that echo a benchmark's settings rather than measure anything:
+/// they do not count as its numbers.
+const SETTING_KEYS: [&str; 12] = [
+    "smoke",
+    "seconds",
+    "duration_s",
+    "cpu",
+    "cpus",
+    "samples",
+    "batch",
+    "rounds",
+    "count",
+    "calls",
+    "dof",
+    "budget_ratio",
+];
 
 /// Benchmark names from `perf/src/bin/*_bench.rs`: ours first, then the rest sorted.
 fn discover(src_bin: &Path) -> Vec<String> {
@@ -104,7 +122,7 @@ fn run_bench(name: &str, args: &Args, logs: &Path) -> Outcome {
     cmd.arg("--json");
     if args.smoke {
         cmd.arg("--smoke");
-    } else if args.quick && QUICK_AWARE.contains(&name) {
+    } else if args.quick && !NO_QUICK.contains(&name) {
         cmd.arg("--quick");
     }
     let log_path = logs.join(format!("{name}.log"));
@@ -173,16 +191,54 @@ fn run_bench(name: &str, args: &Args, logs: &Path) -> Outcome {
     }
 }
 
-/// `true` if `v` holds at least one finite, positive number.
+/// `true` if `v` holds at least one finite, positive number that is not
+/// one of the benchmark's settings ([`SETTING_KEYS`]).
 fn has_numbers(v: &Value) -> bool {
     match v {
         Value::Number(n) => n.as_f64().is_some_and(|x| x.is_finite() && x > 0.0),
         Value::Array(a) => a.iter().any(has_numbers),
         Value::Object(m) => m
             .iter()
-            .filter(|(k, _)| k.as_str() != "smoke")
+            .filter(|(k, _)| !SETTING_KEYS.contains(&k.as_str()))
             .any(|(_, x)| has_numbers(x)),
         _ => false,
+    }
+}
+
+/// What a benchmark's JSON says of its own run.
+#[derive(Debug, PartialEq)]
+enum Verdict {
+    /// It measured: numbers, and a value for every budget it reports.
+    Measured,
+    /// It could not run on this machine, and says why (`"skipped"`: no
+    /// network namespaces, say); not a failure.
+    Skipped(String),
+    /// It ran but measured nothing, or left a budget without a value and
+    /// without saying why (`"not_measured"`).
+    Empty(String),
+}
+
+/// Whether `v` measured what it reports: a budget whose value is missing
+/// or not finite is only accepted with its `"not_measured"` reason (the
+/// Pinocchio ratio where Pinocchio is not installed), so that a benchmark
+/// whose measurement broke cannot pass on the settings it echoes.
+fn verdict(v: &Value) -> Verdict {
+    if let Some(why) = v["skipped"].as_str() {
+        return Verdict::Skipped(why.to_string());
+    }
+    for b in v["budgets"].as_array().into_iter().flatten() {
+        let finite = b["value"].as_f64().is_some_and(f64::is_finite);
+        if !finite && b["not_measured"].as_str().is_none() {
+            return Verdict::Empty(format!(
+                "budget `{}` has no value",
+                b["what"].as_str().unwrap_or("?")
+            ));
+        }
+    }
+    if has_numbers(v) {
+        Verdict::Measured
+    } else {
+        Verdict::Empty("its JSON holds no measured number".into())
     }
 }
 
@@ -434,10 +490,11 @@ fn main() -> std::process::ExitCode {
                 let val = b["value"]
                     .as_f64()
                     .map_or("–".into(), |x| format!("{x:.2}"));
-                let met = match b["met"].as_bool() {
-                    Some(true) => "met",
-                    Some(false) => "**MISSED**",
-                    None => "–",
+                let met = match (b["met"].as_bool(), b["not_measured"].as_str()) {
+                    (Some(true), _) => "met".to_string(),
+                    (Some(false), _) => "**MISSED**".to_string(),
+                    (None, Some(why)) => format!("not measured: {why}"),
+                    (None, None) => "–".to_string(),
                 };
                 md.push_str(&format!(
                     "| {} | {val} | {} | {met} |\n",
@@ -451,7 +508,7 @@ fn main() -> std::process::ExitCode {
         md.push_str("| (no benchmark reported a budget) | | | |\n");
     }
     md.push('\n');
-    let mut failed = Vec::new();
+    let (mut failed, mut skipped) = (Vec::new(), Vec::new());
     for o in &results {
         match &o.result {
             Ok(v) => {
@@ -479,8 +536,10 @@ fn main() -> std::process::ExitCode {
                 {
                     md.push_str(&format!("- {n}\n"));
                 }
-                if !has_numbers(v) {
-                    failed.push(format!("{}: its JSON holds no number", o.name));
+                match verdict(v) {
+                    Verdict::Measured => {}
+                    Verdict::Skipped(why) => skipped.push(format!("{}: {why}", o.name)),
+                    Verdict::Empty(what) => failed.push(format!("{}: {what}", o.name)),
                 }
             }
             Err(e) => {
@@ -490,13 +549,16 @@ fn main() -> std::process::ExitCode {
         }
     }
     let closing = closing_notes(&results);
-    if !closing.is_empty() || !failed.is_empty() || !notes.is_empty() {
+    if !closing.is_empty() || !failed.is_empty() || !skipped.is_empty() || !notes.is_empty() {
         md.push_str("## Closing notes\n\n");
         for n in closing.iter().chain(&notes) {
             md.push_str(&format!("- {n}\n"));
         }
         for f in &failed {
             md.push_str(&format!("- not measured: {f}\n"));
+        }
+        for k in &skipped {
+            md.push_str(&format!("- skipped on this machine: {k}\n"));
         }
     }
     let report = json!({
@@ -510,6 +572,7 @@ fn main() -> std::process::ExitCode {
             Err(e) => json!({"error": e}),
         })).collect::<serde_json::Map<String, Value>>(),
         "failed": failed,
+        "skipped": skipped,
     });
     let write =
         |p: PathBuf, s: String| std::fs::write(&p, s).map_err(|e| format!("{}: {e}", p.display()));
@@ -527,9 +590,49 @@ fn main() -> std::process::ExitCode {
         results.len(),
         out.join("report.md").display()
     );
+    for k in &skipped {
+        eprintln!("perf_report: skipped on this machine: {k}");
+    }
     if !failed.is_empty() {
-        eprintln!("perf_report: produced no numbers: {}", failed.join("; "));
+        eprintln!("perf_report: measured nothing: {}", failed.join("; "));
         return std::process::ExitCode::FAILURE;
     }
     std::process::ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_benchmark_passes_only_on_what_it_measured() {
+        let measured = json!({"bench": "e2e", "smoke": true, "duration_s": 3.0,
+            "budgets": [{"what": "HAL state → commands p99 µs", "value": 133.1, "met": true}]});
+        assert_eq!(verdict(&measured), Verdict::Measured);
+        // Its settings echoed, its measurement null: nothing measured.
+        let broken = json!({"bench": "e2e", "smoke": true, "duration_s": 3.0,
+            "hal_e2e_us": null,
+            "budgets": [{"what": "HAL state → commands p99 µs", "value": null, "met": null}]});
+        assert_eq!(
+            verdict(&broken),
+            Verdict::Empty("budget `HAL state → commands p99 µs` has no value".into())
+        );
+        let echoes_only = json!({"bench": "x", "smoke": true, "duration_s": 3.0, "cpu": 1,
+            "samples": 30, "batch": 10, "rows": []});
+        assert!(matches!(verdict(&echoes_only), Verdict::Empty(_)));
+        // A budget it could not measure here, with the reason: accepted.
+        let without_reference = json!({"bench": "model", "rows": [{"median_ns": 812.0}],
+            "budgets": [{"what": "RNEA / Pinocchio", "value": null, "met": null,
+                "not_measured": "Pinocchio not installed (pip install pin)"}]});
+        assert_eq!(verdict(&without_reference), Verdict::Measured);
+        let skipped =
+            json!({"bench": "link", "skipped": "no two network namespaces here (not root)"});
+        assert_eq!(
+            verdict(&skipped),
+            Verdict::Skipped("no two network namespaces here (not root)".into())
+        );
+        let nan = json!({"bench": "x", "rows": [{"p99_ns": 5.0}],
+            "budgets": [{"what": "ratio", "value": "NaN"}]});
+        assert!(matches!(verdict(&nan), Verdict::Empty(_)));
+    }
 }

@@ -203,6 +203,7 @@ fn run(args: &Args) -> Result<Value, String> {
                 "bench": "two_hosts",
                 "title": title,
                 "markdown": format!("Not measured: no two network namespaces here ({why}).\n"),
+                "skipped": format!("no two network namespaces here ({why})"),
             }))
         }
     };

@@ -440,12 +440,15 @@ fn echo(input: &str, out: &str, timeout_s: f64, ends: &Ends) -> Result<(), Strin
     Ok(())
 }
 
+/// The nearest-rank q-quantile of ascending `sorted` ns, in µs: the
+/// ⌈q·N⌉-th value (the first for q = 0), the project's one convention
+/// (`etna_runtime::percentile`); 0 of nothing.
 fn percentile(sorted: &[u64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }
-    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
-    sorted[i] as f64 / 1000.0
+    let rank = (q * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1] as f64 / 1000.0
 }
 
 fn subscribe(service: &str, count: u64, timeout_s: f64, arrivals: &Arrivals) -> Result<(), String> {
