@@ -833,6 +833,9 @@ impl<T: Transport> Hardware for EtherCatHardware<T> {
                 }
             }
         }
+        // After the drives' fields, which it leaves alone: the feed sets
+        // the sensors off the bus, the bogie angles of `state.platform`
+        // among them (the LRU reads its bogie encoders off this bus).
         if let Some(feed) = self.sensors.as_mut() {
             feed.read(state);
         }

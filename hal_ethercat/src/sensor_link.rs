@@ -1,11 +1,18 @@
 //! The robot's sensors that are not on the EtherCAT bus (IMU, visual
-//! odometry, ground truth): their driver processes publish them on
-//! `etna/sensors/*` ([`SENSOR_IMU`], [`SENSOR_VO`], [`SENSOR_GROUND_TRUTH`],
-//! the HAL contract's sample types), and the EtherCAT HAL takes the newest
-//! of each into the measurements of its tick ([`SensorSubscriber`], a
-//! [`SensorFeed`]), so that the EKF reads them on `etna/hal/*` as from
-//! hal_sim. The emulator process publishes its simulator's sensors the same
-//! way ([`SensorPublisher`]).
+//! odometry, ground truth, bogie angles): their driver processes publish
+//! them on `etna/sensors/*` ([`SENSOR_IMU`], [`SENSOR_VO`],
+//! [`SENSOR_GROUND_TRUTH`], [`SENSOR_BOGIE`], the HAL contract's sample
+//! types), and the EtherCAT HAL takes the newest of each into the
+//! measurements of its tick ([`SensorSubscriber`], a [`SensorFeed`]), so
+//! that the EKF reads them on `etna/hal/*` as from hal_sim. The emulator
+//! process publishes its simulator's sensors the same way
+//! ([`SensorPublisher`]).
+//!
+//! The bogie angles ρ_1, ρ_2 have no sample of their own on `etna/hal/*`:
+//! they are a field of every tick's `PlatformState` (`bogie_angle`), which
+//! the EKF (ρ̄ of the driving frame, Eq. (4.3)) and the LB-MPC (π_s,
+//! Eq. (4.59)) read as a measurement: the feed keeps the last valid one
+//! for the ticks without a new sample (0, flat ground, before the first).
 //!
 //! These services are outside the bus (like `etna/hal/reset`): the HAL
 //! republishes what it took, stamped with its own tick. They use
@@ -13,8 +20,10 @@
 //! HAL's `Hardware`, which is `Send`; both ends open them with the QoS of
 //! [`open`], so they agree.
 
-use etna_contracts::services::{SENSOR_GROUND_TRUTH, SENSOR_IMU, SENSOR_VO};
-use etna_contracts::{flags, GroundTruth, Imu, Sample, SourceId, VisualOdometry, TICK_NS};
+use etna_contracts::services::{SENSOR_BOGIE, SENSOR_GROUND_TRUTH, SENSOR_IMU, SENSOR_VO};
+use etna_contracts::{
+    flags, BogieAngle, GroundTruth, Imu, Sample, SourceId, VisualOdometry, TICK_NS,
+};
 use etna_hal::{GroundTruthMeasurement, HardwareState, ImuMeasurement, VoMeasurement};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -24,15 +33,21 @@ use std::fmt::Debug;
 type Service = ipc_threadsafe::Service;
 type SensorNode = iceoryx2::node::Node<Service>;
 
-/// Samples a subscriber keeps per publisher: the fastest sensor (IMU,
-/// 100 Hz) publishes one between two HAL ticks, so four leave room for a
-/// HAL tick that was late.
+/// Samples a subscriber keeps per publisher: the fastest sensor (the
+/// bogie angles, published with every step of the emulator's bus cycle)
+/// publishes one between two HAL ticks, so four leave room for a HAL tick
+/// that was late.
 const QUEUE: usize = 4;
 
 /// Where the HAL's measurements of the off-bus sensors come from.
 pub trait SensorFeed: Send {
     /// Sets `state`'s IMU, VO and ground truth to the samples that arrived
     /// since the last call (the newest of each); leaves the others `None`.
+    /// Sets `state.platform.bogie_angle` every call: to the newest valid
+    /// bogie sample, or, when none arrived, to the last valid one (0
+    /// before any): the HAL publishes the platform state every tick, and
+    /// a 0 on a tick without a sample would read as flat ground, not as
+    /// "no news".
     fn read(&mut self, state: &mut HardwareState);
     /// Samples refused so far (invalid: NaN, out of range, not flagged valid).
     fn refused(&self) -> u64;
@@ -78,12 +93,13 @@ pub struct SensorPublisher {
     imu: Publisher<Service, Imu, ()>,
     vo: Publisher<Service, VisualOdometry, ()>,
     ground_truth: Publisher<Service, GroundTruth, ()>,
+    bogie: Publisher<Service, BogieAngle, ()>,
     _node: SensorNode,
     seq: u64,
 }
 
 impl SensorPublisher {
-    /// Publishers on the three sensor services, as iceoryx2 node `process`.
+    /// Publishers on the four sensor services, as iceoryx2 node `process`.
     pub fn new(process: &str) -> Result<Self, String> {
         let node = node(process)?;
         let publisher = |e: iceoryx2::port::publisher::PublisherCreateError| {
@@ -102,6 +118,10 @@ impl SensorPublisher {
                 .publisher_builder()
                 .create()
                 .map_err(publisher)?,
+            bogie: open::<BogieAngle>(&node, SENSOR_BOGIE)?
+                .publisher_builder()
+                .create()
+                .map_err(publisher)?,
             _node: node,
             seq: 0,
         })
@@ -116,8 +136,9 @@ impl SensorPublisher {
         h.flags = flags::VALID;
     }
 
-    /// Publishes the IMU, VO and ground-truth samples `state` holds,
-    /// stamped with the sensor's own `tick`.
+    /// Publishes the IMU, VO and ground-truth samples `state` holds, and
+    /// its bogie angles (`state.platform.bogie_angle`, measured at every
+    /// step, so every time), stamped with the sensor's own `tick`.
     pub fn publish(&mut self, tick: u64, state: &HardwareState) -> Result<(), String> {
         let send = |e| format!("sensor sample not sent: {e:?}");
         if let Some(r) = &state.imu {
@@ -147,6 +168,10 @@ impl SensorPublisher {
             s.body_velocity = g.body_velocity;
             self.ground_truth.send_copy(s).map_err(send)?;
         }
+        let mut s = BogieAngle::zeroed();
+        self.header(&mut s.header, tick);
+        s.angle = state.platform.bogie_angle;
+        self.bogie.send_copy(s).map_err(send)?;
         Ok(())
     }
 }
@@ -156,12 +181,16 @@ pub struct SensorSubscriber {
     imu: Subscriber<Service, Imu, ()>,
     vo: Subscriber<Service, VisualOdometry, ()>,
     ground_truth: Subscriber<Service, GroundTruth, ()>,
+    bogie: Subscriber<Service, BogieAngle, ()>,
+    /// The last valid bogie angles ρ_1, ρ_2 received (0 before any: flat
+    /// ground), held for the ticks without a new sample.
+    bogie_angle: [f64; 2],
     _node: SensorNode,
     refused: u64,
 }
 
 impl SensorSubscriber {
-    /// Subscribers on the three sensor services, as iceoryx2 node `process`.
+    /// Subscribers on the four sensor services, as iceoryx2 node `process`.
     pub fn new(process: &str) -> Result<Self, String> {
         let node = node(process)?;
         let subscriber = |e: iceoryx2::port::subscriber::SubscriberCreateError| {
@@ -180,6 +209,11 @@ impl SensorSubscriber {
                 .subscriber_builder()
                 .create()
                 .map_err(subscriber)?,
+            bogie: open::<BogieAngle>(&node, SENSOR_BOGIE)?
+                .subscriber_builder()
+                .create()
+                .map_err(subscriber)?,
+            bogie_angle: [0.0; 2],
             _node: node,
             refused: 0,
         })
@@ -230,6 +264,10 @@ impl SensorFeed for SensorSubscriber {
                 orientation_xyzw: s.orientation_xyzw,
                 body_velocity: s.body_velocity,
             });
+        if let Some(s) = newest(&self.bogie, &mut self.refused) {
+            self.bogie_angle = s.angle;
+        }
+        state.platform.bogie_angle = self.bogie_angle;
     }
 
     fn refused(&self) -> u64 {

@@ -12,11 +12,12 @@
 //! its socket is bound and, on stdout, a line per command applied.
 //!
 //! With `--scenario FILE` the drives' axes are hal_sim's simulator of that
-//! scenario ([`simulated_axes`]), and the simulator's IMU, VO and
-//! ground truth are published on `etna/sensors/*` as the robot's off-bus
-//! sensor drivers would (`sensor_link`), each step's samples just before
-//! the frame that carries the same step's drive feedback; without it the
-//! axes are ideal integrators and no sensor is published.
+//! scenario ([`simulated_axes`]), and the simulator's IMU, VO, ground
+//! truth and bogie angles are published on `etna/sensors/*` as the
+//! robot's off-bus sensor drivers would (`sensor_link`), each step's
+//! samples just before the frame that carries the same step's drive
+//! feedback; without it the axes are ideal integrators and no sensor is
+//! published.
 //!
 //! The drives' distributed clocks run on the machine's CLOCK_MONOTONIC (the
 //! MainDevice's clock on the other end of the pair), each off by its own

@@ -22,8 +22,8 @@ pub use sample::{RangeCheck, Sample, SampleError};
 pub use samples::diag::{Diag, LockstepAck};
 pub use samples::estimation::{slip_flags, EkfStatus, SlipEstimate, EKF_INPUTS};
 pub use samples::hal::{
-    arm_mode, drive_mode, ArmCmd, ArmState, GroundTruth, HalResetCmd, Imu, PlatformState,
-    SteeringCmd, VisualOdometry, WheelCmd,
+    arm_mode, drive_mode, ArmCmd, ArmState, BogieAngle, GroundTruth, HalResetCmd, Imu,
+    PlatformState, SteeringCmd, VisualOdometry, WheelCmd, MAX_BOGIE_ANGLE,
 };
 pub use samples::lbmpc::{lbmpc_flags, lbmpc_mode, LbmpcModeCmd, LbmpcStatus, LBMPC_HORIZON};
 pub use samples::nn::{NnReloadCmd, NnRequest, NnResponse};

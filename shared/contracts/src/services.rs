@@ -87,6 +87,11 @@ pub const SENSOR_VO: &str = "etna/sensors/vo";
 /// Ground truth (motion capture, or the emulator's simulator) for the
 /// EtherCAT HAL (see [`SENSOR_IMU`]).
 pub const SENSOR_GROUND_TRUTH: &str = "etna/sensors/ground_truth";
+/// Bogie axle angles ρ_1, ρ_2 ([`crate::BogieAngle`]) for the EtherCAT HAL
+/// (see [`SENSOR_IMU`]): on the LRU the bogie encoders are not read over
+/// the drive bus, so the HAL's `PlatformState::bogie_angle` (ρ̄ of
+/// Eq. (4.3), π_s of Eq. (4.59)) comes from here.
+pub const SENSOR_BOGIE: &str = "etna/sensors/bogie";
 
 /// Event service the HAL notifies after publishing the state of each tick.
 pub const HAL_TICK_EVENT: &str = "etna/hal/tick";

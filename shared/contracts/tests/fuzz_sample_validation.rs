@@ -1,12 +1,13 @@
 //! Fuzzing the validation every sample passes when it crosses a process
-//! boundary (issue 16, Build item 6): each bus sample type with its
+//! boundary (issue 16, Build item 6): each bus sample type (and the
+//! off-bus bogie sensor's, `etna/sensors/bogie`) with its
 //! numbers replaced by hostile values (NaN as the recording writes it,
 //! ±huge, denormal, out-of-range enums and counts). `validate` never
 //! panics; a refusal names the type and a field of its schema; an accepted
 //! sample holds only finite floats. `PROPTEST_CASES=N` for a longer run.
 
 use etna_contracts::json_read::JsonValue;
-use etna_contracts::{for_each_topic, Sample};
+use etna_contracts::{for_each_topic, BogieAngle, Sample};
 use proptest::prelude::*;
 
 /// A stream of hostile values, drawn by proptest.
@@ -123,6 +124,9 @@ macro_rules! every_topic {
                 picks in proptest::collection::vec((any::<u8>(), any::<u64>()), 1..64)
             ) {
                 $( check::<$ty>(&picks)?; )*
+                // Not a bus topic, but validated where it crosses a
+                // process boundary all the same (`etna/sensors/bogie`).
+                check::<BogieAngle>(&picks)?;
             }
         }
     };

@@ -3,7 +3,7 @@
 //! makes a replay of a recording reproduce the recorded outputs exactly.
 
 use etna_contracts::json_read::JsonValue;
-use etna_contracts::{for_each_topic, Diag, LockstepAck, Sample};
+use etna_contracts::{for_each_topic, BogieAngle, Diag, LockstepAck, Sample};
 
 /// A xorshift stream of finite floats of every magnitude and small integers.
 struct Values(u64);
@@ -81,6 +81,9 @@ macro_rules! every_topic {
             )*
             round_trips::<Diag>(seed ^ 0x55);
             round_trips::<LockstepAck>(seed ^ 0xAA);
+            // Off the bus (`etna/sensors/bogie`, only the HAL reads it),
+            // a sample type all the same.
+            round_trips::<BogieAngle>(seed ^ 0x33);
         }
     };
 }

@@ -149,6 +149,26 @@ sample! {
     }
 }
 
+sample! {
+    /// Front and rear bogie axle angles ρ_1, ρ_2 as the bogie actuators'
+    /// encoders measure them (a sensor off the drive bus on the LRU; its
+    /// driver, or the EtherCAT emulator, publishes it for the EtherCAT
+    /// HAL, which carries it in [`PlatformState::bogie_angle`]). The EKF's
+    /// slip-aware odometry rotates the body velocity into the driving
+    /// frame by their mean ρ̄, Eq. (4.3), and the LB-MPC's network reads
+    /// both in its telemetry features π_s, Eq. (4.59).
+    pub struct BogieAngle = "etna.BogieAngle", size 56 {
+        /// Front and rear bogie axle angle ρ_1, ρ_2.
+        angle: [f64; 2] => "rad",
+    }
+}
+
+/// Largest bogie axle angle [`BogieAngle`] accepts, rad: at ±90° a bogie
+/// axle would stand perpendicular to the body, a pose no drivable terrain
+/// puts the chassis in; a larger value is a broken encoder or a unit
+/// mix-up (degrees for radians), not a measurement.
+pub const MAX_BOGIE_ANGLE: f64 = std::f64::consts::FRAC_PI_2;
+
 fn within(
     type_name: &'static str,
     field: &'static str,
@@ -181,6 +201,12 @@ impl RangeCheck for PlatformState {}
 impl RangeCheck for Imu {}
 impl RangeCheck for VisualOdometry {}
 impl RangeCheck for GroundTruth {}
+
+impl RangeCheck for BogieAngle {
+    fn check_ranges(&self) -> Result<(), SampleError> {
+        within("etna.BogieAngle", "angle", &self.angle, MAX_BOGIE_ANGLE)
+    }
+}
 
 impl RangeCheck for ArmState {
     fn check_ranges(&self) -> Result<(), SampleError> {
@@ -240,5 +266,24 @@ impl RangeCheck for ArmCmd {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Sample;
+
+    #[test]
+    fn a_bogie_angle_is_accepted_up_to_a_right_angle_and_refused_beyond_or_non_finite() {
+        let mut s = BogieAngle::zeroed();
+        s.angle = [MAX_BOGIE_ANGLE, -MAX_BOGIE_ANGLE];
+        assert_eq!(s.validate(), Ok(()));
+        s.angle = [0.1, -(MAX_BOGIE_ANGLE + 1e-9)];
+        let e = s.validate().unwrap_err();
+        assert_eq!((e.type_name, e.field), ("etna.BogieAngle", "angle"));
+        assert!(e.reason.contains("element 1"), "{e}");
+        s.angle = [f64::NAN, 0.0];
+        assert_eq!(s.validate().unwrap_err().field, "angle");
     }
 }
