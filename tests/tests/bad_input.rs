@@ -1,6 +1,8 @@
 //! Bad input is refused before anything starts, with file:line and reason.
 
-use etna_tests::{bin, run_deploy, workspace};
+use etna_tests::{
+    bin, iceoryx_leftovers, remove_iceoryx_files, run_deploy, unique_prefix, workspace,
+};
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -157,17 +159,26 @@ fn rtc_loops_refuses_unknown_and_repeated_loops() {
     }
 }
 
-/// Runs `binary` with `args` from the workspace root and checks that it
-/// exits with the bad-input code (2), its stderr naming `reason`.
+/// Runs `binary` with `args` from the workspace root, under an iceoryx2
+/// prefix of its own, and checks that it exits with the bad-input code (2),
+/// its stderr naming `reason`, and that it created no iceoryx2 resource.
 fn assert_refused(binary: &str, args: &[&str], reason: &str) {
+    let prefix = unique_prefix(binary);
     let out = Command::new(bin(binary))
         .args(args)
+        .env(etna_runtime::ipc::PREFIX_ENV, &prefix)
         .current_dir(workspace())
         .output()
         .unwrap();
+    let leftovers = iceoryx_leftovers(&prefix);
+    remove_iceoryx_files(&prefix);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{binary} {args:?}: {stderr}");
     assert!(stderr.contains(reason), "{binary} {args:?}: {stderr}");
+    assert!(
+        leftovers.is_empty(),
+        "{binary} {args:?} created iceoryx2 resources before refusing: {leftovers:?}"
+    );
 }
 
 #[test]

@@ -79,13 +79,12 @@ fn all_enabled(hw: &Adapter) -> bool {
 fn over_a_veth_pair_the_drives_enable_a_fault_resets_and_a_pulled_link_fails_within_three_cycles() {
     // Its thread runs at SCHED_FIFO: not beside a realtime graph.
     let _realtime = etna_tests::realtime_slot();
-    let mut ring = match VethRing::new(&etna_tests::bin("ethercat_emulator"), &bus_file()) {
-        Ok(r) => r,
-        Err(why) => {
-            eprintln!("veth test skipped: {why}");
-            return;
-        }
-    };
+    if let Some(why) = crate::hw_emulated_mission::cannot_make_netns_and_veth() {
+        eprintln!("veth test skipped: {why}");
+        return;
+    }
+    let mut ring = VethRing::new(&etna_tests::bin("ethercat_emulator"), &bus_file())
+        .unwrap_or_else(|e| panic!("the emulator on a veth pair: {e}"));
     // The adapter's thread as the HAL's would run: SCHED_FIFO (below the
     // emulator), where chrt can grant it.
     let tid = nix::unistd::gettid().to_string();

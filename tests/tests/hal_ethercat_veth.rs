@@ -50,13 +50,12 @@ enum Phase {
 fn hal_ethercat_carries_the_hal_contract_through_ethercat_frames_to_the_drives() {
     let _realtime = etna_tests::realtime_slot();
     let bus = workspace().join("config/ethercat/lru2.toml");
-    let mut ring = match VethRing::new(&bin("ethercat_emulator"), &bus) {
-        Ok(r) => r,
-        Err(why) => {
-            eprintln!("hal_ethercat veth test skipped: {why}");
-            return;
-        }
-    };
+    if let Some(why) = crate::hw_emulated_mission::cannot_make_netns_and_veth() {
+        eprintln!("hal_ethercat veth test skipped: {why}");
+        return;
+    }
+    let mut ring = VethRing::new(&bin("ethercat_emulator"), &bus)
+        .unwrap_or_else(|e| panic!("the emulator on a veth pair: {e}"));
     let dir = tempfile::tempdir().unwrap();
     // The shipped bus with a frame timeout of 20 ms instead of 2: this
     // test is about the contract, not about how fast a pulled cable is

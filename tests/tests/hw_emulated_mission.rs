@@ -26,6 +26,18 @@ const DURATION_S: &str = "10";
 /// The fixed names of hw_emulated.toml's veth pair.
 const ADAPTER_END: &str = "etna-ecat-m";
 
+/// Why this machine cannot make a network namespace and a veth pair (what
+/// `VethRing` needs), if it cannot: the veth tests skip on that alone, so
+/// that an emulator or adapter that fails to start fails them.
+pub(crate) fn cannot_make_netns_and_veth() -> Option<String> {
+    let probe = format!("etnaprobens{}", std::process::id() % 100_000);
+    if let Err(why) = etna_hal_ethercat::veth_ring::ip(&["netns", "add", &probe]) {
+        return Some(why);
+    }
+    let _ = etna_hal_ethercat::veth_ring::ip(&["netns", "del", &probe]);
+    cannot_make_veth()
+}
+
 /// Why this machine cannot make a veth pair, if it cannot.
 fn cannot_make_veth() -> Option<String> {
     let probe = format!("etnaprobe{}", std::process::id() % 100_000);

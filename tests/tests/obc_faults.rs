@@ -182,11 +182,7 @@ fn killed_obc_processes_restart_and_the_rtc_side_holds_its_safe_state_meanwhile(
         .windows(2)
         .map(|w| (w[0].0, w[1].0))
         .find(|(a, b)| b - a > 10 * COMMAND_PERIOD_TICKS)
-        .unwrap();
-    assert!(
-        next - last > 10 * COMMAND_PERIOD_TICKS,
-        "no gap in the velocity commands where lbmpc was down: {last} -> {next}"
-    );
+        .expect("no gap in the velocity commands where lbmpc was down");
 
     // Wheels: every command after the watchdog's bound is a safe zero until
     // a fresh command arrives; the first safe one comes within two command
