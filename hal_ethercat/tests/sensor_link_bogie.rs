@@ -15,40 +15,11 @@ use etna_hal_ethercat::emulator::Emulator;
 use etna_hal_ethercat::hardware::EtherCatHardware;
 use etna_hal_ethercat::sensor_link::{SensorFeed, SensorPublisher, SensorSubscriber};
 use etna_runtime::ipc::PREFIX_ENV;
+use etna_runtime::ipc_files::PrefixFiles;
 use std::path::Path;
 
 #[global_allocator]
 static ALLOC: etna_alloc_counter::CountingAllocator = etna_alloc_counter::CountingAllocator;
-
-/// Removes every iceoryx2 file of its prefix when dropped: declared before
-/// any port, it is dropped after them, also when an assertion unwinds.
-struct IpcFiles(String);
-
-impl Drop for IpcFiles {
-    fn drop(&mut self) {
-        for dir in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
-            remove_with_prefix(dir, &self.0, 3);
-        }
-    }
-}
-
-fn remove_with_prefix(dir: &Path, prefix: &str, depth: usize) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        if e.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = if path.is_dir() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
-            };
-        } else if depth > 0 && path.is_dir() {
-            remove_with_prefix(&path, prefix, depth - 1);
-        }
-    }
-}
 
 /// The simulator's state as the emulator publishes it, with bogie angles `rho`.
 fn sensed(rho: [f64; 2]) -> HardwareState {
@@ -71,7 +42,7 @@ fn bogie_angles_cross_to_the_hal_invalid_ones_are_refused_and_the_last_valid_one
     // node exists and no other test reads the environment meanwhile.
     let prefix = format!("etbogie{}_", std::process::id());
     std::env::set_var(PREFIX_ENV, &prefix);
-    let _cleanup = IpcFiles(prefix);
+    let _cleanup = PrefixFiles::new(prefix);
 
     // The subscriber first: the services keep no history.
     let mut feed = SensorSubscriber::new("bogie_test_hal").expect("subscriber");

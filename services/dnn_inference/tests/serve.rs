@@ -6,6 +6,7 @@ use etna_contracts::services::NN_RELOAD;
 use etna_contracts::{NnReloadCmd, Sample, SourceId};
 use etna_dnn_inference::{DnnCounters, DnnInferenceConfig, Server};
 use etna_learning::{write_weights, Network, NetworkParameters, NnClient, INPUTS};
+use etna_runtime::ipc_files::PrefixFiles;
 use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,36 +14,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Removes every iceoryx2 file of the test's prefix when dropped.
-struct PrefixGuard(String);
-
-impl Drop for PrefixGuard {
-    fn drop(&mut self) {
-        remove_prefixed(Path::new("/dev/shm"), &self.0);
-        remove_prefixed(Path::new("/tmp/iceoryx2"), &self.0);
-    }
-}
-
-fn remove_prefixed(dir: &Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        if path.is_dir() {
-            remove_prefixed(&path, prefix);
-        } else if e.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = std::fs::remove_file(&path);
-        }
-    }
-}
-
-fn test_config(test: &str) -> (Config, PrefixGuard) {
+fn test_config(test: &str) -> (Config, PrefixFiles) {
     set_log_level_from_env_or(LogLevel::Error);
     let mut config = etna_runtime::ipc::ipc_config().unwrap();
     let prefix = format!("etna_dnn_{}_{test}_", std::process::id());
     config.global.prefix = FileName::new(prefix.as_bytes()).unwrap();
-    (config, PrefixGuard(prefix))
+    (config, PrefixFiles::new(prefix))
 }
 
 fn ipc_node(config: &Config, name: &str) -> etna_runtime::ipc::IpcNode {

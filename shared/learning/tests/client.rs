@@ -3,41 +3,16 @@
 
 use etna_contracts::{NnRequest, NnResponse, Sample, SourceId};
 use etna_learning::{create_nn_node_with, open_nn_service, NnClient, NnNode, INPUTS, OUTPUTS};
+use etna_runtime::ipc_files::PrefixFiles;
 use iceoryx2::prelude::*;
 use std::time::Duration;
 
-/// Removes every iceoryx2 file of a test's prefix when dropped (also when
-/// the test fails), including the per-prefix management segment iceoryx2
-/// keeps.
-struct PrefixGuard(String);
-
-impl Drop for PrefixGuard {
-    fn drop(&mut self) {
-        remove_prefixed(std::path::Path::new("/dev/shm"), &self.0);
-        remove_prefixed(std::path::Path::new("/tmp/iceoryx2"), &self.0);
-    }
-}
-
-fn remove_prefixed(dir: &std::path::Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        if path.is_dir() {
-            remove_prefixed(&path, prefix);
-        } else if e.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = std::fs::remove_file(&path);
-        }
-    }
-}
-
-fn test_config(test: &str) -> (Config, PrefixGuard) {
+fn test_config(test: &str) -> (Config, PrefixFiles) {
     set_log_level_from_env_or(LogLevel::Error);
     let mut config = etna_runtime::ipc::ipc_config().unwrap();
     let prefix = format!("etna_nn_client_{}_{test}_", std::process::id());
     config.global.prefix = FileName::new(prefix.as_bytes()).unwrap();
-    (config, PrefixGuard(prefix))
+    (config, PrefixFiles::new(prefix))
 }
 
 fn node(config: &Config, name: &str) -> NnNode {

@@ -1117,30 +1117,6 @@ mod tests {
         assert_eq!(input.foreign(), 4);
     }
 
-    /// Removes every iceoryx2 file of `prefix` (the per-prefix management
-    /// segment too), once the test's nodes are dropped.
-    fn remove_prefix_files(prefix: &str) {
-        let mut dirs = vec![std::path::PathBuf::from("/dev/shm")];
-        dirs.push(std::path::PathBuf::from("/tmp/iceoryx2"));
-        while let Some(dir) = dirs.pop() {
-            let Ok(entries) = std::fs::read_dir(&dir) else {
-                continue;
-            };
-            for e in entries.flatten() {
-                let path = e.path();
-                if e.file_name().to_string_lossy().starts_with(prefix) {
-                    let _ = if path.is_dir() {
-                        std::fs::remove_dir_all(&path)
-                    } else {
-                        std::fs::remove_file(&path)
-                    };
-                } else if path.is_dir() && !dir.starts_with("/dev/shm") {
-                    dirs.push(path);
-                }
-            }
-        }
-    }
-
     #[test]
     fn a_send_reports_how_many_subscribers_it_reached() {
         let test = "recipients";
@@ -1171,7 +1147,7 @@ mod tests {
                 "{message}"
             );
         }
-        remove_prefix_files(&prefix);
+        crate::ipc_files::remove_prefixed(&prefix);
         let mut left = Vec::new();
         for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
             if let Ok(entries) = std::fs::read_dir(dir) {

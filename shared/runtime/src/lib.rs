@@ -11,6 +11,7 @@ pub mod diagnostics;
 pub mod hal_host;
 pub mod in_process;
 pub mod ipc;
+pub mod ipc_files;
 pub mod lockstep;
 pub mod loop_stats;
 pub mod node;

@@ -7,11 +7,11 @@
 
 use etna_contracts::{flags, PlatformState, Pose, Sample, SourceId, VelocityCmd};
 use etna_runtime::ipc::PREFIX_ENV;
+use etna_runtime::ipc_files::PrefixFiles;
 use etna_runtime::{
     run_hal, run_node, Bus, ClockMode, CommonArgs, Exit, HalOptions, InProcessGraph, Node, Outbox,
     SampleVisitor, Side, StepContext, Topic, TopicSet,
 };
-use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 /// Last tick of the toy runs.
@@ -210,42 +210,13 @@ fn in_a_graph() -> Result<Vec<Seen>, String> {
     Ok(seen)
 }
 
-/// Removes the iceoryx2 files of `prefix` when dropped, also on failure.
-struct IpcFiles(String);
-
-impl Drop for IpcFiles {
-    fn drop(&mut self) {
-        for dir in [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")] {
-            remove_with_prefix(dir, &self.0, 3);
-        }
-    }
-}
-
-fn remove_with_prefix(dir: &Path, prefix: &str, depth: usize) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let path = e.path();
-        if e.file_name().to_string_lossy().starts_with(prefix) {
-            let _ = if path.is_dir() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
-            };
-        } else if depth > 0 && path.is_dir() {
-            remove_with_prefix(&path, prefix, depth - 1);
-        }
-    }
-}
-
 #[test]
 fn an_undeclared_input_reads_nothing_in_both_runners() {
     // The only test of this binary: the prefix is set before any iceoryx2
     // node exists and no other test reads the environment meanwhile.
     let prefix = format!("etundecl{}_", std::process::id());
     std::env::set_var(PREFIX_ENV, &prefix);
-    let _cleanup = IpcFiles(prefix);
+    let _cleanup = PrefixFiles::new(prefix);
 
     let local = in_process();
     assert_eq!(local.len() as u64, TICKS + 1);
