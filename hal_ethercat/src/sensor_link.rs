@@ -17,8 +17,8 @@
 //! These services are outside the bus (like `etna/hal/reset`): the HAL
 //! republishes what it took, stamped with its own tick. They use
 //! iceoryx2's thread-safe IPC flavour because a [`SensorFeed`] lives in the
-//! HAL's `Hardware`, which is `Send`; both ends open them with the QoS of
-//! [`open`], so they agree.
+//! HAL's `Hardware`, which is `Send`; both ends open them through this
+//! module's one `open`, with the same QoS, so they agree.
 
 use etna_contracts::services::{SENSOR_BOGIE, SENSOR_GROUND_TRUTH, SENSOR_IMU, SENSOR_VO};
 use etna_contracts::{
