@@ -875,17 +875,36 @@ mod tests {
     use super::*;
     use etna_contracts::{flags, PlatformState, VelocityCmd, WheelCmd};
 
+    /// A test's node and, dropped after it, the guard of its prefix's files.
+    struct TestNode {
+        node: IpcNode,
+        _files: crate::ipc_files::PrefixFiles,
+    }
+
+    impl std::ops::Deref for TestNode {
+        type Target = IpcNode;
+        fn deref(&self) -> &IpcNode {
+            &self.node
+        }
+    }
+
     /// An iceoryx2 node on a prefix of its own: the test's services vanish
-    /// with it (also when an assertion unwinds) and meet nobody else's.
-    fn test_node(test: &str) -> IpcNode {
+    /// with it, and so does the prefix's management segment iceoryx2 keeps
+    /// (also when an assertion unwinds: it had been left in /dev/shm by
+    /// every run); it meets nobody else's.
+    fn test_node(test: &str) -> TestNode {
         let mut config = ipc_config().unwrap();
         let prefix = format!("etna_ipc_test_{}_{test}_", std::process::id());
         set_semantic(&mut config.global.prefix, &prefix).unwrap();
-        NodeBuilder::new()
-            .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .unwrap()
+        let files = crate::ipc_files::PrefixFiles::new(prefix);
+        TestNode {
+            node: NodeBuilder::new()
+                .config(&config)
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .unwrap(),
+            _files: files,
+        }
     }
 
     fn state(tick: u64, seq: u64, wheel_speed: f64) -> PlatformState {
